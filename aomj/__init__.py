@@ -1,0 +1,23 @@
+"""aomj: asymptotically-optimal kinodynamic planning (Hauser & Zhou's AO-x) over MuJoCo models.
+
+Quick tour::
+
+    import numpy as np, aomj
+    problem = aomj.load_problem("pendulum")
+    result = aomj.plan(problem, planner="ao-rrt", time_limit=5.0, seed=0)
+    result.trajectory.save("pendulum.json")
+    print(aomj.replay(problem, result.trajectory).report())
+"""
+
+from aomj.errors import AomjError, PlannerError, ProblemError, SettingsError, TrajectoryError, UnknownNameError
+from aomj.problem import Problem, bundled_problems, load_problem
+from aomj.propagate import Extensions, Propagator
+from aomj.trajectory import Replay, Trajectory, replay
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AomjError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError", "UnknownNameError",
+    "Problem", "bundled_problems", "load_problem", "Extensions", "Propagator", "Replay", "Trajectory",
+    "replay", "__version__",
+]

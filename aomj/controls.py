@@ -1,0 +1,75 @@
+"""Control space: continuous boxes, finite (bang-bang) sets, mixed, and extension durations.
+
+Controls are constant over one extension; a duration is a whole number of model timesteps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ControlSpace:
+    """Where controls and extension durations are drawn from.
+
+    Attributes:
+        actuators: actuator names, in ``ctrl`` order.
+        lower, upper: box bounds per actuator (equal for a fixed control).
+        discrete: per actuator, the finite values it may take (None: continuous in the box).
+        values: a finite set of whole control vectors (``(k, nu)``), or None.
+        max_norm: optional bound on the Euclidean norm of the control vector.
+        min_steps, max_steps: extension duration range in model timesteps.
+        dt: the model timestep.
+        samples: candidate controls per extension a planner should try (RRT's k).
+    """
+
+    actuators: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    discrete: tuple[np.ndarray | None, ...]
+    values: np.ndarray | None
+    max_norm: float | None
+    min_steps: int
+    max_steps: int
+    dt: float
+    samples: int = 10
+
+    @property
+    def dim(self) -> int:
+        return len(self.actuators)
+
+    def describe(self) -> str:
+        if self.values is not None:
+            return "discrete " + " ".join(np.array2string(v, separator=",") for v in self.values)
+        parts = []
+        for i, a in enumerate(self.actuators):
+            if self.discrete[i] is not None:
+                parts.append(f"{a} in {{{', '.join(f'{v:g}' for v in self.discrete[i])}}}")
+            else:
+                parts.append(f"{a} in [{self.lower[i]:g}, {self.upper[i]:g}]")
+        s = "box " + ", ".join(parts)
+        if self.max_norm is not None:
+            s += f", |u| <= {self.max_norm:g}"
+        return s
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` controls drawn uniformly from the control set, shape ``(n, nu)``."""
+        if self.values is not None:
+            return self.values[rng.integers(len(self.values), size=n)].copy()
+        u = rng.uniform(self.lower, self.upper, size=(n, self.dim))
+        if self.max_norm is not None:
+            # rejection sampling keeps the distribution uniform over the ball-box intersection
+            bad = np.linalg.norm(u, axis=1) > self.max_norm
+            while bad.any():
+                u[bad] = rng.uniform(self.lower, self.upper, size=(int(bad.sum()), self.dim))
+                bad = np.linalg.norm(u, axis=1) > self.max_norm
+        for i, vals in enumerate(self.discrete):
+            if vals is not None:
+                u[:, i] = vals[rng.integers(len(vals), size=n)]
+        return u
+
+    def sample_steps(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` extension durations in whole timesteps, uniform over the duration range."""
+        return rng.integers(self.min_steps, self.max_steps + 1, size=n)

@@ -1,0 +1,200 @@
+"""Costs: the incremental cost L(x, u) integrated step by step, a terminal cost Phi(x), and an
+admissible cost-to-go heuristic h(x).
+
+Each step cost term maps a batch of rollout steps to per-step costs, vectorised:
+``term(steps) -> (B, T)``. The cost of an extension is the sum over its steps, so the
+state-cost dynamics are c' = L(x, u) exactly as in the paper's Theorem 1, integrated by the
+same steps MuJoCo takes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from aomj.space import wrap_angle
+
+
+@dataclass
+class Steps:
+    """A batch of rollout steps: states before (``x0``) and after (``x1``) each step.
+
+    Attributes:
+        x0, x1: planning states ``(B, T, n)``.
+        s0, s1: site features ``(B, T, 3 * nsites)`` (empty last axis when no site is used).
+        u: the constant control of each extension ``(B, nu)``.
+        dt: the model timestep.
+    """
+
+    x0: np.ndarray
+    x1: np.ndarray
+    s0: np.ndarray
+    s1: np.ndarray
+    u: np.ndarray
+    dt: float
+
+
+class StepCost:
+    """Base class of incremental cost terms."""
+
+    description = "cost"
+
+    def __call__(self, steps: Steps) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class TimeCost(StepCost):
+    """Execution time: dt per step."""
+
+    description = "time"
+
+    def __call__(self, steps: Steps) -> np.ndarray:
+        return np.full(steps.x0.shape[:2], steps.dt)
+
+
+@dataclass
+class PathLengthCost(StepCost):
+    """Euclidean path length over planning coordinates (angles the short way) or a site."""
+
+    columns: np.ndarray
+    wrap: np.ndarray
+    use_sites: bool = False
+    label: str = ""
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return f"path length over {self.label}"
+
+    def __call__(self, steps: Steps) -> np.ndarray:
+        if self.use_sites:
+            d = steps.s1[..., self.columns] - steps.s0[..., self.columns]
+        else:
+            d = steps.x1[..., self.columns] - steps.x0[..., self.columns]
+            if self.wrap.any():
+                d[..., self.wrap] = wrap_angle(d[..., self.wrap])
+        return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+@dataclass
+class ControlEffortCost(StepCost):
+    """Control effort: sum_i w_i u_i^2 dt."""
+
+    weights: np.ndarray
+
+    description = "control effort"
+
+    def __call__(self, steps: Steps) -> np.ndarray:
+        per = np.einsum("bi,i,bi->b", steps.u, self.weights, steps.u) * steps.dt
+        return np.broadcast_to(per[:, None], steps.x0.shape[:2]).copy()
+
+
+@dataclass
+class SumCost(StepCost):
+    """A weighted sum of cost terms."""
+
+    terms: Sequence[StepCost]
+    weights: Sequence[float]
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return " + ".join(f"{w:g}*({t.description})" for t, w in zip(self.terms, self.weights))
+
+    def __call__(self, steps: Steps) -> np.ndarray:
+        total = np.zeros(steps.x0.shape[:2])
+        for t, w in zip(self.terms, self.weights):
+            total += w * t(steps)
+        return total
+
+
+@dataclass
+class CallableCost(StepCost):
+    """A user function ``f(x0, x1, u, dt) -> (B, T)`` named by dotted path."""
+
+    function: Callable[..., np.ndarray]
+    path: str
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return self.path
+
+    def __call__(self, steps: Steps) -> np.ndarray:
+        out = np.asarray(self.function(steps.x0, steps.x1, steps.u, steps.dt), dtype=float)
+        if out.shape != steps.x0.shape[:2]:
+            raise ValueError(
+                f"cost function {self.path} returned shape {out.shape}, expected {steps.x0.shape[:2]}"
+            )
+        return out
+
+
+class Heuristic:
+    """Admissible cost-to-go lower bound h(x) >= 0."""
+
+    description = "none"
+
+    def __call__(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+
+@dataclass
+class StraightLineHeuristic(Heuristic):
+    """scale * Euclidean distance from coordinates (or the goal site) to the goal region."""
+
+    goal: object  # aomj.goal.Goal
+    sub: np.ndarray
+    scale: float
+    use_sites: bool
+    label: str
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return f"straight line over {self.label}" + (f" x {self.scale:g}" if self.scale != 1 else "")
+
+    def __call__(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        v = sites if self.use_sites else x
+        return self.scale * self.goal.distance(v, self.sub)  # type: ignore[attr-defined]
+
+
+@dataclass
+class CallableHeuristic(Heuristic):
+    """A user function ``h(x) -> (N,)`` named by dotted path."""
+
+    function: Callable[[np.ndarray], np.ndarray]
+    path: str
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return self.path
+
+    def __call__(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        return np.asarray(self.function(x), dtype=float).reshape(x.shape[:-1])
+
+
+@dataclass
+class Cost:
+    """The problem's objective: step cost, optional terminal cost Phi and heuristic h."""
+
+    step: StepCost
+    terminal: Callable[[np.ndarray], np.ndarray] | None = None
+    terminal_path: str | None = None
+    heuristic: Heuristic | None = None
+
+    @property
+    def description(self) -> str:
+        s = self.step.description
+        if self.terminal_path:
+            s += f" + terminal {self.terminal_path}"
+        return s
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """Terminal cost of planning states ``(N, n)`` (zeros when there is none)."""
+        if self.terminal is None:
+            return np.zeros(x.shape[:-1])
+        return np.asarray(self.terminal(x), dtype=float).reshape(x.shape[:-1])
+
+    def h(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        """Heuristic cost-to-go (zeros when there is none)."""
+        if self.heuristic is None:
+            return np.zeros(x.shape[:-1])
+        return self.heuristic(x, sites)

@@ -1,0 +1,1 @@
+"""Bundled benchmark problems: MJCF models with their TOML problem sidecars."""
