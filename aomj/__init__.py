@@ -13,11 +13,16 @@ from aomj.errors import AomjError, PlannerError, ProblemError, SettingsError, Tr
 from aomj.problem import Problem, bundled_problems, load_problem
 from aomj.propagate import Extensions, Propagator
 from aomj.trajectory import Replay, Trajectory, replay
+from aomj.result import PlanResult
+from aomj.plan import plan
+from aomj.planners.registry import get_planner, planners, register, register_feasible
+from aomj.planners.base import FeasiblePlanner, SearchContext
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AomjError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError", "UnknownNameError",
     "Problem", "bundled_problems", "load_problem", "Extensions", "Propagator", "Replay", "Trajectory",
-    "replay", "__version__",
+    "replay", "__version__", "PlanResult", "plan", "get_planner", "planners", "register",
+    "register_feasible", "FeasiblePlanner", "SearchContext",
 ]

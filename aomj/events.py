@@ -1,0 +1,76 @@
+"""Planner events. Planners emit them; listeners (the rerun recorder, progress lines, tests)
+subscribe. Nothing in a planner draws anything.
+
+Node identities in events are the tree's stable uids, not array rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class ExtensionsAdded:
+    """New nodes joined the tree in one iteration.
+
+    ``paths[i, :lengths[i]+1]`` are the planning states along the edge into ``uids[i]``
+    (parent state first), as rolled out by MuJoCo; ``costs`` are the nodes' accumulated costs.
+    """
+
+    iteration: int
+    time: float
+    uids: np.ndarray
+    parent_uids: np.ndarray
+    x: np.ndarray
+    costs: np.ndarray
+    paths: np.ndarray
+    path_costs: np.ndarray
+    lengths: np.ndarray
+
+
+@dataclass
+class NodesPruned:
+    """Nodes removed from the tree (c + h(x) > cbar, and no kept descendant)."""
+
+    iteration: int
+    time: float
+    uids: np.ndarray
+
+
+@dataclass
+class NewBest:
+    """A better path to the goal: its node uids from the root, states, costs and total cost."""
+
+    iteration: int
+    time: float
+    cost: float
+    uids: np.ndarray
+    x: np.ndarray
+    costs: np.ndarray
+
+
+@dataclass
+class BoundChanged:
+    """The cost bound cbar of the current feasible problem changed."""
+
+    iteration: int
+    time: float
+    bound: float
+
+
+@dataclass
+class Progress:
+    """Periodic progress: iterations so far, tree size, best cost."""
+
+    iteration: int
+    time: float
+    nodes: int
+    best: float
+    bound: float
+
+
+Event = ExtensionsAdded | NodesPruned | NewBest | BoundChanged | Progress
+Listener = Callable[[Event], None]

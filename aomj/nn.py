@@ -1,0 +1,108 @@
+"""Nearest-neighbour search that stays fast as the tree grows and shrinks.
+
+A scipy ``cKDTree`` over the points present at the last rebuild plus a brute-force buffer of
+the points added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it
+(geometric rebuilds: amortised O(log n) per insert). Periodic coordinates (SO(2) angles) use
+the KD-tree's toroidal topology and the same wrap in the brute-force part, so answers are exact
+under the wrapped weighted Euclidean metric.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class NearestNeighbors:
+    """Exact nearest neighbour under a weighted Euclidean metric with optional periodic axes.
+
+    Args:
+        dim: point dimension.
+        period: per axis, the period of a periodic axis (already scaled) or 0.
+        rebuild_ratio: rebuild the KD-tree when the buffer exceeds this fraction of it.
+        min_buffer: never rebuild for fewer buffered points than this.
+    """
+
+    def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
+                 min_buffer: int = 64):
+        self.dim = dim
+        self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
+        self._periodic = bool((self.period > 0).any())
+        self.rebuild_ratio = rebuild_ratio
+        self.min_buffer = min_buffer
+        self.points = np.empty((0, dim))
+        self._kd: cKDTree | None = None
+        self._nkd = 0
+        self.rebuilds = 0
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def reset(self, points: np.ndarray) -> None:
+        """Replace all points (after pruning) and rebuild."""
+        self.points = np.array(points, dtype=float).reshape(-1, self.dim)
+        self._rebuild()
+
+    def add(self, points: np.ndarray) -> None:
+        self.points = np.concatenate([self.points, np.asarray(points, float).reshape(-1, self.dim)])
+        if len(self.points) - self._nkd > max(self.min_buffer, self.rebuild_ratio * self._nkd):
+            self._rebuild()
+
+    def _wrap(self, pts: np.ndarray) -> np.ndarray:
+        if not self._periodic:
+            return pts
+        pts = pts.copy()
+        m = self.period > 0
+        pts[:, m] = np.mod(pts[:, m], self.period[m])
+        return pts
+
+    def _rebuild(self) -> None:
+        self._nkd = len(self.points)
+        self.rebuilds += 1
+        if self._nkd == 0:
+            self._kd = None
+            return
+        if self._periodic:
+            box = np.where(self.period > 0, self.period, 0.0)
+            # non-periodic axes: a box far larger than the data, so no wrap ever wins
+            span = np.ptp(self.points, axis=0) if self._nkd > 1 else np.ones(self.dim)
+            lo = self.points.min(axis=0)
+            self._shift = np.where(self.period > 0, 0.0, -lo + 2.0 * (span + 1.0))
+            box = np.where(self.period > 0, box, 8.0 * (span + 1.0))
+            self._box = box
+            self._kd = cKDTree(self._wrap(self.points) + self._shift, boxsize=box)
+        else:
+            self._kd = cKDTree(self.points)
+
+    def _diff(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = a - b
+        if self._periodic:
+            m = self.period > 0
+            p = self.period[m]
+            d[..., m] = (d[..., m] + p / 2) % p - p / 2
+        return d
+
+    def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices and distances of the nearest point to each query row ``(m, dim)``."""
+        q = np.asarray(q, float).reshape(-1, self.dim)
+        m = len(q)
+        best_d = np.full(m, np.inf)
+        best_i = np.zeros(m, dtype=np.int64)
+        if self._kd is not None and self._nkd:
+            if self._periodic:
+                # queries far outside the data (beyond the non-periodic margin) are clipped in
+                qq = np.clip(self._wrap(q) + self._shift, 0.0, np.nextafter(self._box, 0))
+            else:
+                qq = q
+            d, i = self._kd.query(qq)
+            best_d, best_i = np.asarray(d, float), np.asarray(i, np.int64)
+        if len(self.points) > self._nkd:
+            buf = self.points[self._nkd:]
+            diff = self._diff(q[:, None, :], buf[None, :, :])
+            dd = np.sqrt(np.einsum("mbi,mbi->mb", diff, diff))
+            j = np.argmin(dd, axis=1)
+            dj = dd[np.arange(m), j]
+            better = dj < best_d
+            best_d = np.where(better, dj, best_d)
+            best_i = np.where(better, self._nkd + j, best_i)
+        return best_i, best_d

@@ -1,0 +1,70 @@
+"""``aomj.plan``: run a registered planner on a problem under a time/iteration budget."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+
+from aomj.errors import PlannerError
+from aomj.events import Event
+from aomj.planners.ao import Budget
+from aomj.planners.registry import get_planner
+from aomj.problem import Problem, load_problem
+from aomj.result import PlanResult
+from aomj.settings import make_settings
+
+
+def plan(
+    problem: Problem | str,
+    planner: str = "ao-rrt",
+    *,
+    time_limit: float | None = None,
+    iterations: int | None = None,
+    seed: int | None = None,
+    rng: np.random.Generator | None = None,
+    settings: dict[str, Any] | None = None,
+    on_improve: Callable[[float, int, float], None] | None = None,
+    listeners: Iterable[Callable[[Event], None]] = (),
+    recorder: Any = None,
+    nthread: int | None = None,
+) -> PlanResult:
+    """Plan on ``problem`` with ``planner`` until ``time_limit`` seconds or ``iterations``.
+
+    Args:
+        problem: a loaded problem, or a bundled name / spec path.
+        planner: a registered planner name (see ``aomj planners``).
+        time_limit, iterations: the budget (at least one; both: whichever comes first).
+        seed: seeds a fresh ``numpy.random.Generator`` (ignored when ``rng`` is given).
+        rng: the generator to draw from; the same seed gives the same tree.
+        settings: planner settings overrides by name (strings are parsed).
+        on_improve: called as ``on_improve(wall_seconds, iteration, best_cost)``.
+        listeners: event callbacks (see :mod:`aomj.events`).
+        recorder: an event listener that wants the rolled-out edge paths (e.g. the rerun
+            recorder); it is added to ``listeners``.
+        nthread: rollout threads (default: cores).
+
+    Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far.
+    """
+    if isinstance(problem, str):
+        problem = load_problem(problem)
+    info = get_planner(planner)
+    if time_limit is None and iterations is None:
+        raise PlannerError("give a budget: time_limit (seconds) and/or iterations")
+    if time_limit is not None and (not isinstance(time_limit, (int, float)) or not math.isfinite(time_limit)
+                                   or time_limit <= 0):
+        raise PlannerError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
+                                   or iterations <= 0):
+        raise PlannerError(f"iterations must be a positive integer, got {iterations!r}")
+    s = make_settings(info.settings, settings)
+    if rng is None:
+        rng = np.random.default_rng(seed)
+    lst = list(listeners)
+    if recorder is not None:
+        lst.append(recorder)
+    runner = info.factory(problem, s, rng, nthread)
+    return runner.run(Budget(time_limit, iterations), lst, on_improve, record_paths=recorder is not None,
+                      seed=seed)

@@ -1,0 +1,189 @@
+"""The AO-x meta-planner (Hauser & Zhou, Algorithm 2) over any feasible planner, and the
+bounded-suboptimal variant (Algorithm 1) as the ``epsilon`` setting.
+
+First solve the feasible problem P_inf, then repeatedly P_cbar with cbar = the best cost so far
+(minus epsilon). The tree is kept across bound changes, and whenever the bound drops every node
+with c + h(x) > cbar is pruned (h: the problem's admissible heuristic, 0 if none), except the
+ancestors of kept nodes and the best path. With a heuristic, a root whose h exceeds the bound
+certifies that no cheaper path exists: the run stops as converged.
+
+The same loop with ``restart = true`` is the paper's M-x baseline (rerun the feasible planner
+from scratch, keep the best path), and with ``prune`` it is M-x-Prune.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aomj.events import BoundChanged, Event, NewBest, NodesPruned, Progress
+from aomj.planners.base import FeasiblePlanner, SearchContext
+from aomj.problem import Problem
+from aomj.propagate import Propagator
+from aomj.result import PlanResult
+from aomj.trajectory import Trajectory
+from aomj.tree import Tree
+
+
+@dataclass
+class MetaSettings:
+    """Settings of the AO-x meta-planner."""
+
+    epsilon: float = field(default=0.0, metadata={
+        "help": "bounded-suboptimal step: the next bound is best - epsilon (Algorithm 1); 0 = AO-x"})
+    prune: bool = field(default=True, metadata={"help": "prune nodes with c + h(x) > bound when it drops"})
+    restart: bool = field(default=False, metadata={
+        "help": "rerun the feasible planner from scratch after each solution (the M-x baseline)"})
+    bounded: bool = field(default=True, metadata={
+        "help": "plan in state-cost space under the bound (False: plain feasible runs, as M-x)"})
+
+    def validate(self) -> None:
+        if not self.epsilon >= 0:
+            from aomj.errors import SettingsError
+
+            raise SettingsError(f"setting 'epsilon' must be >= 0, got {self.epsilon!r}")
+
+
+@dataclass
+class Budget:
+    """When to stop: wall-clock seconds and/or iterations (at least one)."""
+
+    time_limit: float | None = None
+    iterations: int | None = None
+
+
+class MetaPlanner:
+    """AO-x (or M-x) around a feasible planner class."""
+
+    def __init__(self, problem: Problem, name: str, feasible: type[FeasiblePlanner], settings: Any,
+                 rng: np.random.Generator, nthread: int | None = None):
+        self.problem = problem
+        self.name = name
+        self.feasible_cls = feasible
+        self.settings = settings
+        self.rng = rng
+        self.nthread = nthread
+
+    def run(self, budget: Budget, listeners: list[Any] | tuple[Any, ...] = (), on_improve: Any = None,
+            record_paths: bool = False, seed: int | None = None) -> PlanResult:
+        p = self.problem
+        s = self.settings
+        emit = None
+        if listeners:
+            def emit(ev: Event) -> None:
+                for fn in listeners:
+                    fn(ev)
+        prop = Propagator(p, self.nthread)
+        tree = self._new_tree()
+        ctx = SearchContext(problem=p, propagator=prop, tree=tree, rng=self.rng, emit=emit,
+                            record_paths=record_paths)
+        ctx.t0 = t0 = time.perf_counter()
+        sub = self.feasible_cls(ctx, s)
+        best = np.inf
+        bound = np.inf
+        best_traj: Trajectory | None = None
+        best_uids = np.empty(0, dtype=np.int64)
+        history: list[tuple[float, int, float]] = []
+        stop = "iterations"
+        it = 0
+        last_progress = t0
+        h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
+        try:
+            while True:
+                if budget.iterations is not None and it >= budget.iterations:
+                    stop = "iterations"
+                    break
+                now = time.perf_counter()
+                if budget.time_limit is not None and now - t0 >= budget.time_limit:
+                    stop = "time"
+                    break
+                if emit is not None and now - last_progress > 0.2:
+                    last_progress = now
+                    emit(Progress(it, now - t0, tree.n, best, bound))
+                ctx.iteration = it
+                rows = sub.iterate(bound if s.bounded else np.inf)
+                it += sub.iterations_per_call
+                ctx.counters.iterations = it
+                if len(rows) == 0:
+                    continue
+                tree = ctx.tree
+                goal_rows = rows[p.goal.contains(tree.x[rows], tree.sites[rows])]
+                if len(goal_rows) == 0:
+                    continue
+                total = tree.cost[goal_rows] + p.cost.phi(tree.x[goal_rows])
+                j = int(np.argmin(total))
+                if total[j] >= best:
+                    continue
+                best = float(total[j])
+                path = tree.path_to(int(goal_rows[j]))
+                best_traj = self._trajectory(tree, path, best, seed)
+                best_uids = tree.uid[path].copy()
+                tnow = time.perf_counter() - t0
+                history.append((tnow, it, best))
+                if emit is not None:
+                    emit(NewBest(it, tnow, best, best_uids.copy(), tree.x[path].copy(), tree.cost[path].copy()))
+                if on_improve is not None:
+                    on_improve(tnow, it, best)
+                bound = best - s.epsilon
+                if emit is not None:
+                    emit(BoundChanged(it, tnow, bound))
+                if s.restart:
+                    ctx.tree = self._new_tree()
+                    if emit is not None:
+                        emit(NodesPruned(it, tnow, tree.uid[1: tree.n].copy()))
+                    ctx.counters.pruned += tree.n - 1
+                    sub.tree_changed()
+                    continue
+                if h_root >= bound and s.epsilon >= 0 and p.cost.heuristic is not None:
+                    stop = "converged"
+                    break
+                if s.prune:
+                    self._prune(ctx, sub, bound, path, it, t0)
+        except KeyboardInterrupt:
+            stop = "interrupted"
+        finally:
+            prop.close()
+        wall = time.perf_counter() - t0
+        c = ctx.counters
+        return PlanResult(
+            problem=p.name, planner=self.name, seed=seed, solved=best_traj is not None, cost=best,
+            trajectory=best_traj, history=history,
+            time_to_first=history[0][0] if history else None, iterations=it, nodes=ctx.tree.n,
+            pruned=c.pruned, rollout_steps=c.rollout_steps, extensions=c.extensions, feasible=c.feasible,
+            collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged,
+            wall_time=wall, physics_time=prop.rollout_time, propagate_time=c.physics_time,
+            stop_reason=stop,
+            settings=dict(vars(s)),
+        )
+
+    def _new_tree(self) -> Tree:
+        p = self.problem
+        return Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu)
+
+    def _prune(self, ctx: SearchContext, sub: FeasiblePlanner, bound: float, best_path: np.ndarray,
+               it: int, t0: float) -> None:
+        t = ctx.tree
+        n = t.n
+        keep = t.cost[:n] + ctx.problem.cost.h(t.x[:n], t.sites[:n]) <= bound
+        keep[best_path] = True
+        keep = t.keep_closure(keep)
+        if keep[:n].all():
+            return
+        removed, _ = t.compact(keep)
+        ctx.counters.pruned += len(removed)
+        if ctx.emit is not None:
+            ctx.emit(NodesPruned(it, time.perf_counter() - t0, removed))
+        sub.tree_changed()
+
+    def _trajectory(self, tree: Tree, path: np.ndarray, cost: float, seed: int | None) -> Trajectory:
+        p = self.problem
+        r = path[1:]
+        return Trajectory(
+            problem=p.name, spec=str(p.spec_path), digest=p.digest, start_state=tree.state[0].copy(),
+            controls=tree.control[r].copy(), steps=tree.steps[r].copy(), states=tree.state[r].copy(),
+            costs=tree.cost[r].copy(), cost=cost, timestep=p.dt,
+            meta={"planner": self.name, "seed": seed},
+        )

@@ -1,0 +1,185 @@
+"""The feasible-planner interface and the search context it grows a tree in.
+
+A *feasible* kinodynamic planner (RRT, EST, your own) grows a tree in state-cost space toward
+the goal set G_cbar = {(x, c): x in G, c <= cbar - Phi(x)}, using only forward rollouts. The
+AO-x meta-planner (:mod:`aomj.planners.ao`) owns the tree, the cost bound cbar and pruning;
+a feasible planner implements one method, :meth:`FeasiblePlanner.iterate`, and may keep
+acceleration structures that it rebuilds in :meth:`FeasiblePlanner.tree_changed`.
+
+Writing your own::
+
+    from dataclasses import dataclass
+    import numpy as np
+    from aomj.planners import FeasiblePlanner, register_feasible
+
+    @dataclass
+    class RandomTreeSettings:
+        candidates: int = 4
+
+    class RandomTree(FeasiblePlanner):
+        '''Extend a uniformly random node with random controls; keep the first feasible one.'''
+        Settings = RandomTreeSettings
+
+        def iterate(self, bound):
+            ctx = self.ctx
+            src = ctx.rng.integers(len(ctx.tree), size=self.settings.candidates)
+            cand = ctx.extend(src, bound)
+            return ctx.insert(cand, np.flatnonzero(cand.ok)[:1])
+
+    register_feasible("ao-random", RandomTree, "AO-x over a random tree")
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from aomj.events import Event, ExtensionsAdded
+from aomj.problem import Problem
+from aomj.propagate import Extensions, Propagator
+from aomj.tree import Tree
+
+
+@dataclass
+class Counters:
+    """What a run did, for the result and for benchmarks."""
+
+    iterations: int = 0
+    extensions: int = 0
+    feasible: int = 0
+    collided: int = 0
+    out_of_bounds: int = 0
+    diverged: int = 0
+    over_bound: int = 0
+    pruned: int = 0
+    rollout_steps: int = 0
+    physics_time: float = 0.0
+
+
+@dataclass
+class Candidates:
+    """A batch of rolled-out candidate extensions: parent rows, controls, outcomes, and which
+    are useful (feasible, and c + h(x) < bound)."""
+
+    parents: np.ndarray
+    controls: np.ndarray
+    ext: Extensions
+    ok: np.ndarray
+
+
+@dataclass
+class SearchContext:
+    """Everything a feasible planner works with.
+
+    Attributes:
+        problem, propagator: the problem and its batched MuJoCo propagation.
+        tree: the shared state-cost tree (rows; see :class:`aomj.tree.Tree`).
+        rng: the run's random generator (the only source of randomness).
+        counters: run counters.
+        emit: event sink (None when nobody listens, so planners build no events).
+        record_paths: whether extension events carry the rolled-out intermediate states.
+        iteration, t0: current iteration and the run's start time (perf_counter).
+    """
+
+    problem: Problem
+    propagator: Propagator
+    tree: Tree
+    rng: np.random.Generator
+    counters: Counters = field(default_factory=Counters)
+    emit: Callable[[Event], None] | None = None
+    record_paths: bool = False
+    iteration: int = 0
+    t0: float = 0.0
+
+    def heuristic(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        return self.problem.cost.h(x, sites)
+
+    def goal_distance(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        """Euclidean distance to the goal region over all goal coordinates (goal biasing)."""
+        g = self.problem.goal
+        v = sites if g.kind == "site" else x
+        return g.distance(v, np.arange(3 if g.kind == "site" else len(g.columns)))
+
+    def extend(self, parents: np.ndarray, bound: float, controls: np.ndarray | None = None,
+               steps: np.ndarray | None = None) -> Candidates:
+        """Roll out one extension from each parent row (random controls/durations unless given).
+
+        Returns the extensions and the mask of useful ones: feasible and with
+        c + h(x) < bound (anything else can never lead to a path cheaper than the bound).
+        """
+        t = self.tree
+        cs = self.problem.controls
+        n = len(parents)
+        if controls is None:
+            controls = cs.sample(self.rng, n)
+        if steps is None:
+            steps = cs.sample_steps(self.rng, n)
+        t_start = time.perf_counter()
+        ext = self.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
+                                        record=self.record_paths, stop_at_goal=True, cost_bound=bound)
+        c = self.counters
+        c.physics_time += time.perf_counter() - t_start
+        c.rollout_steps += ext.rollout_steps
+        c.extensions += n
+        c.collided += int(ext.collided.sum())
+        c.out_of_bounds += int(ext.out_of_bounds.sum())
+        c.diverged += int(ext.diverged.sum())
+        ok = ext.feasible.copy()
+        c.feasible += int(ok.sum())
+        if np.isfinite(bound) and ok.any():
+            under = ext.cost + self.heuristic(ext.x, ext.sites) < bound
+            c.over_bound += int((ok & ~under).sum())
+            ok &= under
+        return Candidates(np.asarray(parents), controls, ext, ok)
+
+    def insert(self, cand: Candidates, which: np.ndarray) -> np.ndarray:
+        """Add candidates ``which`` (indices into the batch) as children of their parents."""
+        if len(which) == 0:
+            return np.empty(0, dtype=np.int64)
+        t = self.tree
+        ext = cand.ext
+        parents = cand.parents[which]
+        rows = t.add(parents, ext.state[which], ext.x[which], ext.cost[which],
+                     cand.controls[which], ext.steps[which], ext.sites[which])
+        if self.emit is not None:
+            if ext.path is not None and ext.path_cost is not None:
+                paths, pcost = ext.path[which], ext.path_cost[which]
+            else:
+                paths = np.stack([t.x[parents], ext.x[which]], axis=1)
+                pcost = np.stack([t.cost[parents], ext.cost[which]], axis=1)
+            lengths = ext.steps[which] if ext.path is not None else np.ones(len(which), dtype=np.int64)
+            self.emit(ExtensionsAdded(self.iteration, time.perf_counter() - self.t0, t.uid[rows].copy(),
+                                      t.uid[parents].copy(), ext.x[which].copy(), ext.cost[which].copy(),
+                                      paths, pcost, lengths.copy()))
+        return rows
+
+
+class FeasiblePlanner(ABC):
+    """A feasible kinodynamic planner in state-cost space (one iteration at a time).
+
+    Subclasses set ``Settings`` (a dataclass) and implement :meth:`iterate`.
+    """
+
+    Settings: ClassVar[type]
+    #: how many of the planner's own iterations one :meth:`iterate` call performs
+    iterations_per_call: int = 1
+
+    def __init__(self, ctx: SearchContext, settings: Any):
+        self.ctx = ctx
+        self.settings = settings
+        self.tree_changed()
+
+    @abstractmethod
+    def iterate(self, bound: float) -> np.ndarray:
+        """Grow the tree by one iteration under cost bound ``bound``; return the new rows."""
+
+    def tree_changed(self) -> None:
+        """The tree was pruned/compacted or reset: rebuild any structure over its rows."""
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        """Rows appended to the tree by the meta-planner (not by this planner)."""

@@ -1,0 +1,140 @@
+"""Kinodynamic EST in state-cost space (the feasible subroutine of AO-EST), as the paper
+specifies: density from grids over random 3-D projections of the state-cost space scaled to
+[0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1; each iteration draws sources uniformly
+over occupied cells, one random control each, and keeps one feasible extension with
+probability proportional to 1 / (N(x_t) + 1)^2, N counting the nodes that share x_t's cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb
+
+import numpy as np
+
+from aomj.planners.base import FeasiblePlanner
+from aomj.settings import in_unit, positive
+
+_PRIMES = np.array([73856093, 19349663, 83492791, 2654435761, 97531], dtype=np.int64)
+
+
+@dataclass
+class ESTSettings:
+    """Kinodynamic EST with projected-grid density estimates."""
+
+    grid_size: float = field(default=0.1, metadata={"help": "cell size h in the scaled space"})
+    projection_dim: int = field(default=3, metadata={"help": "dimension k of each random projection"})
+    grids: int | None = field(default=None, metadata={"help": "number of grids (default C(n+1, k))"})
+    candidates: int = field(default=10, metadata={"help": "candidate extensions per iteration"})
+    goal_bias: float = field(default=0.0, metadata={
+        "help": "probability that a candidate's source is the node nearest the goal"})
+    max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
+
+    def validate(self) -> None:
+        positive(self, "grid_size", "projection_dim", "grids", "candidates", "max_grids")
+        in_unit(self, "goal_bias")
+
+
+class EST(FeasiblePlanner):
+    """Kinodynamic EST over state-cost space."""
+
+    Settings = ESTSettings
+
+    def tree_changed(self) -> None:
+        ctx = self.ctx
+        s = self.settings
+        sp = ctx.problem.space
+        d = sp.dim + 1
+        k = min(s.projection_dim, d)
+        if not hasattr(self, "proj"):
+            g = s.grids if s.grids is not None else min(comb(d, k), s.max_grids)
+            # random orthonormal k-dim projections (rows of a random rotation)
+            mats = []
+            for _ in range(g):
+                q, _ = np.linalg.qr(ctx.rng.standard_normal((d, d)))
+                mats.append(q[:k])
+            self.proj = np.stack(mats)  # (G, k, d)
+            self.k = k
+        self.cscale = self._cost_scale(np.inf)
+        self._rebuild()
+
+    def _cost_scale(self, bound: float) -> float:
+        t = self.ctx.tree
+        if np.isfinite(bound):
+            return max(bound, 1e-12)
+        return max(float(t.cost[: t.n].max()) * 2.0, 1e-9) if t.n else 1.0
+
+    def _keys(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Cell keys (N, G) of state-cost points, one hashed int per grid."""
+        sp = self.ctx.problem.space
+        z = np.concatenate([sp.scale(x), (c / self.cscale)[:, None]], axis=1)
+        cells = np.floor(np.einsum("gkd,nd->ngk", self.proj, z) / self.settings.grid_size).astype(np.int64)
+        h = (cells * _PRIMES[: self.k]).sum(axis=2)
+        return h * 64 + np.arange(len(self.proj))[None, :]  # grid id in the low bits
+
+    def _rebuild(self) -> None:
+        t = self.ctx.tree
+        keys = self._keys(t.x[: t.n], t.cost[: t.n])
+        self.count: dict[int, int] = {}
+        self.members: dict[int, list[int]] = {}
+        self.occupied: list[list[int]] = [[] for _ in range(len(self.proj))]
+        self._node_keys = np.empty((0, len(self.proj)), dtype=np.int64)
+        self._insert(np.arange(t.n), keys)
+
+    def _insert(self, rows: np.ndarray, keys: np.ndarray) -> None:
+        count, members, occupied = self.count, self.members, self.occupied
+        for r, row_keys in zip(rows.tolist(), keys.tolist()):
+            for g, key in enumerate(row_keys):
+                n = count.get(key)
+                if n is None:
+                    count[key] = 1
+                    members[key] = [r]
+                    occupied[g].append(key)
+                else:
+                    count[key] = n + 1
+                    members[key].append(r)
+
+    def density(self, keys: np.ndarray) -> np.ndarray:
+        """N(x): nodes sharing a cell with each point, summed over grids."""
+        get = self.count.get
+        return np.array([sum(get(k, 0) for k in row) for row in keys.tolist()], dtype=float)
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        t = self.ctx.tree
+        self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
+
+    def iterate(self, bound: float) -> np.ndarray:
+        ctx = self.ctx
+        rng = ctx.rng
+        t = ctx.tree
+        s = self.settings
+        scale = self._cost_scale(bound)
+        if not np.isfinite(bound) and scale > 4 * self.cscale or np.isfinite(bound) and scale != self.cscale:
+            self.cscale = scale
+            self._rebuild()
+        n = s.candidates
+        grids = rng.integers(len(self.proj), size=n)
+        src = np.empty(n, dtype=np.int64)
+        for i, g in enumerate(grids.tolist()):
+            occ = self.occupied[g]
+            mem = self.members[occ[int(rng.integers(len(occ)))]]
+            src[i] = mem[int(rng.integers(len(mem)))]
+        if s.goal_bias > 0:
+            near_goal = rng.uniform(size=n) < s.goal_bias
+            if near_goal.any():
+                src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
+        cand = ctx.extend(src, bound)
+        ok = np.flatnonzero(cand.ok)
+        if len(ok) == 0:
+            return np.empty(0, dtype=np.int64)
+        ext = cand.ext
+        goal_hit = ok[ext.in_goal[ok]]
+        if len(goal_hit):
+            pick = int(goal_hit[np.argmin(ext.cost[goal_hit])])
+        else:
+            dens = self.density(self._keys(ext.x[ok], ext.cost[ok]))
+            w = 1.0 / (dens + 1.0) ** 2
+            pick = int(ok[rng.choice(len(ok), p=w / w.sum())])
+        rows = ctx.insert(cand, np.array([pick]))
+        self.nodes_added(rows)
+        return rows

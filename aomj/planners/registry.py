@@ -1,0 +1,125 @@
+"""One typed registry of planners: name -> description, settings dataclass, factory.
+
+``aomj planners --json`` lists it. Unknown names raise :class:`PlannerError` listing the valid
+ones; settings are parsed strictly by :func:`aomj.settings.make_settings`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from aomj.errors import PlannerError
+from aomj.planners.ao import Budget, MetaPlanner, MetaSettings
+from aomj.planners.base import FeasiblePlanner
+from aomj.problem import Problem
+from aomj.result import PlanResult
+from aomj.settings import describe
+
+
+class AnytimePlanner(Protocol):
+    """What a registered planner builds: something that runs under a budget."""
+
+    def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
+            seed: int | None = None) -> PlanResult: ...
+
+
+Factory = Callable[[Problem, Any, np.random.Generator, "int | None"], AnytimePlanner]
+
+
+@dataclass(frozen=True)
+class PlannerInfo:
+    """A registered planner."""
+
+    name: str
+    description: str
+    settings: type
+    factory: Factory
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "description": self.description, "settings": describe(self.settings)}
+
+
+_REGISTRY: dict[str, PlannerInfo] = {}
+
+
+def register(name: str, description: str, settings: type, factory: Factory) -> PlannerInfo:
+    """Register a planner under ``name`` (replacing any earlier one of that name)."""
+    info = PlannerInfo(name, description, settings, factory)
+    _REGISTRY[name] = info
+    return info
+
+
+def combine_settings(name: str, *bases: type, **defaults: Any) -> type:
+    """A settings dataclass with the fields of ``bases`` (earlier wins) and new defaults."""
+    fields: dict[str, tuple[str, Any, dataclasses.Field]] = {}
+    validators = []
+    for b in bases:
+        hints = __import__("typing").get_type_hints(b)
+        for f in dataclasses.fields(b):
+            if f.name in fields:
+                continue
+            default = defaults.get(f.name, f.default)
+            fields[f.name] = (f.name, hints[f.name], dataclasses.field(default=default, metadata=f.metadata))
+        if hasattr(b, "validate"):
+            validators.append(b.validate)
+    unknown = set(defaults) - set(fields)
+    if unknown:
+        raise ValueError(f"unknown defaults {sorted(unknown)} for {name}")
+
+    def validate(self: Any) -> None:
+        for v in validators:
+            v(self)
+
+    return dataclasses.make_dataclass(name, list(fields.values()), namespace={"validate": validate})
+
+
+def register_feasible(name: str, feasible: type[FeasiblePlanner], description: str,
+                      **meta_defaults: Any) -> PlannerInfo:
+    """Register ``feasible`` wrapped in the meta-planner (AO-x by default; see MetaSettings)."""
+    cls_name = "".join(part.capitalize() for part in name.replace("*", "star").split("-")) + "Settings"
+    settings = combine_settings(cls_name, MetaSettings, feasible.Settings, **meta_defaults)
+
+    def factory(problem: Problem, s: Any, rng: np.random.Generator, nthread: int | None) -> AnytimePlanner:
+        return MetaPlanner(problem, name, feasible, s, rng, nthread)
+
+    return register(name, description, settings, factory)
+
+
+def get_planner(name: str) -> PlannerInfo:
+    """The registered planner ``name``; PlannerError lists the valid names otherwise."""
+    _load_builtins()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise PlannerError(f"unknown planner {name!r}; valid: {', '.join(sorted(_REGISTRY))}") from None
+
+
+def planners() -> list[PlannerInfo]:
+    """Every registered planner, by name."""
+    _load_builtins()
+    return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+
+
+_loaded = False
+
+
+def _load_builtins() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    from aomj.planners.est import EST
+    from aomj.planners.rrt import RRT
+
+    register_feasible("ao-rrt", RRT, "AO-RRT: kinodynamic RRT in state-cost space under a shrinking cost bound")
+    register_feasible("ao-est", EST, "AO-EST: kinodynamic EST in state-cost space under a shrinking cost bound")
+    try:
+        from aomj.planners import baselines  # noqa: F401  (registers the paper's baselines)
+    except ImportError as e:  # pragma: no cover - only while baselines are absent
+        if "baselines" not in str(e):
+            raise

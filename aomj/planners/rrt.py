@@ -1,0 +1,110 @@
+"""Kinodynamic RRT in state-cost space (the feasible subroutine of AO-RRT).
+
+Each iteration samples a target z = (x, c), finds the nearest node under
+d = sqrt(d_state^2 + w_c (c1 - c2)^2), rolls out k sampled controls/durations from it in one
+batch, and keeps the feasible extension whose end lands nearest the target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aomj.nn import NearestNeighbors
+from aomj.planners.base import FeasiblePlanner
+from aomj.settings import in_unit, positive
+
+
+@dataclass
+class RRTSettings:
+    """Kinodynamic RRT in state-cost space."""
+
+    goal_bias: float = field(default=0.1, metadata={"help": "probability of sampling the target in the goal"})
+    control_samples: int | None = field(default=None, metadata={
+        "help": "controls tried per extension, best kept (default: the problem's controls.samples)"})
+    cost_weight: float | None = field(default=None, metadata={
+        "help": "w_c of the state-cost metric (default: the problem's metric.cost_weight)"})
+    rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
+    batch: int = field(default=4, metadata={
+        "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
+
+    def validate(self) -> None:
+        in_unit(self, "goal_bias")
+        positive(self, "control_samples", "rebuild_ratio", "batch")
+        if self.cost_weight is not None and self.cost_weight < 0:
+            from aomj.errors import SettingsError
+
+            raise SettingsError(f"setting 'cost_weight' must be >= 0, got {self.cost_weight!r}")
+
+
+class RRT(FeasiblePlanner):
+    """Kinodynamic RRT over state-cost space, best of k controls per extension."""
+
+    Settings = RRTSettings
+    bounded = False
+
+    @property
+    def iterations_per_call(self) -> int:
+        return self.settings.batch
+
+    def tree_changed(self) -> None:
+        p = self.ctx.problem
+        sp = p.space
+        s = self.settings
+        self.wc = p.cost_weight if s.cost_weight is None else s.cost_weight
+        self.k = p.controls.samples if s.control_samples is None else s.control_samples
+        period = np.concatenate([np.where(sp.wrap, 2 * np.pi * np.sqrt(sp.weights), 0.0), [0.0]])
+        self.sqw = np.sqrt(sp.weights)
+        # Before the first solution (cbar = inf) the cost plays no part: the paper's P_inf is
+        # the plain feasible problem, solved in state space. The state-cost metric applies
+        # from the first bound on (the meta-planner calls tree_changed when the bound drops).
+        self.sqwc = np.sqrt(self.wc) if self.bounded else 0.0
+        if not hasattr(self, "nn"):
+            self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio)
+        t = self.ctx.tree
+        self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
+
+    def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return np.concatenate([x * self.sqw, (self.sqwc * c)[:, None]], axis=1)
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        t = self.ctx.tree
+        self.nn.add(self._embed(t.x[rows], t.cost[rows]))
+
+    def iterate(self, bound: float) -> np.ndarray:
+        """``batch`` RRT iterations whose k candidate extensions each go to MuJoCo as one batch."""
+        ctx = self.ctx
+        p = ctx.problem
+        sp = p.space
+        rng = ctx.rng
+        t = ctx.tree
+        m, k = self.settings.batch, self.k
+        if np.isfinite(bound) != self.bounded:
+            self.bounded = bool(np.isfinite(bound))
+            self.tree_changed()
+        targets = sp.sample(rng, m)
+        biased = rng.uniform(size=m) < self.settings.goal_bias
+        if biased.any():
+            targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
+        cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
+        tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
+        near, _ = self.nn.nearest(self._embed(targets, tc))
+        cand = ctx.extend(np.repeat(near, k), bound)
+        if not cand.ok.any():
+            return np.empty(0, dtype=np.int64)
+        ext = cand.ext
+        tt = np.repeat(targets, k, axis=0)
+        diff = sp.difference(ext.x, tt)
+        d2 = np.einsum("bi,i,bi->b", diff, sp.weights, diff) + self.sqwc**2 * (ext.cost - np.repeat(tc, k)) ** 2
+        # an extension that reached the goal within the bound wins outright (cheapest first)
+        goal_hit = cand.ok & ext.in_goal
+        score = np.where(goal_hit, ext.cost - 1e300, d2)
+        score[~cand.ok] = np.inf
+        score = score.reshape(m, k)
+        best = np.argmin(score, axis=1)
+        has = np.isfinite(score[np.arange(m), best])
+        which = (np.arange(m) * k + best)[has]
+        rows = ctx.insert(cand, which)
+        self.nodes_added(rows)
+        return rows

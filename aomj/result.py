@@ -1,0 +1,74 @@
+"""The result of a planning run: solved, best cost and trajectory, the improvement history,
+and counters for benchmarks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from aomj.trajectory import Trajectory
+
+
+@dataclass
+class PlanResult:
+    """What :func:`aomj.plan` returns.
+
+    Attributes:
+        solved: a path to the goal was found; ``cost`` its cost (inf if not), ``trajectory`` it.
+        history: every improvement as (wall seconds, iteration, best cost), non-increasing.
+        time_to_first: wall seconds to the first solution (None if unsolved).
+        iterations, nodes, pruned, rollout_steps, extensions, feasible: counters (nodes: final
+            tree size; extensions: candidate rollouts; feasible: those without collision etc.).
+        collided, out_of_bounds, diverged: why candidate extensions were infeasible.
+        wall_time, physics_time: seconds in total and inside ``mujoco.rollout`` calls.
+        propagate_time: seconds in the propagator (rollouts plus their vectorised checks).
+        stop_reason: "time", "iterations", "converged" or "interrupted".
+        settings: the planner settings used.
+    """
+
+    problem: str
+    planner: str
+    seed: int | None
+    solved: bool
+    cost: float
+    trajectory: Trajectory | None
+    history: list[tuple[float, int, float]]
+    time_to_first: float | None
+    iterations: int
+    nodes: int
+    pruned: int
+    rollout_steps: int
+    extensions: int
+    feasible: int
+    collided: int
+    out_of_bounds: int
+    diverged: int
+    wall_time: float
+    physics_time: float
+    stop_reason: str
+    propagate_time: float = 0.0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def cost_at(self, t: float) -> float:
+        """Best cost reached by wall time ``t`` (inf before the first solution)."""
+        c = math.inf
+        for tt, _, cc in self.history:
+            if tt <= t:
+                c = cc
+        return c
+
+    def to_json(self) -> dict[str, Any]:
+        """The record ``aomj plan --json`` prints (cost None when unsolved)."""
+        return {
+            "problem": self.problem, "planner": self.planner, "seed": self.seed, "solved": self.solved,
+            "cost": self.cost if self.solved else None, "time_to_first": self.time_to_first,
+            "iterations": self.iterations, "nodes": self.nodes, "pruned": self.pruned,
+            "rollout_steps": self.rollout_steps, "extensions": self.extensions,
+            "feasible": self.feasible, "collided": self.collided, "out_of_bounds": self.out_of_bounds,
+            "diverged": self.diverged, "wall_time": self.wall_time, "physics_time": self.physics_time,
+            "propagate_time": self.propagate_time,
+            "stop_reason": self.stop_reason,
+            "history": [[t, i, c] for t, i, c in self.history],
+            "settings": self.settings,
+        }
