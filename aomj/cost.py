@@ -14,7 +14,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aomj.errors import ProblemError
 from aomj.space import wrap_angle
+
+
+def _call_user(path: str, f: Callable[..., np.ndarray], shape: tuple[int, ...], *args: object) -> np.ndarray:
+    """Call a user cost/heuristic function and check it returned an array of ``shape``."""
+    try:
+        out = np.asarray(f(*args), dtype=float)
+    except Exception as e:
+        raise ProblemError(f"function {path} failed: {type(e).__name__}: {e}") from e
+    if out.shape == (*shape, 1):
+        out = out[..., 0]  # e.g. (N, 1) for (N,)
+    if out.shape != shape:
+        raise ProblemError(f"function {path} returned shape {out.shape}, expected {shape}")
+    return out
 
 
 @dataclass
@@ -44,6 +58,11 @@ class StepCost:
     def __call__(self, steps: Steps) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def cumulative(self, steps: Steps) -> np.ndarray:
+        """Running cost after each step, ``(B, T)``: the cost of an extension of k steps is
+        ``cumulative(steps)[:, k - 1]``. Planner and replay both accumulate through this."""
+        return np.cumsum(self(steps), axis=1)
+
 
 class TimeCost(StepCost):
     """Execution time: dt per step."""
@@ -52,6 +71,11 @@ class TimeCost(StepCost):
 
     def __call__(self, steps: Steps) -> np.ndarray:
         return np.full(steps.x0.shape[:2], steps.dt)
+
+    def cumulative(self, steps: Steps) -> np.ndarray:
+        # k * dt exactly, not k rounded additions of dt
+        B, T = steps.x0.shape[:2]
+        return np.broadcast_to(steps.dt * np.arange(1, T + 1, dtype=float), (B, T)).copy()
 
 
 @dataclass
@@ -120,12 +144,7 @@ class CallableCost(StepCost):
         return self.path
 
     def __call__(self, steps: Steps) -> np.ndarray:
-        out = np.asarray(self.function(steps.x0, steps.x1, steps.u, steps.dt), dtype=float)
-        if out.shape != steps.x0.shape[:2]:
-            raise ValueError(
-                f"cost function {self.path} returned shape {out.shape}, expected {steps.x0.shape[:2]}"
-            )
-        return out
+        return _call_user(self.path, self.function, steps.x0.shape[:2], steps.x0, steps.x1, steps.u, steps.dt)
 
 
 class Heuristic:
@@ -168,7 +187,7 @@ class CallableHeuristic(Heuristic):
         return self.path
 
     def __call__(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
-        return np.asarray(self.function(x), dtype=float).reshape(x.shape[:-1])
+        return _call_user(self.path, self.function, x.shape[:-1], x)
 
 
 @dataclass
@@ -191,7 +210,7 @@ class Cost:
         """Terminal cost of planning states ``(N, n)`` (zeros when there is none)."""
         if self.terminal is None:
             return np.zeros(x.shape[:-1])
-        return np.asarray(self.terminal(x), dtype=float).reshape(x.shape[:-1])
+        return _call_user(self.terminal_path or "terminal", self.terminal, x.shape[:-1], x)
 
     def h(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Heuristic cost-to-go (zeros when there is none)."""

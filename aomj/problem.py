@@ -45,7 +45,7 @@ else:  # pragma: no cover
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
-_TOP_KEYS = {"name", "model", "description", "start", "state", "metric", "goal", "obstacles",
+_TOP_KEYS = {"steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
              "controls", "cost", "heuristic", "view"}
 
 
@@ -75,6 +75,7 @@ class Problem:
     view: dict[str, Any]
     digest: str
     spec: dict[str, Any] = field(repr=False)
+    steering: "Steering | None" = None
 
     @property
     def nstate(self) -> int:
@@ -83,6 +84,11 @@ class Problem:
     @property
     def dt(self) -> float:
         return float(self.model.opt.timestep)
+
+    @property
+    def cost_weight(self) -> float:
+        """w_c of the state-cost metric sqrt(d^2 + w_c (c1 - c2)^2) (spec: metric.cost_weight)."""
+        return float(self.spec.get("metric", {}).get("cost_weight", 1.0))
 
     @property
     def start_x(self) -> np.ndarray:
@@ -122,6 +128,32 @@ class Problem:
             "obstacles": int(len(self.obstacle_geoms)),
             "spec": str(self.spec_path),
         }
+
+
+@dataclass(frozen=True)
+class Steering:
+    """A straight-line steering function for first-order (kinematic) problems: the control is
+    the velocity of the planning coordinates, ``speed`` along the straight line to the target.
+
+    Only planners that need one (RRT*) use it; AO-x never does.
+    """
+
+    columns: np.ndarray
+    actuators: np.ndarray
+    speed: float
+    nu: int
+
+    def steer(self, x_from: np.ndarray, x_to: np.ndarray, dt: float, max_steps: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Controls (N, nu) and steps (N,) that drive ``x_from`` toward ``x_to`` in a straight
+        line, at most ``max_steps`` steps (so a far target is approached, not reached)."""
+        d = x_to[..., self.columns] - x_from[..., self.columns]
+        dist = np.linalg.norm(d, axis=-1)
+        u = np.zeros(d.shape[:-1] + (self.nu,))
+        safe = np.where(dist > 0, dist, 1.0)
+        u[..., self.actuators] = d / safe[..., None] * self.speed
+        steps = np.clip(np.round(dist / (self.speed * dt)), 1, max_steps).astype(np.int64)
+        return u, steps
 
 
 def bundled_problems() -> list[str]:
@@ -213,7 +245,9 @@ class _Loader:
         return v
 
     def choice(self, v: Any, fld: str, valid: list[str]) -> str:
-        s = self.string(v, fld)
+        if not isinstance(v, str):
+            raise self.err(f"expected one of {', '.join(map(repr, valid))}, got {v!r}", fld)
+        s = v
         if s not in valid:
             raise UnknownNameError(fld.split(".")[-1], s, valid, file=self.file, field=fld)
         return s
@@ -227,8 +261,8 @@ class _Loader:
             raise self.err(f"expected 'package.module:function', got {s!r}", fld)
         try:
             m = importlib.import_module(mod)
-        except ImportError as e:
-            raise self.err(f"cannot import module {mod!r}: {e}", fld) from None
+        except Exception as e:  # ImportError, or whatever the module raises while importing
+            raise self.err(f"cannot import module {mod!r}: {type(e).__name__}: {e}", fld) from None
         f = getattr(m, attr, None)
         if not callable(f):
             valid = [a for a in dir(m) if not a.startswith("_") and callable(getattr(m, a))]
@@ -268,6 +302,7 @@ class _Loader:
         controls = self.build_controls()
         cost = self.build_cost(space, goal, sites)
         view = self.build_view(space, sites)
+        steering = self.build_steering(space, controls)
 
         # append sensors: contact per obstacle geom, framepos per site
         for g in obstacles:
@@ -289,13 +324,15 @@ class _Loader:
         start = self.build_start(model)
         name = self.spec.get("name", self.path.stem)
         desc = self.spec.get("description", "")
+        if not isinstance(desc, str):
+            raise self.err(f"expected a string, got {desc!r}", "description")
         digest = hashlib.sha256(self.raw + b"\0" + model_path.read_bytes()).hexdigest()[:16]
         problem = Problem(
             name=self.string(name, "name"), description=str(desc), spec_path=self.path,
             model_path=model_path, model=model, space=space, controls=controls, goal=goal, cost=cost,
             obstacle_geoms=np.asarray(obstacles, dtype=int), contact_sensors=contact_sensors,
             site_sensors=site_sensors, sites=tuple(sites), start_state=start, view=view,
-            digest=digest, spec=self.spec,
+            digest=digest, spec=self.spec, steering=steering,
         )
         self.check_start(problem)
         self.check_goal_in_bounds(problem)
@@ -503,6 +540,27 @@ class _Loader:
                                    "controls")
                 if discrete[i] is None and upper[i] < lower[i]:
                     raise self.err(f"inverted range for actuator {acts[i]!r}", "controls.upper")
+        # MuJoCo clamps ctrl to a limited actuator's ctrlrange: a control outside it would be
+        # applied as another one than the planner (and its control-effort cost) believes
+        lim = m.actuator_ctrllimited.astype(bool)
+        clo, chi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
+        eps = 1e-12 * np.maximum(1.0, np.abs(m.actuator_ctrlrange).max(axis=1))
+
+        def check_range(v: np.ndarray, i: int, fld: str) -> None:
+            if lim[i] and ((v < clo[i] - eps[i]).any() or (v > chi[i] + eps[i]).any()):
+                raise self.err(f"values {np.asarray(v).tolist()} of actuator {acts[i]!r} lie outside its "
+                               f"ctrlrange [{clo[i]:g}, {chi[i]:g}] (MuJoCo would clamp them)", fld)
+
+        if values is not None:
+            for i in range(m.nu):
+                check_range(values[:, i], i, "controls.values")
+        else:
+            for i in range(m.nu):
+                if discrete[i] is not None:
+                    check_range(discrete[i], i, f"controls.discrete.{acts[i]}")
+                else:
+                    check_range(np.array([lower[i], upper[i]]), i,
+                                "controls.lower" if "lower" in c else "controls.upper")
         max_norm = None
         if "max_norm" in c:
             max_norm = self.number(c["max_norm"], "controls.max_norm")
@@ -617,6 +675,37 @@ class _Loader:
                                        field=f"view.workspace[{i}]")
         return {"workspace": list(ws)}
 
+    def build_steering(self, space: StateSpace, controls: ControlSpace) -> "Steering | None":
+        st = self.table("steering")
+        if not st:
+            return None
+        self.check_keys(st, "steering", {"type", "coordinates", "actuators", "speed"})
+        self.choice(st.get("type"), "steering.type", ["straight_line"])
+        coords = st.get("coordinates")
+        acts = st.get("actuators")
+        if not isinstance(coords, list) or not coords:
+            raise self.err("expected a list of planning coordinates", "steering.coordinates")
+        if not isinstance(acts, list) or len(acts) != len(coords):
+            raise self.err("expected one actuator per steering coordinate", "steering.actuators")
+        cols = []
+        for i, cn in enumerate(coords):
+            if cn not in space.names:
+                raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
+                                       field=f"steering.coordinates[{i}]")
+            cols.append(space.index(cn))
+        if len(cols) != space.dim:
+            raise self.err("straight-line steering must drive every planning coordinate", "steering.coordinates")
+        idx = []
+        for i, a in enumerate(acts):
+            if a not in controls.actuators:
+                raise UnknownNameError("actuator", a, controls.actuators, file=self.file,
+                                       field=f"steering.actuators[{i}]")
+            idx.append(controls.actuators.index(a))
+        speed = self.number(st.get("speed", 1.0), "steering.speed")
+        if speed <= 0:
+            raise self.err("must be > 0", "steering.speed")
+        return Steering(np.array(cols), np.array(idx), speed, controls.dim)
+
     def build_start(self, model: mujoco.MjModel) -> np.ndarray:
         d = mujoco.MjData(model)
         kid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "start")
@@ -663,7 +752,11 @@ class _Loader:
             return
         sp = p.space
         lo, hi = sp.lower[g.columns], sp.upper[g.columns]
-        ext = g.half if g.kind == "box" else np.zeros(len(g.columns))
+        if g.kind == "box":
+            ext = g.half
+        else:  # a ball reaches radius / sqrt(w_i) along coordinate i
+            with np.errstate(divide="ignore"):
+                ext = np.where(g.weights > 0, g.radius / np.sqrt(g.weights), np.inf)
         for i, col in enumerate(g.columns):
             if sp.wrap[col]:
                 continue

@@ -18,6 +18,7 @@ accumulated over exactly the steps MuJoCo took.
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -80,6 +81,7 @@ class Propagator:
         self._pool = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
         self._sensors = self.model.nsensordata > 0
         self.rollout_steps = 0
+        self.rollout_time = 0.0  # seconds inside mujoco.rollout
 
     def close(self) -> None:
         """Release the rollout thread pool."""
@@ -96,9 +98,72 @@ class Propagator:
     def _rollout(self, states: np.ndarray, controls: np.ndarray, nstep: int) -> tuple[np.ndarray, np.ndarray]:
         ctrl = np.ascontiguousarray(controls[:, None, :], dtype=np.float64)
         init = np.ascontiguousarray(states, dtype=np.float64)
+        t0 = time.perf_counter()
         if self._pool is not None and len(states) > 1:
-            return self._pool.rollout(self.model, self._datas, init, ctrl, nstep=nstep)
-        return rollout.rollout(self.model, self._datas[0], init, ctrl, nstep=nstep)
+            res = self._pool.rollout(self.model, self._datas, init, ctrl, nstep=nstep)
+        else:
+            res = rollout.rollout(self.model, self._datas[0], init, ctrl, nstep=nstep)
+        self.rollout_time += time.perf_counter() - t0
+        return res
+
+    def _rollout_batch(self, states: np.ndarray, controls: np.ndarray,
+                       need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Roll member i for ``need[i]`` steps; return (state, sensordata) padded to max(need)
+        by repeating each member's last row, and the number of steps simulated.
+
+        Exact shortcuts, since a rollout of a constant control is a prefix of any longer one:
+        members with the same start state and control share one rollout (the longest), and
+        the distinct rollouts are split into at most two groups by length when that saves
+        enough steps to pay for the extra call.
+        """
+        B = len(states)
+        T = int(need.max())
+        if B > 1:
+            key = np.concatenate([states, controls], axis=1)
+            uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            inv = inv.reshape(-1)
+        else:
+            first, inv = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        U = len(first)
+        u_need = np.zeros(U, dtype=np.int64)
+        np.maximum.at(u_need, inv, need)
+        order = np.argsort(u_need, kind="stable")
+        srt = u_need[order]
+        # best single split: group A = order[:j] rolled to srt[j-1], group B the rest to T
+        cost_one = U * T
+        split, best = U, cost_one
+        overhead = 8 + 2 * U  # an extra call costs about this many steps' worth of time
+        for j in range(1, U):
+            c = j * int(srt[j - 1]) + (U - j) * T + overhead
+            if c < best:
+                split, best = j, c
+        out_u = np.empty((U, T, self.problem.nstate))
+        sens_u = np.empty((U, T, self.model.nsensordata))
+        simulated = 0
+        for grp in (order[:split], order[split:]):
+            if len(grp) == 0:
+                continue
+            g_T = int(u_need[grp].max())
+            rows = first[grp]
+            o, se = self._rollout(states[rows], controls[rows], g_T)
+            simulated += len(grp) * g_T
+            out_u[grp, :g_T] = o
+            sens_u[grp, :g_T] = se.reshape(len(grp), g_T, -1)
+            if g_T < T:
+                out_u[grp, g_T:] = o[:, -1:]
+                sens_u[grp, g_T:] = se.reshape(len(grp), g_T, -1)[:, -1:]
+        if U == B and np.array_equal(inv, np.arange(B)):
+            return out_u, sens_u, simulated
+        return out_u[inv], sens_u[inv], simulated
+
+    def _empty(self, record: bool) -> Extensions:
+        p = self.problem
+        n, z = p.space.dim, np.zeros(0, dtype=bool)
+        return Extensions(
+            feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
+            cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
+            collided=z, out_of_bounds=z, diverged=z, path=np.zeros((0, 1, n)) if record else None,
+            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0)
 
     def propagate(
         self,
@@ -125,12 +190,28 @@ class Propagator:
         """
         p = self.problem
         sp = p.space
+        states = np.asarray(states, dtype=np.float64)
+        costs = np.asarray(costs, dtype=np.float64).reshape(-1)
+        controls = np.asarray(controls, dtype=np.float64)
+        steps = np.asarray(steps, dtype=np.int64).reshape(-1)
         B = len(states)
-        steps = np.asarray(steps, dtype=np.int64)
+        if states.shape != (B, p.nstate) or costs.shape != (B,) or controls.shape != (B, p.model.nu) \
+                or steps.shape != (B,):
+            raise ValueError(f"propagate: expected states (B, {p.nstate}), costs (B,), controls (B, "
+                             f"{p.model.nu}), steps (B,); got {states.shape}, {costs.shape}, "
+                             f"{controls.shape}, {steps.shape}")
+        if B == 0:
+            return self._empty(record)
+        if (steps < 1).any():
+            raise ValueError(f"propagate: every extension needs at least one step, got {steps.min()}")
         kmax = int(steps.max())
-        T = kmax + 1 if self._sensors else kmax
-        out, sens = self._rollout(states, controls, T)
-        self.rollout_steps += B * T
+        # One step past the longest extension: sensordata[t] describes the state before step t,
+        # so the extra step gives the last state's contact and site sensors, and it tells a
+        # step that triggered MuJoCo's instability reset (the rollout stops and repeats that
+        # state) from an ordinary one.
+        T = kmax + 1
+        out, sens, simulated = self._rollout_batch(states, controls, steps + 1)
+        self.rollout_steps += simulated
         # planning states, index s = 0 (start) .. kmax
         X = np.empty((B, kmax + 1, sp.dim))
         X[:, 0] = sp.project(states)
@@ -142,7 +223,13 @@ class Propagator:
         # infeasibility per state index s = 1..kmax
         finite = np.isfinite(out[:, :kmax]).all(axis=2)
         expected_t = states[:, :1] + p.dt * np.arange(1, kmax + 1)[None, :]
-        diverged = ~finite | (np.abs(out[:, :kmax, 0] - expected_t) > 0.5 * p.dt)
+        # On a warning (bad qpos/qvel/qacc) MuJoCo resets the data to qpos0 at time 0 and goes on
+        # with that step; the rollout then stops and repeats the reset state. So the time jumps
+        # back (caught by the clock, except for a reset in the very first step from time 0, where
+        # the reset state has the expected time dt), and the next state is an exact copy (caught
+        # by comparing it with its successor: an ordinary step always advances the time).
+        frozen = (out[:, 1 : kmax + 1] == out[:, :kmax]).all(axis=2)
+        diverged = ~finite | (np.abs(out[:, :kmax, 0] - expected_t) > 0.5 * p.dt) | frozen
         oob = ~sp.in_bounds(out[:, :kmax]) & ~diverged
         if len(p.contact_sensors):
             hit = sens[:, 1 : kmax + 1][..., p.contact_sensors].sum(axis=2) > 0
@@ -153,8 +240,8 @@ class Propagator:
         within = idx <= steps[:, None]
         bad &= within
         # costs along each extension
-        inc = p.cost.step(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
-        cum = np.concatenate([costs[:, None], costs[:, None] + np.cumsum(inc, axis=1)], axis=1)
+        run = p.cost.step.cumulative(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
+        cum = np.concatenate([costs[:, None], costs[:, None] + run], axis=1)
         end = steps.copy()
         if stop_at_goal:
             ing = p.goal.contains(X[:, 1:], S[:, 1:]) & within
@@ -188,5 +275,5 @@ class Propagator:
             diverged=diverged_any,
             path=X if record else None,
             path_cost=cum if record else None,
-            rollout_steps=B * T,
+            rollout_steps=simulated,
         )

@@ -100,7 +100,7 @@ class Trajectory:
                 problem=str(data["problem"]), spec=str(data["spec"]), digest=str(data["digest"]),
                 start_state=start,
                 controls=np.array([s["control"] for s in segs], dtype=float).reshape(len(segs), nu),
-                steps=np.array([s["steps"] for s in segs], dtype=np.int64),
+                steps=np.array([_whole(s["steps"]) for s in segs], dtype=np.int64),
                 states=np.array([s["end_state"] for s in segs], dtype=float).reshape(len(segs), len(start)),
                 costs=np.array([s["cost"] for s in segs], dtype=float),
                 cost=float(data["cost"]), timestep=float(data["timestep"]), meta=dict(data.get("meta", {})),
@@ -110,7 +110,8 @@ class Trajectory:
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
             raise TrajectoryError(f"{path}: malformed trajectory: {type(e).__name__}: {e}") from None
         if not (np.isfinite(traj.start_state).all() and np.isfinite(traj.controls).all()
-                and math.isfinite(traj.cost)) or (traj.steps < 1).any():
+                and np.isfinite(traj.states).all() and np.isfinite(traj.costs).all()
+                and math.isfinite(traj.cost) and math.isfinite(traj.timestep)) or (traj.steps < 1).any():
             raise TrajectoryError(f"{path}: malformed trajectory: non-finite numbers or empty segments")
         return traj
 
@@ -136,6 +137,25 @@ class Trajectory:
             raise TrajectoryError(f"{where}trajectory dimensions do not match problem {p.name!r}")
 
 
+def _whole(v: Any) -> int:
+    """A segment's step count: a JSON integer (not a bool or a fraction)."""
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"steps must be an integer, got {v!r}")
+    return v
+
+
+def _umask() -> int:
+    try:  # Linux: read it without changing it (os.umask would, for a moment, for every thread)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place."""
     path = Path(path)
@@ -146,6 +166,8 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        # mkstemp creates the file 0600; give it the mode an ordinary open() would
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -218,6 +240,11 @@ def replay(problem: Problem, traj: Trajectory) -> Replay:
     seg_ctrl = np.repeat(traj.controls, traj.steps, axis=0) if len(traj.steps) else np.zeros((0, m.nu))
     for s, (u, k) in enumerate(zip(traj.controls, traj.steps)):
         d.ctrl[:] = u
+        # Each planner extension is one mujoco.rollout call, which starts the constraint solver
+        # from a zero warmstart (qacc_warmstart is not part of the physics state a node keeps).
+        # Doing the same here makes replay and planner agree bit for bit on models with
+        # (non-obstacle) contacts; carrying the warmstart over differs at solver tolerance.
+        d.qacc_warmstart[:] = 0.0
         for _ in range(int(k)):
             mujoco.mj_step(m, d)  # contacts and kinematics in d now describe the pre-step state
             contacts += obstacle_contact()
@@ -235,37 +262,19 @@ def replay(problem: Problem, traj: Trajectory) -> Replay:
     sp = problem.space
     x = sp.project(full)
     oob = int((~sp.in_bounds(full)).sum())
-    u_steps = seg_ctrl
-    # cost per segment (controls constant within one), step by step as the planner integrates it
-    inc = problem.cost.step(Steps(x[None, :-1], x[None, 1:], sites[None, :-1], sites[None, 1:],
-                                  u_steps[:1] if n else np.zeros((1, m.nu)), problem.dt)) if n and _effort_free(problem) else None
-    if inc is None:
-        total = 0.0
-        j = 0
-        for u, k in zip(traj.controls, traj.steps):
-            k = int(k)
-            total += float(problem.cost.step(Steps(x[None, j:j + k], x[None, j + 1:j + k + 1],
-                                                   sites[None, j:j + k], sites[None, j + 1:j + k + 1],
-                                                   u[None], problem.dt)).sum())
-            j += k
-    else:
-        total = float(inc.sum())
+    # cost segment by segment, accumulated exactly as the planner does (c += running cost)
+    total = 0.0
+    j = 0
+    for u, k in zip(traj.controls, traj.steps):
+        k = int(k)
+        run = problem.cost.step.cumulative(Steps(x[None, j:j + k], x[None, j + 1:j + k + 1],
+                                                 sites[None, j:j + k], sites[None, j + 1:j + k + 1],
+                                                 u[None], problem.dt))
+        total = float(total + run[0, -1])
+        j += k
     total += float(problem.cost.phi(x[-1:])[0])
     reached = bool(problem.goal.contains(x[-1], sites[-1]))
     return Replay(reached_goal=reached, obstacle_contacts=int(contacts), out_of_bounds=oob, cost=total,
                   planner_cost=traj.cost, final_error=seg_err, times=full[:, 0] - full[0, 0],
                   qpos=full[:, 1:1 + m.nq].copy(), x=x, ctrl=ctrl)
 
-
-def _effort_free(problem: Problem) -> bool:
-    """Whether the step cost ignores the control, so all segments can be costed in one call."""
-    from aomj.cost import ControlEffortCost, SumCost, CallableCost
-
-    def uses_u(t: object) -> bool:
-        if isinstance(t, (ControlEffortCost, CallableCost)):
-            return True
-        if isinstance(t, SumCost):
-            return any(uses_u(s) for s in t.terms)
-        return False
-
-    return not uses_u(problem.cost.step)

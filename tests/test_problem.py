@@ -1,0 +1,421 @@
+"""Loading problems: every bundled one loads, and every broken spec gives a clear AomjError.
+
+Broken specs are written into ``tmp_path``: a bundled MJCF is copied there and a TOML written
+next to it from a dict (``write_spec``), so each test changes exactly one field of a known-good
+spec. An error must be a ProblemError (or UnknownNameError) naming the file and the field, and
+where a name was looked up, the valid ones; never a KeyError/TypeError/IndexError from inside.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import shutil
+import sys
+import tomllib
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import aomj
+from aomj.errors import AomjError, ProblemError, UnknownNameError
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+
+
+# ---- writing specs --------------------------------------------------------------------------
+def _key(k: str) -> str:
+    return json.dumps(k)
+
+
+def _val(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_val(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_val(x)}" for k, x in v.items()) + " }"
+    raise TypeError(v)
+
+
+def dumps(spec: dict) -> str:
+    """A minimal TOML writer: top-level scalars, then one [table] per top-level dict."""
+    lines = [f"{_key(k)} = {_val(v)}" for k, v in spec.items() if not isinstance(v, dict)]
+    for k, v in spec.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{_key(k)}]")
+            lines += [f"{_key(kk)} = {_val(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def bundled_spec(name: str = "kink") -> dict:
+    with open(MODELS / f"{name}.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+def write_spec(tmp_path: Path, spec: dict, base: str = "kink", xml: str | None = None) -> Path:
+    """Write ``spec`` as ``tmp_path/problem.toml`` beside a copy of ``base``.xml (or ``xml``)."""
+    model = tmp_path / f"{base}.xml"
+    if xml is None:
+        shutil.copy(MODELS / f"{base}.xml", model)
+    else:
+        model.write_text(xml)
+    spec = dict(spec)
+    spec["model"] = model.name
+    path = tmp_path / "problem.toml"
+    path.write_text(dumps(spec))
+    return path
+
+
+def edited(base: str = "kink", **changes) -> dict:
+    """The bundled spec with ``section__key=value`` changes (value None deletes)."""
+    spec = copy.deepcopy(bundled_spec(base))
+    for k, v in changes.items():
+        parts = k.split("__")
+        t = spec
+        for p in parts[:-1]:
+            t = t.setdefault(p, {})
+        if v is None:
+            t.pop(parts[-1], None)
+        else:
+            t[parts[-1]] = v
+    return spec
+
+
+def load_err(tmp_path: Path, spec: dict, base: str = "kink", xml: str | None = None,
+             kind: type = ProblemError) -> ProblemError:
+    path = write_spec(tmp_path, spec, base, xml)
+    with pytest.raises(AomjError) as ei:
+        aomj.load_problem(path)
+    e = ei.value
+    assert isinstance(e, kind), f"{type(e).__name__}: {e}"
+    return e
+
+
+# ---- the good ones --------------------------------------------------------------------------
+def test_every_bundled_problem_loads():
+    names = aomj.bundled_problems()
+    assert {"kink", "pendulum", "bugtrap", "box", "dubins", "flappy", "double_integrator"} <= set(names)
+    for n in names:
+        p = aomj.load_problem(n)
+        assert p.name == n
+        assert p.space.in_bounds(p.start_state)
+        assert np.isfinite(p.start_state).all()
+        assert p.controls.min_steps >= 1 and p.controls.max_steps >= p.controls.min_steps
+        assert p.nstate == mujoco.mj_stateSize(p.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        p.summary()
+
+
+def test_copy_of_bundled_spec_loads_from_path(tmp_path):
+    p = aomj.load_problem(write_spec(tmp_path, bundled_spec("kink")))
+    ref = aomj.load_problem("kink")
+    np.testing.assert_array_equal(p.start_state, ref.start_state)
+    assert p.space.names == ref.space.names
+    assert list(p.obstacle_geoms) == list(ref.obstacle_geoms)
+
+
+def test_load_by_xml_path_finds_sidecar(tmp_path):
+    write_spec(tmp_path, bundled_spec("kink"))
+    (tmp_path / "problem.xml").write_text((MODELS / "kink.xml").read_text())
+    assert aomj.load_problem(tmp_path / "problem.xml").name == "kink"
+
+
+# ---- names and files --------------------------------------------------------------------------
+def test_unknown_problem_name_lists_bundled():
+    with pytest.raises(UnknownNameError) as ei:
+        aomj.load_problem("no_such_problem")
+    msg = str(ei.value)
+    assert "no_such_problem" in msg and "kink" in msg and "pendulum" in msg
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ProblemError) as ei:
+        aomj.load_problem(tmp_path / "nope.toml")
+    assert "nope.toml" in str(ei.value)
+
+
+def test_missing_model_file(tmp_path):
+    spec = bundled_spec()
+    path = tmp_path / "p.toml"
+    spec["model"] = "absent.xml"
+    path.write_text(dumps(spec))
+    with pytest.raises(ProblemError) as ei:
+        aomj.load_problem(path)
+    assert "absent.xml" in str(ei.value) and "[model]" in str(ei.value)
+
+
+def test_malformed_toml(tmp_path):
+    path = write_spec(tmp_path, bundled_spec())
+    path.write_text(path.read_text() + "\n[goal\nradius = \n")
+    with pytest.raises(ProblemError) as ei:
+        aomj.load_problem(path)
+    assert str(path) in str(ei.value) and "TOML" in str(ei.value)
+
+
+def test_not_utf8_toml(tmp_path):
+    path = write_spec(tmp_path, bundled_spec())
+    path.write_bytes(b"name = \"\xff\xfe\"\n")
+    with pytest.raises(ProblemError):
+        aomj.load_problem(path)
+
+
+def test_malformed_xml(tmp_path):
+    xml = (MODELS / "kink.xml").read_text().replace("</worldbody>", "</worldbdy>")
+    e = load_err(tmp_path, bundled_spec(), xml=xml)
+    assert "kink.xml" in str(e) and "MuJoCo" in str(e)
+    assert "worldb" in str(e)  # MuJoCo's own message comes through
+
+
+def test_mjcf_mujoco_refuses(tmp_path):
+    xml = (MODELS / "kink.xml").read_text().replace('joint="x" gear', 'joint="no_such_joint" gear')
+    e = load_err(tmp_path, bundled_spec(), xml=xml)
+    assert "kink.xml" in str(e) and "no_such_joint" in str(e)
+
+
+def test_unknown_top_level_key(tmp_path):
+    e = load_err(tmp_path, edited(colour="red"), kind=UnknownNameError)
+    assert "colour" in str(e) and "goal" in str(e) and "problem.toml" in str(e)
+
+
+def test_missing_goal_table(tmp_path):
+    e = load_err(tmp_path, edited(goal=None))
+    assert "[goal]" in str(e) and "problem.toml" in str(e)
+
+
+def test_missing_model_key(tmp_path):
+    spec = bundled_spec()
+    path = tmp_path / "p.toml"
+    path.write_text(dumps({k: v for k, v in spec.items() if k != "model"}))
+    with pytest.raises(ProblemError) as ei:
+        aomj.load_problem(path)
+    assert "[model]" in str(ei.value)
+
+
+# ---- names inside the model ---------------------------------------------------------------
+def test_unknown_coordinate_lists_model_coordinates(tmp_path):
+    e = load_err(tmp_path, edited(state__coordinates=["x", "z"]), kind=UnknownNameError)
+    msg = str(e)
+    assert "'z'" in msg and "state.coordinates[1]" in msg
+    for c in ("x", "y", "x.vel", "y.vel"):
+        assert c in e.valid
+    assert "problem.toml" in msg
+
+
+def test_unknown_coordinate_in_bounds(tmp_path):
+    e = load_err(tmp_path, edited(state__bounds={"x": [0.0, 1.0], "y": [0.0, 1.0], "q": [0, 1]}),
+                 kind=UnknownNameError)
+    assert "'q'" in str(e) and "x.vel" in str(e)
+
+
+def test_unknown_goal_coordinate(tmp_path):
+    e = load_err(tmp_path, edited(goal__center={"x": 0.9, "x.vel": 0.0}), kind=UnknownNameError)
+    assert "x.vel" in str(e) and "goal.center" in str(e) and e.valid == ["x", "y"]
+
+
+def test_unknown_actuator(tmp_path):
+    e = load_err(tmp_path, edited(controls__discrete={"vz": [1.0]}), kind=UnknownNameError)
+    assert "'vz'" in str(e) and e.valid == ["vx", "vy"] and "controls.discrete" in str(e)
+
+
+def test_unknown_site(tmp_path):
+    spec = edited(goal={"type": "site", "site": "tip", "position": [0.9, 0.2, 0.0], "radius": 0.1},
+                  heuristic=None)
+    e = load_err(tmp_path, spec, kind=UnknownNameError)
+    assert "site 'tip'" in str(e) and "goal.site" in str(e)
+
+
+def test_unknown_geom_group(tmp_path):
+    e = load_err(tmp_path, edited(obstacles__groups=[4]), kind=UnknownNameError)
+    assert "geom group" in str(e) and "3" in e.valid and "obstacles.groups[0]" in str(e)
+
+
+def test_unknown_body(tmp_path):
+    e = load_err(tmp_path, edited(obstacles__bodies=["wall"]), kind=UnknownNameError)
+    assert "'wall'" in str(e) and "robot" in e.valid
+
+
+def test_unknown_geom_prefix(tmp_path):
+    e = load_err(tmp_path, edited(obstacles__prefixes=["pillar"]), kind=UnknownNameError)
+    assert "'pillar'" in str(e) and "obs1" in e.valid
+
+
+def test_unknown_geom_name(tmp_path):
+    e = load_err(tmp_path, edited(obstacles__names=["obs9"]), kind=UnknownNameError)
+    assert "'obs9'" in str(e) and "obs1" in e.valid
+
+
+def test_unknown_choice_lists_valid(tmp_path):
+    e = load_err(tmp_path, edited(cost__type="energy"), kind=UnknownNameError)
+    assert "path_length" in e.valid and "time" in e.valid
+    e = load_err(tmp_path, edited(goal__type=3))
+    assert "'ball'" in str(e) and "goal.type" in str(e)
+
+
+def test_unknown_key_inside_table(tmp_path):
+    e = load_err(tmp_path, edited(goal__radus=0.1), kind=UnknownNameError)
+    assert "radus" in str(e) and "radius" in e.valid
+
+
+# ---- states and values --------------------------------------------------------------------
+def test_start_in_collision(tmp_path):
+    # obs3 covers x in [0.3, 0.49], y in [0.21, 0.7]
+    e = load_err(tmp_path, edited(start__qpos=[0.4, 0.4]))
+    assert "collision" in str(e) and "[start]" in str(e) and "obs3" in str(e)
+
+
+def test_start_out_of_bounds(tmp_path):
+    e = load_err(tmp_path, edited(start__qpos=[1.5, 0.25]))
+    assert "out of bounds" in str(e) and "x=1.5" in str(e)
+
+
+def test_wrong_start_dimension(tmp_path):
+    e = load_err(tmp_path, edited(start__qpos=[0.06, 0.25, 0.0]))
+    assert "start.qpos" in str(e) and "expected 2" in str(e)
+    e = load_err(tmp_path, edited(start__qvel=[0.0]))
+    assert "start.qvel" in str(e)
+
+
+def test_wrong_control_value_dimension(tmp_path):
+    e = load_err(tmp_path, edited("pendulum", controls__values=[[-2.0, 1.0], [2.0, 0.0]]), base="pendulum")
+    assert "controls.values[0]" in str(e) and "expected 1" in str(e)
+    e = load_err(tmp_path, edited(controls__lower=[-1.0]))
+    assert "controls.lower" in str(e)
+
+
+def test_control_outside_ctrlrange(tmp_path):
+    e = load_err(tmp_path, edited("pendulum", controls__values=[[-3.0], [3.0]]), base="pendulum")
+    assert "ctrlrange" in str(e) and "controls.values" in str(e)
+    e = load_err(tmp_path, edited(controls__upper=[1.0, 2.0]))
+    assert "ctrlrange" in str(e)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("where", ["start__qpos", "state__bounds", "goal__radius", "controls__duration",
+                                   "goal__center", "metric__cost_weight"])
+def test_non_finite_numbers(tmp_path, where, bad):
+    values = {
+        "start__qpos": [bad, 0.25],
+        "state__bounds": {"x": [0.0, bad], "y": [0.0, 1.0]},
+        "goal__radius": bad,
+        "controls__duration": [0.0, bad],
+        "goal__center": {"x": bad, "y": 0.25},
+        "metric__cost_weight": bad,
+    }
+    e = load_err(tmp_path, edited(**{where: values[where]}))
+    assert "finite" in str(e) and "problem.toml" in str(e)
+
+
+@pytest.mark.parametrize("rng", [[1.0, 0.0], [0.5, 0.5]])
+def test_empty_or_inverted_bounds(tmp_path, rng):
+    e = load_err(tmp_path, edited(state__bounds={"x": rng, "y": [0.0, 1.0]}))
+    assert "state.bounds.x" in str(e) and ("inverted" in str(e) or "empty" in str(e))
+
+
+def test_inverted_duration_and_goal_box(tmp_path):
+    e = load_err(tmp_path, edited(controls__duration=[0.2, 0.1]))
+    assert "controls.duration" in str(e)
+    e = load_err(tmp_path, edited("pendulum", goal__upper={"hinge": 3.0, "hinge.vel": 0.5}), base="pendulum")
+    assert "inverted" in str(e) and "hinge" in str(e)
+
+
+def test_duration_shorter_than_timestep(tmp_path):
+    e = load_err(tmp_path, edited(controls__duration=[0.0, 0.001]))
+    assert "timestep" in str(e)
+
+
+def test_goal_outside_bounds(tmp_path):
+    e = load_err(tmp_path, edited(goal__center={"x": 1.5, "y": 0.25}, goal__radius=0.1))
+    assert "outside the state bounds" in str(e) and "[goal]" in str(e)
+    # a ball whose centre is outside but which reaches into the box is fine
+    aomj.load_problem(write_spec(tmp_path, edited(goal__center={"x": 1.05, "y": 0.25}, goal__radius=0.1)))
+    e = load_err(tmp_path, edited("pendulum", goal__lower={"hinge": 3.0, "hinge.vel": 11.0},
+                                  goal__upper={"hinge": 3.2, "hinge.vel": 12.0}), base="pendulum")
+    assert "hinge.vel" in str(e)
+
+
+def test_negative_and_zero_values(tmp_path):
+    assert "goal.radius" in str(load_err(tmp_path, edited(goal__radius=0.0)))
+    assert "metric.weights.x" in str(load_err(tmp_path, edited(metric={"weights": {"x": -1.0}})))
+    assert "controls.max_norm" in str(load_err(tmp_path, edited(controls__max_norm=-1.0)))
+    assert "controls.samples" in str(load_err(tmp_path, edited(controls__samples=0)))
+
+
+def test_coordinate_without_bound(tmp_path):
+    e = load_err(tmp_path, edited(state__coordinates=["x", "y", "x.vel"]))
+    assert "x.vel" in str(e) and "bound" in str(e)
+
+
+# ---- callables ----------------------------------------------------------------------------
+def test_callable_import_failures(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "broken_mod.py").write_text("raise RuntimeError('boom at import')\n")
+    (tmp_path / "ok_mod.py").write_text("def f(x0, x1, u, dt):\n    return (x1 - x0)[..., 0]\n")
+    for fn, needle in [("no_such_module_xyz:f", "no_such_module_xyz"), ("broken_mod:f", "boom at import"),
+                       (".relative:f", "relative"), ("nomodule", "package.module:function")]:
+        e = load_err(tmp_path, edited(cost={"type": "callable", "function": fn}))
+        assert needle in str(e) and "cost.function" in str(e), str(e)
+    e = load_err(tmp_path, edited(cost={"type": "callable", "function": "ok_mod:g"}), kind=UnknownNameError)
+    assert "'g'" in str(e) and "f" in e.valid
+    sys.modules.pop("ok_mod", None)
+    sys.modules.pop("broken_mod", None)
+
+
+# ---- wrong types (a small fuzz) -----------------------------------------------------------
+WRONG = ["text", {"a": 1}, [1, "b"], True, 3, 2.5, [], [[1.0]], {"x": "y"}]
+FIELDS = ["name", "description", "model", "start", "start__qpos", "state", "state__coordinates", "state__wrap",
+          "state__bounds", "metric", "metric__weights", "metric__cost_weight", "goal", "goal__type",
+          "goal__center", "goal__radius", "obstacles", "obstacles__groups", "obstacles__bodies",
+          "obstacles__prefixes", "controls", "controls__type", "controls__max_norm", "controls__duration",
+          "controls__discrete", "controls__lower", "controls__samples", "cost", "cost__type", "cost__coordinates",
+          "heuristic", "heuristic__type", "heuristic__coordinates", "heuristic__scale", "view",
+          "view__workspace"]
+
+
+@pytest.mark.parametrize("fld", FIELDS)
+def test_wrong_types_raise_aomj_errors(tmp_path, fld):
+    good = aomj.load_problem("kink")
+    for i, bad in enumerate(WRONG):
+        d = tmp_path / str(i)
+        d.mkdir()
+        path = write_spec(d, edited(**{fld: bad}))
+        try:
+            p = aomj.load_problem(path)
+        except AomjError as e:
+            assert str(path) in str(e) or "kink.xml" in str(e), str(e)
+        else:  # accepted: only where the value is legitimately valid
+            assert p.nstate == good.nstate, (fld, bad)
+
+
+def test_wrong_types_pendulum_discrete_and_box_goal(tmp_path):
+    for fld in ["controls__values", "goal__lower", "goal__upper", "state__wrap"]:
+        for i, bad in enumerate(WRONG + [[["a"]], [{"a": 1}]]):
+            d = tmp_path / f"{fld}{i}"
+            d.mkdir()
+            path = write_spec(d, edited("pendulum", **{fld: bad}), base="pendulum")
+            try:
+                aomj.load_problem(path)
+            except AomjError:
+                pass
+
+
+def test_sum_cost_terms_fuzz(tmp_path):
+    for i, terms in enumerate([[1], [{}], [{"type": "time", "weight": "x"}], "time",
+                               [{"type": "path_length", "coordinates": "x"}],
+                               [{"type": "control_effort", "weights": [1.0]}]]):
+        d = tmp_path / str(i)
+        d.mkdir()
+        e = load_err(d, edited(cost={"type": "sum", "terms": terms}))
+        assert "cost" in str(e)

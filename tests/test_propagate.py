@@ -1,0 +1,403 @@
+"""Propagation: feasibility (obstacles, bounds, divergence), exact step counts, goal stops, costs,
+thread-count independence, and agreement with plain ``mujoco.mj_step``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import aomj
+from aomj import Propagator
+from aomj.problem import STATE_SPEC
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+
+# A box that slides (and tips) on a ground plane, pushed by a motor: contacts that are not
+# obstacles, so the constraint solver (and its warmstart) is part of ordinary dynamics.
+SLIDER_XML = """<mujoco model="slider">
+  <option timestep="0.01" solver="{solver}"/>
+  <worldbody>
+    <geom name="ground" type="plane" size="5 5 0.1"/>
+    <body name="box" pos="0 0 0.1">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="z" type="slide" axis="0 0 1"/>
+      <joint name="r" type="hinge" axis="0 1 0"/>
+      <geom name="box" type="box" size="0.1 0.1 0.1" mass="1" friction="0.8"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="push" joint="x" ctrlrange="-20 20"/>
+  </actuator>
+</mujoco>
+"""
+SLIDER_TOML = """name = "slider"
+model = "slider.xml"
+[state]
+coordinates = ["x", "x.vel"]
+[state.bounds]
+x = [-5.0, 5.0]
+"x.vel" = [-20.0, 20.0]
+[goal]
+type = "box"
+lower = { x = 1.0, "x.vel" = -20.0 }
+upper = { x = 2.0, "x.vel" = 20.0 }
+[controls]
+duration = [0.0, 0.5]
+[cost]
+type = "time"
+"""
+
+
+def slider(tmp_path: Path, solver: str = "Newton") -> aomj.Problem:
+    (tmp_path / "slider.xml").write_text(SLIDER_XML.format(solver=solver))
+    (tmp_path / "slider.toml").write_text(SLIDER_TOML)
+    return aomj.load_problem(tmp_path / "slider.toml")
+
+
+def with_qpos(p: aomj.Problem, qpos, qvel=None, time: float | None = None) -> np.ndarray:
+    s = p.start_state.copy()
+    m = p.model
+    s[1:1 + m.nq] = qpos
+    if qvel is not None:
+        s[1 + m.nq:1 + m.nq + m.nv] = qvel
+    if time is not None:
+        s[0] = time
+    return s
+
+
+def mj_step_states(p: aomj.Problem, state: np.ndarray, u: np.ndarray, k: int) -> np.ndarray:
+    """States after each of k plain mj_step calls from ``state`` under constant ``u``."""
+    m = p.model
+    d = mujoco.MjData(m)
+    mujoco.mj_setState(m, d, state, STATE_SPEC)
+    d.ctrl[:] = u
+    out = np.empty((k, p.nstate))
+    for i in range(k):
+        mujoco.mj_step(m, d)
+        mujoco.mj_getState(m, d, out[i], STATE_SPEC)
+    return out
+
+
+@pytest.fixture(scope="module")
+def kink():
+    return aomj.load_problem("kink")
+
+
+@pytest.fixture(scope="module")
+def kprop(kink):
+    with Propagator(kink, nthread=1) as pr:
+        yield pr
+
+
+# ---- obstacles and bounds ----------------------------------------------------------------
+def test_drive_into_wall_stops_at_first_contact(kink, kprop):
+    m = kink.model
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "obs3")
+    rid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "robot")
+    face = m.geom_pos[gid, 0] - m.geom_size[gid, 0]  # obs3's left face, x = 0.3
+    r = m.geom_size[rid, 0]
+    lo_y, hi_y = m.geom_pos[gid, 1] - m.geom_size[gid, 1], m.geom_pos[gid, 1] + m.geom_size[gid, 1]
+    x0, y0, dt = 0.06, 0.25, kink.dt
+    assert lo_y < y0 < hi_y
+    # the point moves at (almost exactly) speed 1 along x: x_s = x0 + s dt; touches when x_s + r >= face
+    s_touch = next(s for s in range(1, 1000) if x0 + s * dt + r >= face)
+    u = np.array([[1.0, 0.0]])
+    ext = kprop.propagate(kink.start_state[None], np.zeros(1), u, np.array([40]), record=True)
+    assert not ext.feasible[0] and ext.collided[0] and not ext.out_of_bounds[0] and not ext.diverged[0]
+    assert ext.first_bad[0] == s_touch
+    # the end state is the (first) contact state, and it is what mj_step gives there
+    ref = mj_step_states(kink, kink.start_state, u[0], s_touch)
+    np.testing.assert_array_equal(ext.state[0], ref[-1])
+    assert abs(ext.x[0, 0] - (x0 + s_touch * dt)) < 1e-6 and abs(ext.x[0, 1] - y0) < 1e-12
+    assert ext.x[0, 0] + r >= face and ext.x[0, 0] - dt + r < face
+    # MuJoCo agrees the end state touches obs3, and the state before does not
+    d = mujoco.MjData(m)
+    for s, touching in [(s_touch, True), (s_touch - 1, False)]:
+        mujoco.mj_setState(m, d, ref[s - 1], STATE_SPEC)
+        mujoco.mj_forward(m, d)
+        pairs = {(int(d.contact.geom1[i]), int(d.contact.geom2[i])) for i in range(d.ncon)}
+        assert ((gid, rid) in pairs or (rid, gid) in pairs) == touching
+    # stopping short of the wall is feasible
+    ok = kprop.propagate(kink.start_state[None], np.zeros(1), u, np.array([s_touch - 1]))
+    assert ok.feasible[0] and ok.first_bad[0] == 0
+
+
+def test_leaving_bounds_is_infeasible(kink, kprop):
+    start = with_qpos(kink, [0.06, 0.255])
+    ext = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([40]))
+    # y_s = 0.255 - s dt < 0 first at s = 26
+    assert not ext.feasible[0] and ext.out_of_bounds[0] and not ext.collided[0]
+    assert ext.first_bad[0] == 26 and ext.x[0, 1] < 0 < ext.x[0, 1] + kink.dt
+    ok = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([25]))
+    assert ok.feasible[0] and ok.x[0, 1] > 0
+
+
+# ---- divergence ----------------------------------------------------------------------------
+def test_huge_start_velocity_diverges(kink, kprop):
+    for t0 in (0.0, 2.5):  # from time 0 MuJoCo's reset state even has the expected time dt
+        s = with_qpos(kink, [0.06, 0.25], [1e20, 0.0], time=t0)
+        for k in (1, 3):
+            ext = kprop.propagate(s[None], np.zeros(1), np.zeros((1, 2)), np.array([k]))
+            assert not ext.feasible[0] and ext.diverged[0], (t0, k)
+            assert ext.first_bad[0] == 1
+
+
+DIVERGE_XML = """<mujoco model="blowup">
+  <option timestep="0.01"/>
+  <worldbody>
+    <body name="b">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <geom name="g" type="sphere" size="0.1" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="f" joint="x" gear="1e30" ctrlrange="-1 1"/></actuator>
+</mujoco>
+"""
+DIVERGE_TOML = """model = "blowup.xml"
+[state.bounds]
+x = [-1e300, 1e300]
+"x.vel" = [-1e300, 1e300]
+[goal]
+type = "ball"
+center = { x = 1.0 }
+radius = 0.1
+[controls]
+duration = [0.01, 0.5]
+[cost]
+type = "path_length"
+coordinates = ["x"]
+"""
+
+
+def test_unstable_model_diverges_without_exception(tmp_path):
+    (tmp_path / "blowup.xml").write_text(DIVERGE_XML)
+    (tmp_path / "blowup.toml").write_text(DIVERGE_TOML)
+    p = aomj.load_problem(tmp_path / "blowup.toml")
+    s = p.start_state
+    later = s.copy()
+    later[0] = 1.0
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(np.stack([s, s, later, s]), np.zeros(4), np.array([[1.0], [1.0], [1.0], [0.0]]),
+                           np.array([1, 10, 5, 10]))
+    np.testing.assert_array_equal(ext.feasible, [False, False, False, True])
+    np.testing.assert_array_equal(ext.diverged, [True, True, True, False])
+    np.testing.assert_array_equal(ext.first_bad, [1, 1, 1, 0])
+
+
+# ---- step counts ---------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["double_integrator", "pendulum", "dubins"])
+def test_mixed_durations_take_exactly_their_steps(name):
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(0)
+    steps = np.array([1, 7, p.controls.max_steps, 3, 1, 12])
+    B = len(steps)
+    u = p.controls.sample(rng, B)
+    states = np.repeat(p.start_state[None], B, axis=0)
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(states, np.zeros(B), u, steps, record=True)
+        np.testing.assert_array_equal(ext.steps, steps)
+        for i in range(B):
+            ref = mj_step_states(p, states[i], u[i], int(steps[i]))
+            # an infeasible one (leaving the velocity bounds) ends at its first bad state
+            k = int(steps[i]) if ext.feasible[i] else int(ext.first_bad[i])
+            assert 1 <= k <= steps[i]
+            np.testing.assert_array_equal(ext.state[i], ref[k - 1])
+            assert ext.state[i][0] == pytest.approx(k * p.dt, abs=1e-12)
+            one = pr.propagate(states[i:i + 1], np.zeros(1), u[i:i + 1], steps[i:i + 1], record=True)
+            np.testing.assert_array_equal(one.state[0], ext.state[i])
+            np.testing.assert_array_equal(one.cost[0], ext.cost[i])
+            np.testing.assert_array_equal(one.path[0], ext.path[i, :steps[i] + 1])
+            np.testing.assert_array_equal(ext.path[i, 1:steps[i] + 1], p.space.project(ref))
+
+
+def test_bad_arguments(kink, kprop):
+    with pytest.raises(ValueError):
+        kprop.propagate(kink.start_state[None], np.zeros(1), np.zeros((1, 2)), np.array([0]))
+    with pytest.raises(ValueError):
+        kprop.propagate(kink.start_state[None], np.zeros(1), np.zeros((1, 3)), np.array([1]))
+    empty = kprop.propagate(np.zeros((0, kink.nstate)), np.zeros(0), np.zeros((0, 2)), np.zeros(0, int))
+    assert len(empty.feasible) == 0 and empty.state.shape == (0, kink.nstate)
+
+
+# ---- goal stops ----------------------------------------------------------------------------
+def test_stop_at_goal_truncates_at_first_goal_state(kink, kprop):
+    start = with_qpos(kink, [0.755, 0.25])
+    c, r = np.array([0.94, 0.25]), 0.1
+    first = next(s for s in range(1, 100) if np.linalg.norm([0.755 + s * kink.dt - c[0], 0.0]) <= r)
+    u = np.array([[1.0, 0.0]])
+    ext = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True, record=True)
+    assert ext.feasible[0] and ext.in_goal[0] and ext.steps[0] == first
+    assert ext.cost[0] == pytest.approx(0.5 + first * kink.dt, abs=1e-6)
+    np.testing.assert_array_equal(ext.state[0], mj_step_states(kink, start, u[0], first)[-1])
+    assert not kink.goal.contains(ext.path[0, first - 1])
+    # without stop_at_goal the extension goes on; with a cost bound below the goal cost it does too
+    full = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]))
+    assert full.steps[0] == 15 and full.in_goal[0]
+    tight = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True,
+                            cost_bound=0.5 + (first + 2.5) * kink.dt)
+    assert tight.steps[0] == first
+    tighter = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True,
+                              cost_bound=0.5)
+    assert tighter.steps[0] == 15
+
+
+def test_collision_before_goal_is_infeasible_after_goal_is_not(kink, kprop):
+    # from (0.06, 0.25) the wall comes first: stop_at_goal cannot rescue it
+    ext = kprop.propagate(kink.start_state[None], np.zeros(1), np.array([[1.0, 0.0]]), np.array([40]),
+                          stop_at_goal=True)
+    assert not ext.feasible[0]
+
+
+# ---- costs ---------------------------------------------------------------------------------
+def test_time_cost_is_steps_times_dt_exactly():
+    p = aomj.load_problem("pendulum")
+    steps = np.arange(1, p.controls.max_steps + 1)
+    B = len(steps)
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(np.repeat(p.start_state[None], B, axis=0), np.zeros(B),
+                           np.full((B, 1), 2.0), steps, record=True)
+    np.testing.assert_array_equal(ext.cost, steps * p.dt)
+    np.testing.assert_array_equal(ext.path_cost[0, :2], [0.0, p.dt])
+
+
+def test_path_length_of_straight_rollout_is_displacement(kink, kprop):
+    start = with_qpos(kink, [0.1, 0.8])
+    rng = np.random.default_rng(1)
+    ang = rng.uniform(-np.pi, np.pi, 8)
+    u = np.stack([np.cos(ang), np.sin(ang)], axis=1) * rng.uniform(0.1, 1.0, (8, 1))
+    ang[:] = 0
+    u[0] = [1.0, 0.0]
+    steps = rng.integers(1, 16, 8)
+    ext = kprop.propagate(np.repeat(start[None], 8, axis=0), np.full(8, 0.25), u, steps)
+    assert ext.feasible.all()
+    disp = np.linalg.norm(ext.x - kink.space.project(start), axis=1)
+    np.testing.assert_allclose(ext.cost - 0.25, disp, rtol=0, atol=1e-9)
+
+
+CALLABLE_TOML = """model = "{xml}"
+[state]
+coordinates = ["x", "y"]
+[state.bounds]
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+[goal]
+type = "ball"
+center = {{ x = 0.94, y = 0.25 }}
+radius = 0.1
+[obstacles]
+groups = [3]
+[controls]
+duration = [0.0, 0.15]
+[cost]
+type = "callable"
+function = "{fn}"
+"""
+
+
+def test_callable_cost(tmp_path, monkeypatch):
+    (tmp_path / "my_costs.py").write_text(
+        "import numpy as np\n"
+        "def y_weighted(x0, x1, u, dt):\n"
+        "    return (1.0 + x0[..., 1]) * np.abs(x1[..., 0] - x0[..., 0]) + 0.0 * u[:, None, 0]\n"
+        "def wrong_shape(x0, x1, u, dt):\n"
+        "    return np.zeros(3)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("my_costs", None)
+    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text())
+    spec = tmp_path / "c.toml"
+    spec.write_text(CALLABLE_TOML.format(xml="kink.xml", fn="my_costs:y_weighted"))
+    p = aomj.load_problem(spec)
+    start = with_qpos(p, [0.1, 0.8])
+    u = np.array([[1.0, 0.0], [-0.5, 0.5]])
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(np.stack([start, start]), np.zeros(2), u, np.array([10, 6]), record=True)
+        assert ext.feasible.all()
+        for i, k in enumerate([10, 6]):
+            path = ext.path[i, :k + 1]
+            want = np.sum((1.0 + path[:-1, 1]) * np.abs(np.diff(path[:, 0])))
+            assert ext.cost[i] == pytest.approx(want, abs=1e-12)
+        spec.write_text(CALLABLE_TOML.format(xml="kink.xml", fn="my_costs:wrong_shape"))
+        bad = aomj.load_problem(spec)
+    with Propagator(bad, nthread=1) as pr, pytest.raises(aomj.ProblemError, match="wrong_shape"):
+        pr.propagate(start[None], np.zeros(1), u[:1], np.array([3]))
+    spec.write_text(CALLABLE_TOML.format(xml="kink.xml", fn="my_costs_missing:y_weighted"))
+    with pytest.raises(aomj.ProblemError, match="my_costs_missing"):
+        aomj.load_problem(spec)
+    sys.modules.pop("my_costs", None)
+
+
+# ---- threads -------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["kink", "pendulum", "dubins", "slider"])
+def test_threads_give_bit_identical_results(name, tmp_path):
+    p = slider(tmp_path) if name == "slider" else aomj.load_problem(name)
+    rng = np.random.default_rng(2)
+    B = 64
+    u = p.controls.sample(rng, B)
+    steps = p.controls.sample_steps(rng, B)
+    states = np.repeat(p.start_state[None], B, axis=0)
+    costs = rng.uniform(0, 1, B)
+    with Propagator(p, nthread=1) as a, Propagator(p, nthread=2) as b:
+        ea = a.propagate(states, costs, u, steps, record=True)
+        eb = b.propagate(states, costs, u, steps, record=True)
+        # and a second round from the ends (the thread pool's data objects are reused)
+        ea2 = a.propagate(ea.state, ea.cost, u[::-1], steps[::-1], record=True)
+        eb2 = b.propagate(eb.state, eb.cost, u[::-1], steps[::-1], record=True)
+    for x, y in [(ea, eb), (ea2, eb2)]:
+        for f in ("feasible", "steps", "state", "x", "cost", "first_bad", "path", "path_cost"):
+            np.testing.assert_array_equal(getattr(x, f), getattr(y, f), err_msg=f)
+
+
+# ---- warmstart -----------------------------------------------------------------------------
+@pytest.mark.parametrize("solver", ["Newton", "PGS"])
+def test_chained_extensions_match_mj_step_with_rollout_warmstart(tmp_path, solver):
+    """Each extension is one mujoco.rollout call, which starts from a zero qacc_warmstart. A
+    chained propagation equals a continuous mj_step run exactly when that run zeroes
+    qacc_warmstart at each segment boundary, as aomj's replay does."""
+    p = slider(tmp_path, solver)
+    segs = [(np.array([15.0]), 30), (np.array([-5.0]), 20), (np.array([8.0]), 25)]
+    with Propagator(p, nthread=1) as pr:
+        s, c, ends = p.start_state[None], np.zeros(1), []
+        for u, k in segs:
+            ext = pr.propagate(s, c, u[None], np.array([k]))
+            assert ext.feasible[0]
+            s, c = ext.state, ext.cost
+            ends.append(s[0])
+    m = p.model
+    d = mujoco.MjData(m)
+    mujoco.mj_setState(m, d, p.start_state, STATE_SPEC)
+    got = np.empty(p.nstate)
+    ncon = 0
+    for (u, k), end in zip(segs, ends):
+        d.ctrl[:] = u
+        d.qacc_warmstart[:] = 0.0
+        for _ in range(k):
+            mujoco.mj_step(m, d)
+            ncon = max(ncon, d.ncon)
+        mujoco.mj_getState(m, d, got, STATE_SPEC)
+        np.testing.assert_array_equal(got, end)
+    assert ncon > 0  # the box really is in contact with the ground
+
+
+def test_shared_and_split_rollouts_are_exact():
+    """Members with the same start and control share one rollout, and short and long members may
+    be rolled in separate groups: each must still be exactly its own mj_step run."""
+    p = aomj.load_problem("pendulum")
+    rng = np.random.default_rng(5)
+    B = 24
+    steps = np.where(np.arange(B) < 20, rng.integers(1, 4, B), 50)
+    u = np.array([[-2.0], [0.0], [2.0]])[rng.integers(0, 3, B)]
+    states = np.repeat(p.start_state[None], B, axis=0)
+    states[::2, 0] = 1.0  # two distinct start times
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(states, np.zeros(B), u, steps, record=True)
+        assert ext.rollout_steps <= B * (steps.max() + 1)
+    for i in range(B):
+        ref = mj_step_states(p, states[i], u[i], int(steps[i]))
+        assert ext.feasible[i] and ext.steps[i] == steps[i]
+        np.testing.assert_array_equal(ext.state[i], ref[-1])
+        np.testing.assert_array_equal(ext.path[i, 1:steps[i] + 1], p.space.project(ref))
