@@ -1,0 +1,238 @@
+"""The ``aomj`` command line: plan, replay, problems, planners, bench.
+
+Exit status: 0 success; 1 no solution found; 2 bad input (one line on stderr naming the file,
+field and fix; ``--debug`` shows the traceback); 130 interrupted by Ctrl-C and 143 by SIGTERM,
+after the best trajectory so far and the recording have been written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from aomj.errors import AomjError
+
+EXIT_OK, EXIT_NO_SOLUTION, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, delivered as an interrupt so planners stop the same way as on Ctrl-C."""
+
+
+class _Signals:
+    """Turn SIGTERM into :class:`Terminated` while a command runs; remember what arrived."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+    def __enter__(self) -> "_Signals":
+        def on_term(signum: int, frame: Any) -> None:
+            self.received = signum
+            raise Terminated()
+
+        self._old = signal.signal(signal.SIGTERM, on_term)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        signal.signal(signal.SIGTERM, self._old)
+
+    def exit_code(self, interrupted: bool) -> int | None:
+        if self.received == signal.SIGTERM:
+            return EXIT_SIGTERM
+        return EXIT_SIGINT if interrupted else None
+
+
+def _parse_sets(items: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for it in items:
+        name, sep, value = it.partition("=")
+        if not sep or not name:
+            raise AomjError(f"--set expects name=value, got {it!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+class _ProgressLine:
+    """A live one-line status on stderr (only on a terminal)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.last = 0.0
+
+    def __call__(self, ev: Any) -> None:
+        from aomj.events import Progress
+
+        if not self.enabled or not isinstance(ev, Progress):
+            return
+        best = "-" if math.isinf(ev.best) else f"{ev.best:.4g}"
+        sys.stderr.write(f"\r  {ev.time:7.1f} s  {ev.iteration:9d} it  {ev.nodes:8d} nodes  best {best:>10}   ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    import aomj
+
+    problem = aomj.load_problem(args.problem)
+    settings = _parse_sets(args.set)
+    recorder = recording = None
+    if args.rrd or args.spawn:
+        from aomj.viz.recorder import PlanRecorder, Recording
+
+        recording = Recording(args.rrd, spawn=args.spawn, name=f"aomj plan {problem.name}")
+        recorder = PlanRecorder(problem, recording.rec)
+    progress = _ProgressLine(not args.quiet and not args.json)
+    with _Signals() as sig:
+        result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
+                           seed=args.seed, settings=settings, listeners=[progress], recorder=recorder)
+    progress.close()
+    # outputs are written whatever stopped the run; a second Ctrl-C here is not caught
+    if result.trajectory is not None and args.out:
+        result.trajectory.save(args.out)
+    if recorder is not None and recording is not None:
+        recorder.finish(result)
+        recording.close()
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        if result.solved:
+            print(f"{problem.name}: {args.planner} cost {result.cost:.6g} after {result.wall_time:.1f} s "
+                  f"({result.iterations} iterations, {result.nodes} nodes, first solution at "
+                  f"{result.time_to_first:.2f} s)" + (f"; wrote {args.out}" if args.out else ""))
+        else:
+            print(f"{problem.name}: no solution found in {result.wall_time:.1f} s ({result.iterations} iterations)")
+        if args.rrd:
+            print(f"recording: {args.rrd}")
+    code = sig.exit_code(result.stop_reason == "interrupted")
+    if code is not None:
+        print(f"interrupted: stopped after {result.wall_time:.1f} s; outputs written", file=sys.stderr)
+        return code
+    return EXIT_OK if result.solved else EXIT_NO_SOLUTION
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    import aomj
+
+    traj = aomj.Trajectory.load(args.trajectory)
+    problem = traj.resolve_problem(args.trajectory)
+    rep = aomj.replay(problem, traj)
+    if args.rrd or args.spawn:
+        from aomj.viz.recorder import Recording, record_replay
+
+        recording = Recording(args.rrd, spawn=args.spawn, name=f"aomj replay {problem.name}")
+        record_replay(problem, rep, recording.rec)
+        recording.close()
+    report = rep.report()
+    if args.json:
+        print(json.dumps(report))
+    else:
+        ok = report["reached_goal"] and report["obstacle_contacts"] == 0
+        print(f"{problem.name}: {'reaches the goal' if report['reached_goal'] else 'MISSES the goal'}, "
+              f"{report['obstacle_contacts']} obstacle contacts, cost {report['cost']:.6g} "
+              f"(planner said {report['planner_cost']:.6g})")
+        if not ok:
+            return EXIT_NO_SOLUTION
+    return EXIT_OK
+
+
+def cmd_problems(args: argparse.Namespace) -> int:
+    import aomj
+
+    rows = [aomj.load_problem(n).summary() for n in aomj.bundled_problems()]
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        w = max(len(r["name"]) for r in rows)
+        for r in rows:
+            print(f"{r['name']:<{w}}  n={r['state_dim']:<2} {r['controls']}; cost: {r['cost']}")
+    return EXIT_OK
+
+
+def cmd_planners(args: argparse.Namespace) -> int:
+    import aomj
+
+    rows = [p.describe() for p in aomj.planners()]
+    if args.json:
+        print(json.dumps(rows, indent=1, default=str))
+    else:
+        for r in rows:
+            print(f"{r['name']:<14} {r['description']}")
+            for s in r["settings"]:
+                print(f"    {s['name']} = {s['default']!r}  ({s['type']}) {s['help']}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="aomj", description="Asymptotically-optimal kinodynamic planning over MuJoCo")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("plan", help="plan on a bundled problem or a problem file")
+    p.add_argument("problem", help="bundled problem name (see `aomj problems`) or path to a .toml spec")
+    p.add_argument("--planner", default="ao-rrt", help="planner name (see `aomj planners`)")
+    p.add_argument("--time", type=float, default=None, help="time budget in seconds")
+    p.add_argument("--iterations", type=int, default=None, help="iteration budget")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same tree)")
+    p.add_argument("--out", default=None, help="write the best trajectory to this JSON file")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="planner setting")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--rrd", default=None, help="write a rerun recording of the search to this file")
+    p.add_argument("--spawn", action="store_true", help="stream the search to a rerun viewer")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_plan)
+
+    r = sub.add_parser("replay", help="re-simulate a trajectory through plain mujoco.mj_step")
+    r.add_argument("trajectory", help="trajectory JSON written by `aomj plan --out`")
+    r.add_argument("--json", action="store_true")
+    r.add_argument("--rrd", default=None, help="write a rerun recording of the replay")
+    r.add_argument("--spawn", action="store_true", help="show the replay in a rerun viewer")
+    r.set_defaults(func=cmd_replay)
+
+    q = sub.add_parser("problems", help="list the bundled problems")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_problems)
+
+    pl = sub.add_parser("planners", help="list the registered planners and their settings")
+    pl.add_argument("--json", action="store_true")
+    pl.set_defaults(func=cmd_planners)
+
+    try:
+        from aomj import bench
+    except ImportError as e:  # pragma: no cover - only while the bench module is absent
+        if "bench" not in str(e):
+            raise
+    else:
+        bench.add_parser(sub)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.command == "plan":
+        if args.time is None and args.iterations is None:
+            ap.error("plan: give --time SECONDS and/or --iterations N")
+    try:
+        return int(args.func(args))
+    except AomjError as e:
+        if args.debug:
+            raise
+        print(f"aomj: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("aomj: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
