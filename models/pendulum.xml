@@ -9,10 +9,13 @@
   below the RK4 error) and gravity (0, 0, -9.8) gives the torque -9.8 sin(theta). The rod and
   bob geoms are visual only (mass 0, no contacts). No damping, friction or armature. Motor
   "torque" with gear 1, ctrlrange [-2, 2] (the sidecar restricts it to {-2, 0, 2}).
-  RK4 at the paper's integration step 0.01 s.
+  MuJoCo's default semi-implicit Euler at the paper's integration step 0.01 s:
+  omega += dt * (-9.8 sin(theta) + tau); theta += dt * omega. It is 3.5x cheaper per step than
+  RK4 here (1.7 vs 6 us), the planner's bottleneck; tests/test_models.py checks it against the
+  same scheme exactly and against an accurate ODE solution within the scheme's O(dt) error.
 -->
 <mujoco model="pendulum">
-  <option timestep="0.01" gravity="0 0 -9.8" integrator="RK4"/>
+  <option timestep="0.01" gravity="0 0 -9.8" integrator="Euler"/>
   <worldbody>
     <body name="pendulum">
       <inertial pos="0 0 -1" mass="1" diaginertia="1e-12 1e-12 1e-12"/>

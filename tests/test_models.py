@@ -111,23 +111,35 @@ def test_sidecar_numbers_follow_benchmarks():
 # --------------------------------------------------------------------------- dynamics
 
 def test_pendulum_matches_ode():
-    """RK4 at 0.01 s vs solve_ivp of omega' = -9.8 sin(theta) + tau over 2 s: < 1e-6 (measured 2e-7)."""
+    """Semi-implicit Euler at 0.01 s of omega' = -9.8 sin(theta) + tau, integrated here step by
+    step: equal to 1e-9 over 2 s; and within 0.15 (rad, rad/s) of an accurate solve_ivp
+    solution over 2 s (the scheme's O(dt) error; measured 0.10)."""
     m = load("pendulum")
     starts = [(0.0, 0.0), (1.0, -2.0), (3.0, 0.3)]
     taus = [-2.0, 0.0, 2.0]
     cases = [(s, t) for s in starts for t in taus]
     nstep = 200
+    dt = 0.01
     x0s = [start_state(m, qpos=[s[0]], qvel=[s[1]]) for s, _ in cases]
     time, qpos, qvel = roll(m, x0s, [[t] for _, t in cases], nstep)
-    t_eval = 0.01 * np.arange(1, nstep + 1)
+    t_eval = dt * np.arange(1, nstep + 1)
     np.testing.assert_allclose(time[0], t_eval, atol=1e-12)
-    worst = 0.0
+    worst_scheme = worst_ode = 0.0
     for i, (s, tau) in enumerate(cases):
+        th, om = s
+        ths, oms = [], []
+        for _ in range(nstep):
+            om = om + dt * (-9.8 * math.sin(th) + tau)
+            th = th + dt * om
+            ths.append(th)
+            oms.append(om)
+        worst_scheme = max(worst_scheme, np.abs(qpos[i, :, 0] - ths).max(), np.abs(qvel[i, :, 0] - oms).max())
         sol = solve_ivp(lambda t, y: [y[1], -9.8 * math.sin(y[0]) + tau], (0, t_eval[-1]), s,
                         t_eval=t_eval, rtol=1e-12, atol=1e-12, method="DOP853")
         err = max(np.abs(qpos[i, :, 0] - sol.y[0]).max(), np.abs(qvel[i, :, 0] - sol.y[1]).max())
-        worst = max(worst, err)
-    assert worst < 1e-6, worst
+        worst_ode = max(worst_ode, err)
+    assert worst_scheme < 1e-9, worst_scheme  # measured 2e-11 (round-off, inertia 1 + 1e-12)
+    assert worst_ode < 0.15, worst_ode  # measured 0.10 (semi-implicit Euler, 200 steps of 0.01 s)
     # sanity: the torque matters and gravity wins against 2 N m (it cannot lift directly)
     assert qpos[1, -1, 0] != qpos[0, -1, 0]
     assert np.abs(qpos[2, :, 0]).max() < 0.5

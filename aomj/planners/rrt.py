@@ -26,6 +26,9 @@ class RRTSettings:
     cost_weight: float | None = field(default=None, metadata={
         "help": "w_c of the state-cost metric (default: the problem's metric.cost_weight)"})
     rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
+    steer: bool = field(default=True, metadata={
+        "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
+                "does on its 2-D problems)"})
     batch: int = field(default=4, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
@@ -90,7 +93,13 @@ class RRT(FeasiblePlanner):
         cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
         tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
         near, _ = self.nn.nearest(self._embed(targets, tc))
-        cand = ctx.extend(np.repeat(near, k), bound)
+        parents = np.repeat(near, k)
+        controls = p.controls.sample(rng, m * k)
+        steps = p.controls.sample_steps(rng, m * k)
+        if self.settings.steer and p.steering is not None:
+            u0, k0 = p.steering.steer(t.x[near], targets, p.dt, p.controls.max_steps)
+            controls[::k], steps[::k] = u0, k0
+        cand = ctx.extend(parents, bound, controls, steps)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext
