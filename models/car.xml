@@ -24,7 +24,7 @@
     conaffinity 1) only; the chassis (contype 2, conaffinity 0) touches nothing but
     obstacles; obstacles (group 3, contype 0, conaffinity 2) touch wheels and chassis, never
     the ground. The ground is not an obstacle.
-  * Obstacles: parked cars "parked_left", "parked_right" (0.9 m apart, a 0.6 m wide bay) and
+  * Obstacles: parked cars "parked_left", "parked_right" (1.0 m apart: a 0.8 m wide bay for a 0.34 m wide car) and
     the curb "curb" behind the bay.
   * implicitfast at 0.01 s (half the default contact time constant 0.02 s).
 -->
@@ -43,10 +43,10 @@
   <worldbody>
     <light pos="1 0 4" dir="0 0 -1"/>
     <geom name="ground" type="plane" pos="1 0.3 0" size="2 1.5 0.01" contype="1" conaffinity="0" friction="1.0 0.005 0.0001" rgba="0.75 0.75 0.75 1"/>
-    <geom name="bay_line_left" type="box" pos="1.5 0.85 0.001" size="0.005 0.25 0.001" rgba="1 1 1 1"/>
-    <geom name="bay_line_right" type="box" pos="2.1 0.85 0.001" size="0.005 0.25 0.001" rgba="1 1 1 1"/>
-    <geom name="parked_left" class="obstacle" pos="1.35 0.85 0.08" size="0.1 0.21 0.07"/>
-    <geom name="parked_right" class="obstacle" pos="2.25 0.85 0.08" size="0.1 0.21 0.07"/>
+    <geom name="bay_line_left" type="box" pos="1.45 0.85 0.001" size="0.005 0.25 0.001" rgba="1 1 1 1"/>
+    <geom name="bay_line_right" type="box" pos="2.15 0.85 0.001" size="0.005 0.25 0.001" rgba="1 1 1 1"/>
+    <geom name="parked_left" class="obstacle" pos="1.3 0.85 0.08" size="0.1 0.21 0.07"/>
+    <geom name="parked_right" class="obstacle" pos="2.3 0.85 0.08" size="0.1 0.21 0.07"/>
     <geom name="curb" class="obstacle" pos="1.8 1.2 0.04" size="0.8 0.05 0.04"/>
     <body name="chassis" pos="0 0 0.05">
       <joint name="x" type="slide" axis="1 0 0"/>
@@ -89,6 +89,6 @@
     <position name="steering" joint="steer" kp="4" ctrlrange="-0.5 0.5"/>
   </actuator>
   <keyframe>
-    <key name="start" qpos="0 0 0 0 0 0 0 0 0" qvel="0 0 0 0 0 0 0 0 0"/>
+    <key name="start" qpos="0.6 0 0 0 0 0 0 0 0" qvel="0 0 0 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -17,7 +17,7 @@
     conaffinity 5) only; the pusher (contype 4, conaffinity 0) touches the box and the walls;
     walls (group 3, obstacles, contype 0, conaffinity 6) touch pusher and box, never the
     table. Any wall contact is infeasible.
-  * Arena walls enclose x in [-0.6, 0.6], y in [-0.45, 0.45].
+  * Arena walls enclose x in [-0.5, 0.5], y in [-0.4, 0.4].
   * implicitfast at 0.01 s (the velocity servos' damping is integrated implicitly).
 -->
 <mujoco model="pusher">
@@ -32,11 +32,11 @@
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1"/>
     <geom name="table" type="plane" size="0.7 0.55 0.01" contype="1" conaffinity="0" friction="0.4 0.005 0.0001" rgba="0.8 0.75 0.65 1"/>
-    <geom name="wall_east" class="wall" pos="0.625 0 0.05" size="0.025 0.475 0.05"/>
-    <geom name="wall_west" class="wall" pos="-0.625 0 0.05" size="0.025 0.475 0.05"/>
-    <geom name="wall_north" class="wall" pos="0 0.475 0.05" size="0.65 0.025 0.05"/>
-    <geom name="wall_south" class="wall" pos="0 -0.475 0.05" size="0.65 0.025 0.05"/>
-    <geom name="goal_marker" type="box" pos="0.3 0.2 0.0005" euler="0 0 0.7853981633974483" size="0.1 0.1 0.0005" rgba="0.3 0.9 0.3 0.5"/>
+    <geom name="wall_east" class="wall" pos="0.525 0 0.05" size="0.025 0.425 0.05"/>
+    <geom name="wall_west" class="wall" pos="-0.525 0 0.05" size="0.025 0.425 0.05"/>
+    <geom name="wall_north" class="wall" pos="0 0.425 0.05" size="0.55 0.025 0.05"/>
+    <geom name="wall_south" class="wall" pos="0 -0.425 0.05" size="0.55 0.025 0.05"/>
+    <geom name="goal_marker" type="box" pos="0.2 0.15 0.0005" euler="0 0 0.7853981633974483" size="0.1 0.1 0.0005" rgba="0.3 0.9 0.3 0.5"/>
     <body name="pusher" pos="0 0 0.045">
       <joint name="pusher_x" type="slide" axis="1 0 0"/>
       <joint name="pusher_y" type="slide" axis="0 1 0"/>
