@@ -53,7 +53,9 @@ class NearestNeighbors:
             return pts
         pts = pts.copy()
         m = self.period > 0
-        pts[:, m] = np.mod(pts[:, m], self.period[m])
+        w = np.mod(pts[:, m], self.period[m])
+        # np.mod(-1e-17, p) rounds to p itself, which cKDTree refuses as outside [0, p)
+        pts[:, m] = np.where(w >= self.period[m], 0.0, w)
         return pts
 
     def _rebuild(self) -> None:
@@ -63,14 +65,9 @@ class NearestNeighbors:
             self._kd = None
             return
         if self._periodic:
-            box = np.where(self.period > 0, self.period, 0.0)
-            # non-periodic axes: a box far larger than the data, so no wrap ever wins
-            span = np.ptp(self.points, axis=0) if self._nkd > 1 else np.ones(self.dim)
-            lo = self.points.min(axis=0)
-            self._shift = np.where(self.period > 0, 0.0, -lo + 2.0 * (span + 1.0))
-            box = np.where(self.period > 0, box, 8.0 * (span + 1.0))
-            self._box = box
-            self._kd = cKDTree(self._wrap(self.points) + self._shift, boxsize=box)
+            # periodic axes: toroidal boxsize (data wrapped into [0, period)); a zero boxsize
+            # leaves an axis non-periodic, so queries anywhere get exact answers
+            self._kd = cKDTree(self._wrap(self.points), boxsize=np.where(self.period > 0, self.period, 0.0))
         else:
             self._kd = cKDTree(self.points)
 
@@ -89,12 +86,7 @@ class NearestNeighbors:
         best_d = np.full(m, np.inf)
         best_i = np.zeros(m, dtype=np.int64)
         if self._kd is not None and self._nkd:
-            if self._periodic:
-                # queries far outside the data (beyond the non-periodic margin) are clipped in
-                qq = np.clip(self._wrap(q) + self._shift, 0.0, np.nextafter(self._box, 0))
-            else:
-                qq = q
-            d, i = self._kd.query(qq)
+            d, i = self._kd.query(self._wrap(q))
             best_d, best_i = np.asarray(d, float), np.asarray(i, np.int64)
         if len(self.points) > self._nkd:
             buf = self.points[self._nkd:]

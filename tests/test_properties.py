@@ -1,0 +1,254 @@
+"""Property-based tests (hypothesis) of the planner's invariants.
+
+* a tree node's cost is its parent's cost plus the edge cost: re-propagating each stored edge
+  (control, steps) from the parent's physics state gives the node's state and cost;
+* pruning (Tree.keep_closure + compact) keeps every ancestor of a kept node and the parent
+  links consistent;
+* NearestNeighbors answers exactly as brute force under inserts, resets and queries,
+  periodic axes included;
+* the best cost never increases, and MetaPlanner pruning never removes a node of the best path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import aomj
+from aomj import Propagator
+from aomj.events import NewBest, NodesPruned
+from aomj.nn import NearestNeighbors
+from aomj.planners.rrt import RRT
+from aomj.planners.est import EST
+from aomj.tree import Tree
+
+FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PLANS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+_PROBLEMS: dict[str, aomj.Problem] = {}
+
+
+def problem(name: str) -> aomj.Problem:
+    if name not in _PROBLEMS:
+        _PROBLEMS[name] = aomj.load_problem(name)
+    return _PROBLEMS[name]
+
+
+# ---- a real tree -----------------------------------------------------------------------------
+_GROWN: list = []
+
+
+class _KeepRRT(RRT):
+    """RRT that leaves its search context where the test can read the tree afterwards."""
+
+    def __init__(self, ctx, settings):
+        _GROWN.append(ctx)
+        super().__init__(ctx, settings)
+
+
+class _KeepEST(EST):
+    def __init__(self, ctx, settings):
+        _GROWN.append(ctx)
+        super().__init__(ctx, settings)
+
+
+aomj.register_feasible("_test-keep-rrt", _KeepRRT, "test only: AO-RRT that exposes its tree")
+aomj.register_feasible("_test-keep-est", _KeepEST, "test only: AO-EST that exposes its tree")
+
+
+def grow(name: str, planner: str, seed: int, iterations: int) -> tuple[aomj.PlanResult, Tree]:
+    _GROWN.clear()
+    res = aomj.plan(problem(name), planner, iterations=iterations, seed=seed, nthread=1)
+    assert len(_GROWN) == 1
+    return res, _GROWN[0].tree
+
+
+@PLANS
+@given(name=st.sampled_from(["kink", "pendulum", "double_integrator", "dubins"]),
+       planner=st.sampled_from(["_test-keep-rrt", "_test-keep-est"]),
+       seed=st.integers(0, 2**32 - 1))
+def test_node_cost_is_parent_cost_plus_edge_cost(name, planner, seed):
+    p = problem(name)
+    res, t = grow(name, planner, seed, 120)
+    n = t.n
+    assert n > 1
+    assert t.parent[0] == -1 and (t.parent[1:n] >= 0).all() and (t.parent[1:n] < np.arange(1, n)).all()
+    rows = np.arange(1, n)
+    par = t.parent[rows]
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(t.state[par], t.cost[par], t.control[rows], t.steps[rows])
+    assert ext.feasible.all()
+    np.testing.assert_array_equal(ext.steps, t.steps[rows])
+    np.testing.assert_allclose(ext.cost, t.cost[rows], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ext.state, t.state[rows], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ext.x, t.x[rows], rtol=1e-12, atol=1e-12)
+    # costs only grow along edges (every bundled running cost is non-negative)
+    assert (t.cost[rows] >= t.cost[par]).all()
+    assert len(np.unique(t.uid[:n])) == n
+
+
+# ---- pruning on random trees -----------------------------------------------------------------
+@st.composite
+def random_trees(draw):
+    n = draw(st.integers(1, 80))
+    parents = [-1] + [draw(st.integers(0, i - 1)) for i in range(1, n)]
+    keep = draw(st.lists(st.booleans(), min_size=n, max_size=n))
+    return np.array(parents), np.array(keep)
+
+
+def _tree_from_parents(parents: np.ndarray) -> Tree:
+    t = Tree(np.zeros(3), np.zeros(2), np.zeros(0), 1, capacity=4)
+    for i in range(1, len(parents)):  # one at a time, so the capacity grows too
+        t.add(parents[i:i + 1], np.full((1, 3), i), np.full((1, 2), i), np.array([float(i)]),
+              np.full((1, 1), i), np.array([i]), np.zeros((1, 0)))
+    return t
+
+
+@FAST
+@given(random_trees())
+def test_prune_keeps_ancestors_and_parent_links(tree_keep):
+    parents, keep = tree_keep
+    t = _tree_from_parents(parents)
+    n = t.n
+    uid_parent = {int(t.uid[i]): (int(t.uid[parents[i]]) if i else -1) for i in range(n)}
+    closed = t.keep_closure(keep)
+    assert closed[0] and (closed | ~keep).all()  # kept stays kept
+    for i in np.flatnonzero(closed):  # ancestor-closed
+        if i:
+            assert closed[parents[i]]
+    # minimal: every added node is an ancestor of an originally kept node (or the root)
+    needed = {0}
+    for i in np.flatnonzero(keep):
+        j = int(i)
+        while j >= 0:
+            needed.add(j)
+            j = int(parents[j])
+    assert set(np.flatnonzero(closed).tolist()) == needed
+    before = {int(t.uid[i]): (t.state[i].copy(), t.cost[i], t.steps[i]) for i in range(n)}
+    removed, remap = t.compact(closed)
+    assert t.n == closed.sum()
+    assert sorted(removed.tolist()) == sorted(int(u) for u, k in zip(before, closed) if not k)
+    assert (remap[closed] == np.arange(t.n)).all() and (remap[~closed] == -1).all()
+    assert t.parent[0] == -1
+    for r in range(1, t.n):
+        pr = int(t.parent[r])
+        assert 0 <= pr < r
+        assert int(t.uid[pr]) == uid_parent[int(t.uid[r])]
+    for r in range(t.n):  # the rows' data moved with them
+        st_, c, k = before[int(t.uid[r])]
+        np.testing.assert_array_equal(t.state[r], st_)
+        assert t.cost[r] == c and t.steps[r] == k
+        assert t.path_to(r)[0] == 0
+    # the tree still grows after compaction, with fresh uids
+    rows = t.add(np.array([t.n - 1]), np.zeros((1, 3)), np.zeros((1, 2)), np.zeros(1), np.zeros((1, 1)),
+                 np.ones(1, dtype=np.int64), np.zeros((1, 0)))
+    assert t.uid[rows[0]] == len(parents) and t.parent[rows[0]] == t.n - 2
+
+
+# ---- nearest neighbours --------------------------------------------------------------------
+@st.composite
+def nn_scripts(draw):
+    dim = draw(st.integers(1, 4))
+    period = np.array([draw(st.sampled_from([0.0, 0.0, 2 * np.pi, 1.5])) for _ in range(dim)])
+    scale = draw(st.sampled_from([0.01, 1.0, 100.0]))
+    ops = []
+    for _ in range(draw(st.integers(1, 8))):
+        kind = draw(st.sampled_from(["add", "add", "reset", "query"]))
+        ops.append((kind, draw(st.integers(1, 90))))
+    return dim, period, scale, ops, draw(st.integers(0, 2**32 - 1))
+
+
+def _brute(points: np.ndarray, q: np.ndarray, period: np.ndarray) -> np.ndarray:
+    d = q[:, None, :] - points[None, :, :]
+    m = period > 0
+    d[..., m] = (d[..., m] + period[m] / 2) % period[m] - period[m] / 2
+    return np.sqrt((d**2).sum(axis=2))
+
+
+@FAST
+@given(nn_scripts())
+def test_nearest_neighbors_match_brute_force(script):
+    dim, period, scale, ops, seed = script
+    rng = np.random.default_rng(seed)
+    nn = NearestNeighbors(dim, period, min_buffer=8)
+    pts = np.empty((0, dim))
+
+    def sample(k):  # clustered data, and points anywhere (angles outside [0, period) too)
+        c = rng.normal(0, scale, size=(1, dim))
+        return np.where(rng.uniform(size=(k, 1)) < 0.5, c + rng.normal(0, scale * 0.05, (k, dim)),
+                        rng.uniform(-3 * scale, 3 * scale, (k, dim)))
+
+    for kind, k in ops + [("query", 50)]:
+        if kind == "add":
+            new = sample(k)
+            nn.add(new)
+            pts = np.concatenate([pts, new])
+        elif kind == "reset":  # as after pruning: a subset of the old points plus some new ones
+            pts = np.concatenate([pts[rng.uniform(size=len(pts)) < 0.5], sample(k % 5)])
+            nn.reset(pts)
+        if len(pts) == 0:
+            continue
+        # queries near the data and far outside it (the sampler's targets cover the bounds)
+        q = np.concatenate([sample(k), rng.uniform(-50 * scale, 50 * scale, (k, dim))])
+        i, d = nn.nearest(q)
+        bf = _brute(pts, q, period)
+        np.testing.assert_allclose(d, bf.min(axis=1), rtol=1e-9, atol=1e-12 * scale)
+        np.testing.assert_allclose(bf[np.arange(len(q)), i], bf.min(axis=1), rtol=1e-9, atol=1e-12 * scale)
+    assert len(nn) == len(pts)
+
+
+def test_nearest_neighbors_tiny_negative_angle():
+    """np.mod(-1e-17, 2 pi) == 2 pi: such an angle used to crash the KD-tree rebuild."""
+    nn = NearestNeighbors(2, np.array([2 * np.pi, 0.0]))
+    nn.reset(np.array([[-1e-17, 0.0], [1.0, 1.0]]))
+    nn.add(np.array([[-1e-300, 5.0]] * 70))  # and through add's rebuild
+    i, d = nn.nearest(np.array([[0.0, 0.0], [-1e-17, 0.0], [2 * np.pi, 0.0]]))
+    np.testing.assert_array_equal(i, [0, 0, 0])
+    np.testing.assert_allclose(d, 0.0, atol=1e-15)
+
+
+# ---- the meta-planner ------------------------------------------------------------------------
+# pairs that find (and improve) solutions within a few hundred iterations
+SOLVES_FAST = [("kink", "ao-rrt"), ("box", "ao-rrt"), ("dubins", "ao-rrt"), ("double_integrator", "ao-est"),
+               ("dubins", "ao-est")]
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=st.sampled_from(SOLVES_FAST), seed=st.integers(0, 2**32 - 1))
+def test_best_cost_never_increases_and_best_path_is_never_pruned(case, seed):
+    name, planner = case
+    live: set[int] = {0}
+    best_uids: np.ndarray | None = None
+    best_costs: list[float] = []
+    violations: list[str] = []
+
+    def listen(ev):
+        nonlocal best_uids
+        from aomj.events import ExtensionsAdded
+
+        if isinstance(ev, ExtensionsAdded):
+            assert set(ev.parent_uids.tolist()) <= live
+            live.update(ev.uids.tolist())
+        elif isinstance(ev, NewBest):
+            assert set(ev.uids.tolist()) <= live
+            best_uids = ev.uids
+            best_costs.append(ev.cost)
+        elif isinstance(ev, NodesPruned):
+            gone = set(ev.uids.tolist())
+            if best_uids is not None and gone & set(best_uids.tolist()):
+                violations.append(f"pruned best-path uids {sorted(gone & set(best_uids.tolist()))}")
+            assert gone <= live
+            live.difference_update(gone)
+
+    res = aomj.plan(problem(name), planner, iterations=300, seed=seed,
+                    nthread=1, listeners=[listen])
+    assert not violations
+    costs = [c for _, _, c in res.history]
+    assert costs == best_costs
+    assert all(b < a for a, b in zip(costs, costs[1:]))  # strictly decreasing
+    assert [i for _, i, _ in res.history] == sorted(i for _, i, _ in res.history)
+    if res.solved:
+        assert res.cost == costs[-1] == res.trajectory.cost
+        assert res.nodes == len(live)
