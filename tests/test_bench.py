@@ -1,0 +1,311 @@
+"""``aomj bench``: records, summary.csv against the records, figures, resume (skipped runs,
+a cut-off last line), failed runs, interrupts, the Dask executor against the local one, name
+validation and the CLI entry point. Iteration budgets keep every record deterministic.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import statistics
+from pathlib import Path
+
+import pytest
+
+import aomj
+from aomj import bench
+from aomj.bench import BenchConfig, RunLog, run_bench
+from aomj.cli import main
+from aomj.errors import AomjError, PlannerError, SettingsError
+
+PNG = b"\x89PNG\r\n\x1a\n"
+# kink/ao-rrt solves within ~120 iterations for seeds 0 and 1; the others stay unsolved here
+CONFIG = dict(problems=["kink", "pendulum"], planners=["ao-rrt", "ao-est"], trials=2, iterations=160)
+
+
+def key(r):
+    return (r["problem"], r["planner"], r["seed"])
+
+
+def lines(path: Path) -> list[dict]:
+    return [json.loads(x) for x in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    """The reference benchmark: 2 problems x 2 planners x 2 seeds over 2 worker processes."""
+    out = tmp_path_factory.mktemp("bench") / "local"
+    res = run_bench(BenchConfig(**CONFIG), out, workers=2, progress=None)
+    return out, res
+
+
+class Counting:
+    """A runner that counts (and can sabotage) the runs it is given, in this process."""
+
+    def __init__(self, fail_seed=None, interrupt_after=None):
+        self.calls = []
+        self.fail_seed = fail_seed
+        self.interrupt_after = interrupt_after
+
+    def __call__(self, spec):
+        if self.interrupt_after is not None and len(self.calls) >= self.interrupt_after:
+            raise KeyboardInterrupt()
+        self.calls.append(spec.key)
+        return bench.run_one(spec)
+
+
+def small(trials=2, **kw):
+    return BenchConfig(["kink"], ["ao-rrt"], trials=trials, iterations=kw.pop("iterations", 50), **kw)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def test_records_are_complete(local):
+    out, res = local
+    recs = lines(out / "runs.jsonl")
+    assert len(recs) == 8 and len({key(r) for r in recs}) == 8
+    assert {key(r) for r in recs} == {(p, pl, s) for p in CONFIG["problems"] for pl in CONFIG["planners"]
+                                     for s in (0, 1)}
+    assert res.exit_code == 0 and res.ran == 8 and not res.errors
+    for r in recs:
+        assert r["error"] is None
+        assert r["counters"]["iterations"] == 160
+        for k in ("nodes", "pruned", "rollout_steps", "physics_time", "wall_time"):
+            assert k in r["counters"]
+        assert set(r["versions"]) == {"aomj", "mujoco", "numpy", "python"}
+        assert r["hostname"] and r["started"] <= r["ended"]
+        assert r["budget"] == {"time_limit": None, "iterations": 160}
+        assert "goal_bias" in r["settings"] or "grid_size" in r["settings"]
+        costs = [h[2] for h in r["history"]]
+        assert costs == sorted(costs, reverse=True)
+        if r["solved"]:
+            assert r["cost"] == costs[-1] and r["time_to_first"] == r["history"][0][0]
+            rep = r["replay"]
+            assert rep["reached_goal"] and rep["obstacle_contacts"] == 0
+            assert rep["cost"] == pytest.approx(r["cost"], rel=1e-9, abs=1e-9)
+            traj = aomj.Trajectory.load(out / r["trajectory_file"])
+            assert traj.cost == pytest.approx(r["cost"])
+        else:
+            assert r["cost"] is None and r["replay"] is None and r["history"] == []
+    solved = {key(r) for r in recs if r["solved"]}
+    assert ("kink", "ao-rrt", 0) in solved and ("kink", "ao-rrt", 1) in solved
+
+
+def _cost_at(r, it):
+    best = math.inf
+    for t, i, c in r["history"]:
+        if i <= it:
+            best = min(best, c)
+    return best
+
+
+def test_summary_matches_records(local):
+    out, _ = local
+    recs = lines(out / "runs.jsonl")
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    for row in rows:
+        rs = [r for r in recs if (r["problem"], r["planner"]) == (row["problem"], row["planner"])]
+        assert int(row["runs"]) == len(rs) == 2 and int(row["errors"]) == 0
+        assert row["budget_axis"] == "iterations" and float(row["budget"]) == 160
+        assert "solved runs only" in row["cost_stats_over"]
+        assert float(row["success_rate"]) == sum(r["solved"] for r in rs) / 2
+        assert float(row["mean_iterations"]) == 160
+        for p, frac in (("10", 0.1), ("25", 0.25), ("50", 0.5), ("100", 1.0)):
+            assert float(row[f"at_{p}"]) == pytest.approx(160 * frac)
+            costs = [c for c in (_cost_at(r, 160 * frac) for r in rs) if math.isfinite(c)]
+            assert int(row[f"solved_{p}"]) == len(costs)
+            assert float(row[f"success_{p}"]) == len(costs) / 2
+            if costs:
+                assert float(row[f"median_cost_{p}"]) == pytest.approx(statistics.median(costs))
+                assert float(row[f"mean_cost_{p}"]) == pytest.approx(statistics.mean(costs))
+            else:
+                assert row[f"median_cost_{p}"] == row[f"mean_cost_{p}"] == ""
+            if len(costs) == 2:
+                assert float(row[f"std_cost_{p}"]) == pytest.approx(statistics.stdev(costs))
+            else:
+                assert row[f"std_cost_{p}"] == ""
+        firsts = [r["time_to_first"] for r in rs if r["solved"]]
+        if firsts:
+            assert float(row["median_time_to_first"]) == pytest.approx(statistics.median(firsts))
+    kink = next(r for r in rows if (r["problem"], r["planner"]) == ("kink", "ao-rrt"))
+    assert float(kink["success_100"]) == 1.0 and float(kink["success_10"]) == 0.0
+
+
+def test_figures_are_pngs(local):
+    out, res = local
+    assert sorted(p.name for p in res.figures) == ["kink.png", "pendulum.png"]
+    for name in ("kink.png", "pendulum.png"):
+        data = (out / name).read_bytes()
+        assert data[:8] == PNG and len(data) > 5000
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_dask_gives_the_same_records(local, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        res = run_bench(BenchConfig(**CONFIG), tmp_path / "dask", scheduler=cluster.scheduler_address,
+                        plot=False, progress=None)
+    assert res.exit_code == 0
+    ref = {key(r): r for r in lines(local[0] / "runs.jsonl")}
+    got = {key(r): r for r in lines(tmp_path / "dask" / "runs.jsonl")}
+    assert set(got) == set(ref)
+    for k, r in got.items():
+        a = ref[k]
+        assert (r["solved"], r["cost"], r["counters"]["iterations"], r["counters"]["nodes"]) == \
+               (a["solved"], a["cost"], a["counters"]["iterations"], a["counters"]["nodes"]), k
+        assert [h[1:] for h in r["history"]] == [h[1:] for h in a["history"]], k
+        assert r["replay"] == a["replay"] and r["settings"] == a["settings"]
+
+
+def test_resume_skips_finished_runs(tmp_path):
+    out = tmp_path / "b"
+    first = Counting()
+    res = run_bench(small(), out, workers=0, runner=first, plot=False, progress=None)
+    assert len(first.calls) == 2 and res.ran == 2
+    before = lines(out / "runs.jsonl")
+    again = Counting()
+    res = run_bench(small(), out, workers=0, runner=again, plot=False, progress=None)
+    assert again.calls == [] and res.skipped == 2 and res.exit_code == 0
+    assert lines(out / "runs.jsonl") == before  # untouched: same start timestamps
+    more = Counting()
+    run_bench(small(trials=3), out, workers=0, runner=more, plot=False, progress=None)
+    assert more.calls == [("kink", "ao-rrt", 2)]
+    assert [r["seed"] for r in lines(out / "runs.jsonl")] == [0, 1, 2]
+
+
+def test_resume_with_a_cut_off_last_line(tmp_path):
+    out = tmp_path / "b"
+    run_bench(small(trials=3), out, workers=0, plot=False, progress=None)
+    path = out / "runs.jsonl"
+    text = path.read_text().splitlines(keepends=True)
+    lost = json.loads(text[-1])
+    path.write_text("".join(text[:-1]) + text[-1][: len(text[-1]) // 2])  # killed mid-write
+    assert len(RunLog(path).read()) == 2
+    redo = Counting()
+    res = run_bench(small(trials=3), out, workers=0, runner=redo, plot=False, progress=None)
+    assert redo.calls == [key(lost)] and res.exit_code == 0
+    recs = lines(path)  # every line parses: the fragment is gone
+    assert sorted(key(r) for r in recs) == [("kink", "ao-rrt", s) for s in range(3)]
+    redone = next(r for r in recs if key(r) == key(lost))
+    assert redone["counters"]["nodes"] == lost["counters"]["nodes"] and redone["started"] != lost["started"]
+    assert [h[1:] for h in redone["history"]] == [h[1:] for h in lost["history"]]
+
+
+def test_damaged_middle_line_is_an_error(tmp_path):
+    out = tmp_path / "b"
+    run_bench(small(), out, workers=0, plot=False, progress=None)
+    path = out / "runs.jsonl"
+    ls = path.read_text().splitlines(keepends=True)
+    path.write_text("{garbage\n" + "".join(ls))
+    with pytest.raises(AomjError, match="runs.jsonl:1"):
+        run_bench(small(), out, workers=0, plot=False, progress=None)
+
+
+def test_failing_run_is_recorded_and_retried(tmp_path, monkeypatch, capsys):
+    real_plan = aomj.plan
+
+    def plan(problem, planner, **kw):
+        if kw.get("seed") == 1:
+            raise RuntimeError("boom in the planner")
+        return real_plan(problem, planner, **kw)
+
+    monkeypatch.setattr(aomj, "plan", plan)
+    out = tmp_path / "b"
+    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "2", "--iterations", "50",
+            "--out", str(out), "--workers", "0", "--no-plot"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "FAILED kink ao-rrt seed 1: RuntimeError: boom in the planner" in err
+    recs = lines(out / "runs.jsonl")
+    bad = next(r for r in recs if r["seed"] == 1)
+    assert bad["error"]["type"] == "RuntimeError" and bad["error"]["message"] == "boom in the planner"
+    assert "Traceback" in bad["error"]["traceback"] and "boom in the planner" in bad["error"]["traceback"]
+    assert not bad["solved"]
+    with open(out / "summary.csv") as f:
+        row = next(csv.DictReader(f))
+    assert row["runs"] == "1" and row["errors"] == "1"
+    # fixed: the rerun retries only the failed run, and then all is well
+    monkeypatch.setattr(aomj, "plan", real_plan)
+    assert main(argv) == 0
+    cur = bench.load_records(out)
+    assert sorted(r["seed"] for r in cur) == [0, 1] and all(r["error"] is None for r in cur)
+    assert len(lines(out / "runs.jsonl")) == 3  # the failure stays on file
+
+
+def test_interrupt_keeps_finished_runs(tmp_path):
+    out = tmp_path / "b"
+    stop = Counting(interrupt_after=1)
+    res = run_bench(small(trials=3), out, workers=0, runner=stop, plot=False, progress=None)
+    assert res.interrupted and res.exit_code == 130
+    assert [r["seed"] for r in lines(out / "runs.jsonl")] == [0]
+    rest = Counting()
+    res = run_bench(small(trials=3), out, workers=0, runner=rest, plot=False, progress=None)
+    assert rest.calls == [("kink", "ao-rrt", 1), ("kink", "ao-rrt", 2)] and res.exit_code == 0
+
+
+def test_changed_budget_in_same_dir_is_refused(tmp_path):
+    out = tmp_path / "b"
+    run_bench(small(), out, workers=0, plot=False, progress=None)
+    with pytest.raises(AomjError, match="new --out"):
+        run_bench(small(iterations=60), out, workers=0, plot=False, progress=None)
+
+
+def test_bad_names_list_the_valid_ones(tmp_path):
+    with pytest.raises(AomjError, match="valid: .*kink"):
+        bench.validate(BenchConfig(["kink", "nope"], ["ao-rrt"], iterations=10))
+    with pytest.raises(PlannerError, match="valid: .*ao-rrt"):
+        bench.validate(BenchConfig(["kink"], ["ao-rrt", "nope"], iterations=10))
+    with pytest.raises(SettingsError, match="valid: .*goal_bias"):
+        bench.validate(BenchConfig(["kink"], ["ao-rrt"], iterations=10, settings={"ao-rrt": {"bogus": "1"}}))
+    with pytest.raises(SettingsError, match="ao-est"):
+        bench.validate(BenchConfig(["kink"], ["ao-rrt", "ao-est"], iterations=10,
+                                   settings={"*": {"cost_weight": "2"}}))
+    with pytest.raises(PlannerError, match="budget"):
+        bench.validate(BenchConfig(["kink"], ["ao-rrt"]))
+    with pytest.raises(SettingsError, match="not benchmarked"):
+        bench.parse_sets(["ao-est:goal_bias=0.2"], ["ao-rrt"])
+    assert bench.parse_sets(["ao-rrt:goal_bias=0.2", "prune=false"], ["ao-rrt"]) == \
+        {"ao-rrt": {"goal_bias": "0.2"}, "*": {"prune": "false"}}
+    # nothing ran, nothing was written
+    assert not (tmp_path / "x").exists()
+
+
+def test_cli_bad_input_exits_2(tmp_path, capsys):
+    out = tmp_path / "x"
+    assert main(["bench", "--problems", "kink", "--planners", "nope", "--iterations", "5",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown planner 'nope'" in err[0] and "ao-rrt" in err[0]
+    assert main(["bench", "--problems", "kink", "--planners", "ao-rrt", "--out", str(out)]) == 2
+    assert not out.exists()
+
+
+def test_cli_end_to_end(tmp_path, capsys):
+    out = tmp_path / "cli"
+    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "1", "--iterations", "150",
+            "--out", str(out), "--workers", "0", "--set", "ao-rrt:goal_bias=0.2", "--log-time"]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    table = cap.out.splitlines()
+    assert table[0].split()[:3] == ["problem", "planner", "success"]
+    assert table[1].split()[:3] == ["kink", "ao-rrt", "1/1"]
+    assert "1/1 runs" in cap.err  # plain progress lines when stderr is not a terminal
+    rec = lines(out / "runs.jsonl")[0]
+    assert rec["overrides"] == {"goal_bias": "0.2"} and rec["settings"]["goal_bias"] == 0.2
+    assert (out / "kink.png").read_bytes()[:8] == PNG and (out / "summary.csv").exists()
+
+
+def test_optional_extras_missing(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    with pytest.raises(AomjError, match=r"pip install aomj\[bench\]"):
+        bench.require_matplotlib()
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(AomjError, match=r"pip install aomj\[cluster\]"):
+        bench.dask_client("tcp://127.0.0.1:1")
