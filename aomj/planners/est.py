@@ -29,9 +29,11 @@ class ESTSettings:
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
+    batch: int = field(default=4, metadata={
+        "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 
     def validate(self) -> None:
-        positive(self, "grid_size", "projection_dim", "grids", "candidates", "max_grids")
+        positive(self, "grid_size", "projection_dim", "grids", "candidates", "max_grids", "batch")
         in_unit(self, "goal_bias")
 
 
@@ -39,6 +41,10 @@ class EST(FeasiblePlanner):
     """Kinodynamic EST over state-cost space."""
 
     Settings = ESTSettings
+
+    @property
+    def iterations_per_call(self) -> int:
+        return self.settings.batch
 
     def tree_changed(self) -> None:
         ctx = self.ctx
@@ -104,6 +110,8 @@ class EST(FeasiblePlanner):
         self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
 
     def iterate(self, bound: float) -> np.ndarray:
+        """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
+        those of the tree before the batch (nodes added by the batch count from the next)."""
         ctx = self.ctx
         rng = ctx.rng
         t = ctx.tree
@@ -112,29 +120,43 @@ class EST(FeasiblePlanner):
         if not np.isfinite(bound) and scale > 4 * self.cscale or np.isfinite(bound) and scale != self.cscale:
             self.cscale = scale
             self._rebuild()
-        n = s.candidates
-        grids = rng.integers(len(self.proj), size=n)
-        src = np.empty(n, dtype=np.int64)
+        m, n = s.batch, s.candidates
+        total = m * n
+        grids = rng.integers(len(self.proj), size=total)
+        cell_pick = rng.random(total)
+        node_pick = rng.random(total)
+        src = np.empty(total, dtype=np.int64)
+        occupied, members = self.occupied, self.members
         for i, g in enumerate(grids.tolist()):
-            occ = self.occupied[g]
-            mem = self.members[occ[int(rng.integers(len(occ)))]]
-            src[i] = mem[int(rng.integers(len(mem)))]
+            occ = occupied[g]
+            mem = members[occ[int(cell_pick[i] * len(occ))]]
+            src[i] = mem[int(node_pick[i] * len(mem))]
         if s.goal_bias > 0:
-            near_goal = rng.uniform(size=n) < s.goal_bias
+            near_goal = rng.uniform(size=total) < s.goal_bias
             if near_goal.any():
                 src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
         cand = ctx.extend(src, bound)
-        ok = np.flatnonzero(cand.ok)
-        if len(ok) == 0:
+        if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext
-        goal_hit = ok[ext.in_goal[ok]]
-        if len(goal_hit):
-            pick = int(goal_hit[np.argmin(ext.cost[goal_hit])])
-        else:
-            dens = self.density(self._keys(ext.x[ok], ext.cost[ok]))
-            w = 1.0 / (dens + 1.0) ** 2
-            pick = int(ok[rng.choice(len(ok), p=w / w.sum())])
-        rows = ctx.insert(cand, np.array([pick]))
+        ok = cand.ok.reshape(m, n)
+        w = np.zeros(total)
+        idx = np.flatnonzero(cand.ok)
+        dens = self.density(self._keys(ext.x[idx], ext.cost[idx]))
+        w[idx] = 1.0 / (dens + 1.0) ** 2
+        w = w.reshape(m, n)
+        goal_hit = (cand.ok & ext.in_goal).reshape(m, n)
+        picks = []
+        u = rng.random(m)
+        for j in range(m):
+            if not ok[j].any():
+                continue
+            if goal_hit[j].any():
+                g = np.flatnonzero(goal_hit[j])
+                picks.append(j * n + int(g[np.argmin(ext.cost[j * n + g])]))
+                continue
+            cw = np.cumsum(w[j])
+            picks.append(j * n + int(min(np.searchsorted(cw, u[j] * cw[-1], side="right"), n - 1)))
+        rows = ctx.insert(cand, np.array(picks, dtype=np.int64))
         self.nodes_added(rows)
         return rows

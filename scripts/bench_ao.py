@@ -1,0 +1,274 @@
+#!/usr/bin/env python
+"""Benchmark AO-RRT and AO-EST on the paper's problems (issue 3's numbers).
+
+For each problem and planner, N seeds (default 5) each run for a budget; every result is
+replay-verified through plain MuJoCo. Reported per (problem, planner), medians over seeds:
+cost at 3 s and at the end of the budget, time to reach the paper's reference implementation's
+30-s median cost, iterations per second, the share of wall time inside ``mujoco.rollout``, and
+per-iteration Python overhead vs physics. For kink and box the optimal cost is computed exactly
+with a visibility graph and the final cost compared with it.
+
+    python scripts/bench_ao.py                       # everything (about 20 min on 2 cores)
+    python scripts/bench_ao.py --problems kink --planners ao-rrt --seeds 2 --time 5
+    python scripts/bench_ao.py --scale               # time/iteration and memory/node at 1e3..1e5 nodes
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import itertools
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import aomj
+
+# The paper's reference implementation (pure Python, analytic dynamics): median best cost
+# after 30 s on this machine (issue 3).
+REFERENCE_30S = {
+    ("kink", "ao-rrt"): 0.906, ("kink", "ao-est"): 0.898,
+    ("box", "ao-rrt"): 0.884, ("box", "ao-est"): 0.916,
+    ("dubins", "ao-rrt"): 1.22, ("dubins", "ao-est"): 1.24,
+    ("double_integrator", "ao-rrt"): 1.51, ("double_integrator", "ao-est"): 1.37,
+    ("pendulum", "ao-rrt"): 5.86, ("pendulum", "ao-est"): 5.47,
+    ("flappy", "ao-rrt"): 1195.0,
+}
+BUDGET = {"kink": 30.0, "box": 30.0}  # others: --time
+
+
+# ---------------------------------------------------------------------------- visibility graph
+
+def _boxes(problem: aomj.Problem) -> list[tuple[float, float, float, float]]:
+    """Obstacle rectangles (x0, y0, x1, y1) of a planar kinematic problem, from the model."""
+    m = problem.model
+    out = []
+    for g in problem.obstacle_geoms:
+        cx, cy = m.geom_pos[g][:2]
+        hx, hy = m.geom_size[g][:2]
+        out.append((cx - hx, cy - hy, cx + hx, cy + hy))
+    return out
+
+
+def _segment_hits_box(p: np.ndarray, q: np.ndarray, b: tuple[float, float, float, float], eps: float) -> bool:
+    """Whether segment p-q passes through the open interior of box b (Liang-Barsky clip)."""
+    x0, y0, x1, y1 = b[0] + eps, b[1] + eps, b[2] - eps, b[3] - eps
+    d = q - p
+    t0, t1 = 0.0, 1.0
+    for pk, qk in ((-d[0], p[0] - x0), (d[0], x1 - p[0]), (-d[1], p[1] - y0), (d[1], y1 - p[1])):
+        if pk == 0:
+            if qk < 0:
+                return False
+        else:
+            t = qk / pk
+            if pk < 0:
+                t0 = max(t0, t)
+            else:
+                t1 = min(t1, t)
+            if t0 > t1:
+                return False
+    return t1 - t0 > 1e-12
+
+
+def visibility_optimum(problem: aomj.Problem, robot_radius: float) -> float:
+    """Shortest path length from start to the goal ball among axis-aligned boxes inflated by
+    the robot radius, exact by Dijkstra over the visibility graph of the inflated corners.
+    The last leg heads straight for the goal centre and stops at the ball's boundary."""
+    r = robot_radius
+    boxes = [(a - r, b - r, c + r, d + r) for a, b, c, d in _boxes(problem)]
+    lo, hi = problem.space.lower, problem.space.upper
+    start = problem.start_x[:2]
+    goal = problem.goal.center[:2]
+    radius = problem.goal.radius
+    pts = [start] + [np.array([x, y]) for a, b, c, d in boxes for x, y in ((a, b), (a, d), (c, b), (c, d))
+                     if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]]
+
+    def visible(p: np.ndarray, q: np.ndarray) -> bool:
+        return not any(_segment_hits_box(p, q, b, 1e-9) for b in boxes)
+
+    dist = [math.inf] * len(pts)
+    dist[0] = 0.0
+    heap = [(0.0, 0)]
+    best = math.inf
+    while heap:
+        d, i = heapq.heappop(heap)
+        if d > dist[i] or d >= best:
+            continue
+        to_goal = float(np.linalg.norm(goal - pts[i]))
+        if to_goal <= radius:
+            best = min(best, d)
+            continue
+        entry = pts[i] + (goal - pts[i]) * (1 - radius / to_goal)
+        if visible(pts[i], entry):
+            best = min(best, d + to_goal - radius)
+        for j in range(len(pts)):
+            if j != i and visible(pts[i], pts[j]):
+                nd = d + float(np.linalg.norm(pts[j] - pts[i]))
+                if nd < dist[j]:
+                    dist[j] = nd
+                    heapq.heappush(heap, (nd, j))
+    return best
+
+
+# ---------------------------------------------------------------------------- runs
+
+def one_run(job: tuple[str, str, int, float]) -> dict:
+    name, planner, seed, budget = job
+    problem = aomj.load_problem(name)
+    r = aomj.plan(problem, planner, time_limit=budget, seed=seed, nthread=1)
+    rep = aomj.replay(problem, r.trajectory).report() if r.solved else None
+    return {"problem": name, "planner": planner, "seed": seed, "budget": budget, "result": r.to_json(),
+            "replay": rep}
+
+
+def time_to_reach(history: list, target: float) -> float:
+    for t, _, c in history:
+        if c <= target:
+            return t
+    return math.inf
+
+
+def cost_at(history: list, t: float) -> float:
+    c = math.inf
+    for tt, _, cc in history:
+        if tt <= t:
+            c = cc
+    return c
+
+
+def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
+    rows = []
+    for (name, planner), recs in itertools.groupby(sorted(records, key=lambda r: (r["problem"], r["planner"])),
+                                                   key=lambda r: (r["problem"], r["planner"])):
+        recs = list(recs)
+        res = [r["result"] for r in recs]
+        ref = REFERENCE_30S.get((name, planner))
+        budget = recs[0]["budget"]
+        verified = all(r["replay"] and r["replay"]["reached_goal"] and r["replay"]["obstacle_contacts"] == 0
+                       and abs(r["replay"]["cost"] - r["replay"]["planner_cost"]) <= 1e-6 * max(1, r["replay"]["cost"])
+                       for r in recs)
+        it_s = [x["iterations"] / x["wall_time"] for x in res]
+        mj = [x["physics_time"] / x["wall_time"] for x in res]
+        # per iteration: physics (inside mujoco.rollout) vs everything else
+        phys_it = [x["physics_time"] / max(x["iterations"], 1) * 1e6 for x in res]
+        other_it = [(x["wall_time"] - x["physics_time"]) / max(x["iterations"], 1) * 1e6 for x in res]
+        row = {
+            "problem": name, "planner": planner, "seeds": len(recs), "budget_s": budget,
+            "solved": sum(x["solved"] for x in res), "replay_verified": verified,
+            "median_time_to_first_s": statistics.median([x["time_to_first"] or math.inf for x in res]),
+            "median_cost_at_3s": statistics.median([cost_at(x["history"], 3.0) for x in res]),
+            "median_cost_at_end": statistics.median([x["cost"] if x["cost"] is not None else math.inf for x in res]),
+            "reference_30s": ref,
+            "median_time_to_reference_s": statistics.median([time_to_reach(x["history"], ref) for x in res]) if ref else None,
+            "iterations_per_s": statistics.median(it_s),
+            "mujoco_share": statistics.median(mj),
+            "physics_us_per_iter": statistics.median(phys_it),
+            "python_us_per_iter": statistics.median(other_it),
+        }
+        if name in optimum:
+            row["optimum"] = optimum[name]
+            row["gap_at_end_pct"] = 100 * (row["median_cost_at_end"] / optimum[name] - 1)
+        rows.append(row)
+    return rows
+
+
+def scale_study(name: str, sizes: list[int]) -> list[dict]:
+    """Time per iteration and memory per node as the tree grows (pruning off, so it only grows)."""
+    import tracemalloc
+
+    problem = aomj.load_problem(name)
+    out = []
+    marks: dict[int, tuple[float, int]] = {}
+
+    def listener(ev: object) -> None:
+        from aomj.events import Progress
+
+        if isinstance(ev, Progress):
+            marks[ev.nodes] = (ev.time, ev.iteration)
+
+    tracemalloc.start()
+    r = aomj.plan(problem, "ao-rrt", iterations=int(max(sizes) * 1.3), seed=0, nthread=1,
+                  settings={"prune": False, "goal_bias": 0.0}, listeners=[listener])
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    pts = sorted(marks.items())
+    for n in sizes:
+        near = [(nn, t, it) for nn, (t, it) in pts if nn >= n]
+        before = [(nn, t, it) for nn, (t, it) in pts if nn <= n * 0.8]
+        if not near or not before:
+            continue
+        n1, t1, i1 = near[0]
+        n0, t0, i0 = before[-1]
+        out.append({"nodes": n, "us_per_iteration": (t1 - t0) / max(i1 - i0, 1) * 1e6})
+    tree_bytes = r.nodes * (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1
+                            + 3 * len(problem.sites) + 1) * 8
+    return [{"problem": name, "final_nodes": r.nodes, "peak_traced_MiB": peak / 2**20,
+             "bytes_per_node_tree_arrays": tree_bytes / max(r.nodes, 1),
+             "bytes_per_node_traced_peak": peak / max(r.nodes, 1), "curve": out}]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--problems", default="kink,box,dubins,double_integrator,pendulum,flappy")
+    ap.add_argument("--planners", default="ao-rrt,ao-est")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--time", type=float, default=10.0, help="budget for problems other than kink/box")
+    ap.add_argument("--kinematic-time", type=float, default=30.0, help="budget for kink and box")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", default="out/bench_ao")
+    ap.add_argument("--scale", action="store_true", help="run the scale study instead")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.scale:
+        rows = scale_study("kink", [1000, 10000, 100000])
+        print(json.dumps(rows, indent=1))
+        (out / "scale.json").write_text(json.dumps(rows, indent=1))
+        return 0
+    problems = args.problems.split(",")
+    planners = args.planners.split(",")
+    jobs = []
+    for name in problems:
+        for planner in planners:
+            if name == "flappy" and planner == "ao-est" and (name, planner) not in REFERENCE_30S:
+                pass
+            budget = args.kinematic_time if name in BUDGET else args.time
+            jobs += [(name, planner, seed, budget) for seed in range(args.seeds)]
+    optimum = {n: visibility_optimum(aomj.load_problem(n), 1e-3) for n in problems if n in ("kink", "box")}
+    t0 = time.time()
+    records = []
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        for rec in ex.map(one_run, jobs):
+            records.append(rec)
+            r = rec["result"]
+            print(f"  {rec['problem']:<18} {rec['planner']:<7} seed {rec['seed']}  cost {r['cost']}  "
+                  f"first {r['time_to_first']}  it {r['iterations']}", file=sys.stderr)
+    (out / "runs.json").write_text(json.dumps(records))
+    rows = summarize(records, optimum)
+    (out / "summary.json").write_text(json.dumps(rows, indent=1))
+    keys = ["problem", "planner", "solved", "replay_verified", "median_time_to_first_s", "median_cost_at_3s",
+            "median_cost_at_end", "reference_30s", "median_time_to_reference_s", "iterations_per_s",
+            "mujoco_share", "physics_us_per_iter", "python_us_per_iter", "optimum", "gap_at_end_pct"]
+    print("| " + " | ".join(keys) + " |")
+    print("|" + "---|" * len(keys))
+    for row in rows:
+        print("| " + " | ".join(_fmt(row.get(k)) for k in keys) + " |")
+    print(f"\n{len(jobs)} runs in {time.time() - t0:.0f} s with {args.workers} workers; optimum: {optimum}")
+    return 0
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return "inf" if math.isinf(v) else f"{v:.4g}"
+    return "" if v is None else str(v)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
