@@ -87,6 +87,7 @@ class MetaPlanner:
         best_traj: Trajectory | None = None
         best_uids = np.empty(0, dtype=np.int64)
         history: list[tuple[float, int, float]] = []
+        incumbent: tuple[float, Trajectory | None, list[tuple[float, int, float]]] = (best, None, history)
         stop = "iterations"
         it = 0
         last_progress = t0
@@ -117,12 +118,15 @@ class MetaPlanner:
                 j = int(np.argmin(total))
                 if total[j] >= best:
                     continue
-                best = float(total[j])
+                new_best = float(total[j])
                 path = tree.path_to(int(goal_rows[j]))
-                best_traj = self._trajectory(tree, path, best, seed)
+                new_traj = self._trajectory(tree, path, new_best, seed)
                 best_uids = tree.uid[path].copy()
                 tnow = time.perf_counter() - t0
-                history.append((tnow, it, best))
+                # one assignment, so a Ctrl-C/SIGTERM (raised between any two bytecodes) cannot
+                # leave a result whose cost, trajectory and history disagree
+                incumbent = (new_best, new_traj, history + [(tnow, it, new_best)])
+                best, best_traj, history = incumbent
                 if emit is not None:
                     emit(NewBest(it, tnow, best, best_uids.copy(), tree.x[path].copy(), tree.cost[path].copy()))
                 if on_improve is not None:
@@ -146,6 +150,7 @@ class MetaPlanner:
             stop = "interrupted"
         finally:
             prop.close()
+        best, best_traj, history = incumbent
         wall = time.perf_counter() - t0
         c = ctx.counters
         return PlanResult(

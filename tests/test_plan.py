@@ -1,0 +1,168 @@
+"""``aomj.plan`` under faults: rollouts that blow the simulation up, problems without a solution,
+interrupts at any point, and results that never contradict themselves.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj.events import NewBest, Progress
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+
+# A point mass that slides along x (ordinary force) and y: any push along y has gear 1e30,
+# so MuJoCo's qacc check fires, it resets the data, and the rollout diverges. Half the
+# control set blows the simulation up; the other half reaches the goal at x = 1.
+BLOWUP_XML = """<mujoco model="blowup">
+  <option timestep="0.01"/>
+  <worldbody>
+    <body name="b">
+      <joint name="x" type="slide" axis="1 0 0" damping="1"/>
+      <joint name="y" type="slide" axis="0 1 0"/>
+      <geom name="g" type="sphere" size="0.1" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="fx" joint="x" gear="1" ctrlrange="-1 1"/>
+    <motor name="fy" joint="y" gear="1e30" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+BLOWUP_TOML = """name = "blowup"
+model = "blowup.xml"
+[state]
+coordinates = ["x", "x.vel"]
+[state.bounds]
+x = [-2.0, 2.0]
+"x.vel" = [-5.0, 5.0]
+[goal]
+type = "ball"
+center = { x = 1.0 }
+radius = 0.1
+[controls]
+type = "discrete"
+values = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]
+duration = [0.01, 0.5]
+[cost]
+type = "time"
+"""
+
+
+@pytest.fixture(scope="module")
+def blowup(tmp_path_factory) -> aomj.Problem:
+    d = tmp_path_factory.mktemp("blowup")
+    (d / "blowup.xml").write_text(BLOWUP_XML)
+    (d / "blowup.toml").write_text(BLOWUP_TOML)
+    return aomj.load_problem(d / "blowup.toml")
+
+
+def walled_kink(d: Path) -> Path:
+    """kink with a wall across the whole workspace at x = 0.8: the goal is unreachable."""
+    xml = (MODELS / "kink.xml").read_text().replace(
+        '<body name="robot">',
+        '<geom name="wall" class="obstacle" pos="0.8 0.5 0" size="0.01 0.5 0.05"/>\n    <body name="robot">')
+    assert "wall" in xml
+    (d / "kink.xml").write_text(xml)
+    shutil.copy(MODELS / "kink.toml", d / "kink.toml")
+    return d / "kink.toml"
+
+
+def consistent(res: aomj.PlanResult) -> None:
+    """A result never contradicts itself."""
+    if res.solved:
+        assert res.trajectory is not None and math.isfinite(res.cost)
+        assert res.trajectory.cost == res.cost == res.history[-1][2]
+        assert res.time_to_first == res.history[0][0]
+    else:
+        assert res.trajectory is None and res.cost == math.inf and res.history == []
+        assert res.time_to_first is None and res.to_json()["cost"] is None
+    costs = [c for _, _, c in res.history]
+    assert all(b < a for a, b in zip(costs, costs[1:]))
+
+
+@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+def test_diverging_rollouts_are_infeasible_and_planning_goes_on(blowup, planner):
+    res = aomj.plan(blowup, planner, iterations=600, seed=1, nthread=2)
+    consistent(res)
+    assert res.diverged > 0, res.to_json()
+    assert res.diverged <= res.extensions - res.feasible
+    assert res.solved, res.to_json()
+    tr = res.trajectory
+    assert np.isfinite(tr.states).all() and (tr.controls[:, 1] == 0).all()
+    rep = aomj.replay(blowup, tr)
+    assert rep.reached_goal and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_every_control_diverges_no_exception(tmp_path):
+    """Only the blowing-up controls: nothing is ever added, the run ends as unsolved."""
+    (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
+    (tmp_path / "blowup.toml").write_text(
+        BLOWUP_TOML.replace("[[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]", "[[0.0, 1.0], [0.0, -1.0]]"))
+    p = aomj.load_problem(tmp_path / "blowup.toml")
+    for planner in ("ao-rrt", "ao-est"):
+        res = aomj.plan(p, planner, iterations=40, seed=0, nthread=1)
+        consistent(res)
+        assert not res.solved and res.nodes == 1
+        assert res.diverged == res.extensions > 0
+
+
+@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+def test_no_solution_within_budget(tmp_path, planner):
+    p = aomj.load_problem(walled_kink(tmp_path))
+    res = aomj.plan(p, planner, iterations=300, seed=0, nthread=1)
+    consistent(res)
+    assert not res.solved and res.stop_reason == "iterations" and res.iterations >= 300
+    assert res.collided > 0 and res.nodes > 1
+
+
+def test_time_budget_is_kept(tmp_path):
+    p = aomj.load_problem(walled_kink(tmp_path))
+    res = aomj.plan(p, "ao-rrt", time_limit=0.5, seed=0, nthread=1)
+    consistent(res)
+    assert res.stop_reason == "time" and 0.5 <= res.wall_time < 1.5
+
+
+class _Interrupt:
+    """A listener that raises KeyboardInterrupt (as Ctrl-C would) at the n-th event."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.seen = 0
+        self.bests: list[float] = []
+
+    def __call__(self, ev) -> None:
+        if isinstance(ev, NewBest):
+            self.bests.append(ev.cost)
+        self.seen += 1
+        if self.seen == self.n:
+            raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 13, 40, 120])
+def test_interrupt_at_any_event_returns_a_consistent_result(n):
+    lst = _Interrupt(n)
+    res = aomj.plan("kink", "ao-rrt", iterations=3000, seed=2, nthread=1, listeners=[lst])
+    assert res.stop_reason == "interrupted" and lst.seen == n
+    consistent(res)
+    assert [c for _, _, c in res.history] == lst.bests
+    if res.solved:
+        rep = aomj.replay(aomj.load_problem("kink"), res.trajectory)
+        assert rep.reached_goal and rep.obstacle_contacts == 0
+        assert rep.cost == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_on_improve_and_progress_agree_with_history():
+    calls: list[tuple[float, int, float]] = []
+    progress: list[Progress] = []
+    res = aomj.plan("kink", "ao-rrt", iterations=800, seed=5, nthread=1, on_improve=lambda *a: calls.append(a),
+                    listeners=[lambda ev: progress.append(ev) if isinstance(ev, Progress) else None])
+    consistent(res)
+    assert res.solved and calls == res.history
+    assert all(p.best >= res.cost for p in progress)
