@@ -12,12 +12,13 @@ import json
 import math
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from aomj.errors import AomjError
+from aomj.errors import AomjError, PlannerError, SettingsError
 
 EXIT_OK, EXIT_NO_SOLUTION, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
 
@@ -54,7 +55,7 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
     for it in items:
         name, sep, value = it.partition("=")
         if not sep or not name:
-            raise AomjError(f"--set expects name=value, got {it!r}")
+            raise SettingsError(f"--set expects NAME=VALUE, got {it!r} (see `aomj planners` for the settings)")
         out[name.strip()] = value.strip()
     return out
 
@@ -110,7 +111,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
                   f"({result.iterations} iterations, {result.nodes} nodes, first solution at "
                   f"{result.time_to_first:.2f} s)" + (f"; wrote {args.out}" if args.out else ""))
         else:
-            print(f"{problem.name}: no solution found in {result.wall_time:.1f} s ({result.iterations} iterations)")
+            print(f"{problem.name}: no solution found in {result.wall_time:.1f} s ({result.iterations} iterations)"
+                  + (f"; nothing written to {args.out}" if args.out else ""))
         if args.rrd:
             print(f"recording: {args.rrd}")
     code = sig.exit_code(result.stop_reason == "interrupted")
@@ -172,12 +174,22 @@ def cmd_planners(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="aomj", description="Asymptotically-optimal kinodynamic planning over MuJoCo")
-    ap.add_argument("--debug", action="store_true", help="show tracebacks for errors")
-    sub = ap.add_subparsers(dest="command", required=True)
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block): ``aomj plan: error: ...; see --help``."""
 
-    p = sub.add_parser("plan", help="plan on a bundled problem or a problem file")
+    def error(self, message: str) -> "NoReturn":  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="aomj", description="Asymptotically-optimal kinodynamic planning over MuJoCo")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    # --debug is accepted after the subcommand too (`aomj plan kink --time 5 --debug`)
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks for errors")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("plan", parents=[debug], help="plan on a bundled problem or a problem file")
     p.add_argument("problem", help="bundled problem name (see `aomj problems`) or path to a .toml spec")
     p.add_argument("--planner", default="ao-rrt", help="planner name (see `aomj planners`)")
     p.add_argument("--time", type=float, default=None, help="time budget in seconds")
@@ -191,18 +203,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_plan)
 
-    r = sub.add_parser("replay", help="re-simulate a trajectory through plain mujoco.mj_step")
+    r = sub.add_parser("replay", parents=[debug], help="re-simulate a trajectory through plain mujoco.mj_step")
     r.add_argument("trajectory", help="trajectory JSON written by `aomj plan --out`")
     r.add_argument("--json", action="store_true")
     r.add_argument("--rrd", default=None, help="write a rerun recording of the replay")
     r.add_argument("--spawn", action="store_true", help="show the replay in a rerun viewer")
     r.set_defaults(func=cmd_replay)
 
-    q = sub.add_parser("problems", help="list the bundled problems")
+    q = sub.add_parser("problems", parents=[debug], help="list the bundled problems")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_problems)
 
-    pl = sub.add_parser("planners", help="list the registered planners and their settings")
+    pl = sub.add_parser("planners", parents=[debug], help="list the registered planners and their settings")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=cmd_planners)
 
@@ -216,18 +228,58 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())
+
+
+def _check_output(path: str | None, flag: str) -> None:
+    """Fail before planning, not after hours of it, when an output cannot be written."""
+    if not path:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise PlannerError(f"{flag} {path}: is a directory; give a file name")
+    d = p.parent
+    while not d.exists() and d != d.parent:  # the outputs create missing folders
+        d = d.parent
+    try:  # the outputs are written as a temporary file in the folder, then renamed
+        if not d.is_dir():
+            raise NotADirectoryError(f"{d} is not a folder")
+        with tempfile.TemporaryFile(dir=d):
+            pass
+    except OSError as e:
+        raise PlannerError(f"{flag} {path}: cannot write in {d} ({e.strerror or e}); "
+                           "give a writable location") from None
+
+
+def _check_plan_args(args: argparse.Namespace) -> None:
+    if args.time is None and args.iterations is None:
+        raise PlannerError("plan: no budget; give --time SECONDS and/or --iterations N")
+    if args.time is not None and not (math.isfinite(args.time) and args.time > 0):
+        raise PlannerError(f"--time must be a positive number of seconds, got {args.time:g}")
+    if args.iterations is not None and args.iterations <= 0:
+        raise PlannerError(f"--iterations must be a positive integer, got {args.iterations}")
+    _check_output(args.out, "--out")
+    _check_output(args.rrd, "--rrd")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
-    if args.command == "plan":
-        if args.time is None and args.iterations is None:
-            ap.error("plan: give --time SECONDS and/or --iterations N")
     try:
+        if args.command == "plan":
+            _check_plan_args(args)
         return int(args.func(args))
     except AomjError as e:
         if args.debug:
             raise
-        print(f"aomj: error: {e}", file=sys.stderr)
+        print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as e:  # writing an output failed (disk full, permissions) after planning
+        if args.debug:
+            raise
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"aomj: error: {where}{e.strerror or e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("aomj: interrupted", file=sys.stderr)

@@ -1,0 +1,303 @@
+"""The ``aomj`` command line under bad input and signals.
+
+Bad input: exit status 2 and one line on stderr that names the file/field and what to do, no
+traceback (``--debug`` shows it); the Python API raises an AomjError subclass for the same
+input. Signals: SIGINT/SIGTERM during ``aomj plan`` write the best trajectory so far (and the
+recording) and exit 130/143. No solution: exit 1, nothing written.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import pty
+import re
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import aomj
+from aomj.cli import main
+from aomj.errors import AomjError, PlannerError, ProblemError, SettingsError, TrajectoryError, UnknownNameError
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ROOT / "models"
+HAVE_RECORDER = importlib.util.find_spec("aomj.viz.recorder") is not None
+
+
+def run_main(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def usage_error(capsys, *argv: str) -> str:
+    try:
+        code, _, err = run_main(capsys, *argv)
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+        err = capsys.readouterr().err
+    assert code == 2, err
+    return one_error_line(err)
+
+
+@pytest.fixture(scope="module")
+def kink_traj(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("traj") / "kink.json"
+    res = aomj.plan("kink", "ao-rrt", iterations=300, seed=0, nthread=1)
+    assert res.solved
+    res.trajectory.save(out)
+    return out
+
+
+def broken_xml_spec(d: Path) -> Path:
+    (d / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace("</worldbody>", ""))
+    shutil.copy(MODELS / "kink.toml", d / "kink.toml")
+    return d / "kink.toml"
+
+
+def walled_spec(d: Path) -> Path:
+    """kink with a wall across the workspace at x = 0.8: no solution exists."""
+    xml = (MODELS / "kink.xml").read_text().replace(
+        '<body name="robot">',
+        '<geom name="wall" class="obstacle" pos="0.8 0.5 0" size="0.01 0.5 0.05"/>\n    <body name="robot">')
+    (d / "kink.xml").write_text(xml)
+    shutil.copy(MODELS / "kink.toml", d / "kink.toml")
+    return d / "kink.toml"
+
+
+# ---- bad input -------------------------------------------------------------------------------
+def test_unknown_problem_lists_bundled(capsys):
+    line = usage_error(capsys, "plan", "nope", "--time", "1")
+    assert "'nope'" in line and "kink" in line and "pendulum" in line
+    with pytest.raises(UnknownNameError):
+        aomj.plan("nope", time_limit=1)
+
+
+def test_missing_spec_file(capsys, tmp_path):
+    missing = tmp_path / "missing.toml"
+    line = usage_error(capsys, "plan", str(missing), "--time", "1")
+    assert str(missing) in line and "no such problem file" in line
+    with pytest.raises(ProblemError):
+        aomj.load_problem(missing)
+
+
+def test_malformed_xml(capsys, tmp_path):
+    spec = broken_xml_spec(tmp_path)
+    line = usage_error(capsys, "plan", str(spec), "--time", "1")
+    assert "kink.xml" in line and "MuJoCo cannot load the model" in line
+    with pytest.raises(ProblemError):
+        aomj.load_problem(spec)
+
+
+def test_unknown_planner_lists_valid(capsys):
+    line = usage_error(capsys, "plan", "kink", "--planner", "ao-foo", "--time", "1")
+    assert "'ao-foo'" in line and "ao-rrt" in line and "ao-est" in line
+    with pytest.raises(PlannerError):
+        aomj.plan("kink", "ao-foo", time_limit=1)
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("batch=abc", ["'batch'", "int", "'abc'"]),
+    ("batch=2.5", ["'batch'", "int"]),
+    ("batch=0", ["'batch'", "> 0"]),
+    ("goal_bias=1.5", ["'goal_bias'", "[0, 1]"]),
+    ("prune=maybe", ["'prune'", "bool"]),
+    ("epsilon=nan", ["'epsilon'", "NaN"]),
+    ("nope=1", ["'nope'", "valid:", "batch", "goal_bias"]),
+    ("batch", ["NAME=VALUE", "'batch'"]),
+    ("=3", ["NAME=VALUE"]),
+])
+def test_bad_settings(capsys, setting, words):
+    line = usage_error(capsys, "plan", "kink", "--set", setting, "--time", "1")
+    for w in words:
+        assert w in line, line
+    name, _, value = setting.partition("=")
+    if name and value:
+        with pytest.raises(SettingsError):
+            aomj.plan("kink", time_limit=1, settings={name: value})
+
+
+@pytest.mark.parametrize("budget, words", [
+    (["--time", "0"], ["--time", "positive"]),
+    (["--time", "-2"], ["--time", "positive"]),
+    (["--time", "nan"], ["--time", "positive"]),
+    (["--time", "inf"], ["--time", "positive"]),
+    (["--iterations", "0"], ["--iterations", "positive"]),
+    (["--time", "abc"], ["--time", "invalid float", "--help"]),
+    ([], ["--time", "--iterations"]),
+])
+def test_bad_budget(capsys, budget, words):
+    line = usage_error(capsys, "plan", "kink", *budget)
+    for w in words:
+        assert w in line, line
+
+
+@pytest.mark.parametrize("kw", [{}, {"time_limit": 0}, {"time_limit": -1.0}, {"time_limit": float("nan")},
+                                {"iterations": 0}, {"iterations": 2.5}, {"iterations": True}])
+def test_bad_budget_api(kw):
+    with pytest.raises(PlannerError):
+        aomj.plan("kink", **kw)
+
+
+def test_unwritable_outputs_fail_before_planning(capsys, tmp_path):
+    (tmp_path / "file").write_text("x")
+    t0 = time.perf_counter()
+    for flag, path in [("--out", tmp_path), ("--out", tmp_path / "file" / "t.json"),
+                       ("--rrd", tmp_path / "file" / "r.rrd")]:
+        line = usage_error(capsys, "plan", "kink", "--time", "30", flag, str(path))
+        assert flag in line and str(path) in line
+    assert time.perf_counter() - t0 < 20  # refused at once, not after the 30 s plan
+
+
+@pytest.mark.parametrize("damage", ["truncate", "empty", "garbage", "no_segments", "list"])
+def test_replay_damaged_trajectory(capsys, tmp_path, kink_traj, damage):
+    text = kink_traj.read_text()
+    bad = tmp_path / "bad.json"
+    if damage == "truncate":
+        bad.write_text(text[: len(text) // 2])
+    elif damage == "empty":
+        bad.write_text("")
+    elif damage == "garbage":
+        bad.write_bytes(b"\x00\xff\xfe" * 50)
+    elif damage == "no_segments":
+        d = json.loads(text)
+        del d["segments"]
+        bad.write_text(json.dumps(d))
+    else:
+        bad.write_text("[1, 2, 3]")
+    line = usage_error(capsys, "replay", str(bad))
+    assert str(bad) in line
+    with pytest.raises(TrajectoryError):
+        aomj.Trajectory.load(bad)
+
+
+def test_replay_missing_file(capsys, tmp_path):
+    line = usage_error(capsys, "replay", str(tmp_path / "nope.json"))
+    assert "nope.json" in line and "cannot read" in line
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"problem": "box"}, ["'box'", "'kink'"]),
+    ({"digest": "0" * 16}, ["another version", "'kink'"]),
+])
+def test_replay_other_problem_or_version(capsys, tmp_path, kink_traj, change, words):
+    d = json.loads(kink_traj.read_text())
+    d.update(change)
+    bad = tmp_path / "other.json"
+    bad.write_text(json.dumps(d))
+    line = usage_error(capsys, "replay", str(bad))
+    assert str(bad) in line
+    for w in words:
+        assert w in line, line
+    with pytest.raises(TrajectoryError):
+        aomj.Trajectory.load(bad).resolve_problem(bad)
+
+
+def test_replay_ok(capsys, kink_traj):
+    code, out, err = run_main(capsys, "replay", str(kink_traj), "--json")
+    assert code == 0 and json.loads(out)["reached_goal"]
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_debug_shows_traceback(capsys, where):
+    argv = ["plan", "nope", "--time", "1"]
+    argv = ["--debug"] + argv if where == "before" else argv + ["--debug"]
+    with pytest.raises(UnknownNameError):
+        main(argv)
+
+
+def test_subprocess_error_is_one_line_and_debug_traceback():
+    cmd = [sys.executable, "-m", "aomj.cli", "plan", "kink", "--planner", "zz", "--time", "1"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 2 and r.stdout == ""
+    assert one_error_line(r.stderr).startswith("aomj: error: unknown planner 'zz'")
+    r = subprocess.run(cmd + ["--debug"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode != 0 and "Traceback" in r.stderr and "PlannerError" in r.stderr
+
+
+# ---- no solution -----------------------------------------------------------------------------
+def test_no_solution_exits_1_and_writes_nothing(capsys, tmp_path):
+    spec = walled_spec(tmp_path)
+    out = tmp_path / "T.json"
+    code, stdout, err = run_main(capsys, "plan", str(spec), "--iterations", "200", "--out", str(out), "--quiet")
+    assert code == 1, err
+    assert "no solution found" in stdout and err == ""
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kink.toml", "kink.xml"]
+    code, stdout, _ = run_main(capsys, "plan", str(spec), "--iterations", "100", "--json")
+    assert code == 1 and json.loads(stdout)["solved"] is False
+
+
+# ---- signals ---------------------------------------------------------------------------------
+def plan_then_signal(tmp_path: Path, sig: int, extra: list[str]) -> tuple[int, str, str]:
+    """Start `aomj plan kink --time 60`, wait until its progress line shows a best cost (stderr
+    on a pseudo-terminal, so the CLI draws it), then send ``sig``."""
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "aomj.cli", "plan", "kink", "--time", "60", *extra],
+                            stdout=subprocess.PIPE, stderr=slave, cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    os.close(slave)
+    buf = b""
+    deadline = time.monotonic() + 40
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if select.select([master], [], [], 0.2)[0]:
+                try:
+                    buf += os.read(master, 4096)
+                except OSError:
+                    break
+                if re.search(rb"best +[0-9]", buf):
+                    break
+        assert re.search(rb"best +[0-9]", buf), buf.decode(errors="replace")
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=60)
+        while select.select([master], [], [], 0.5)[0]:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:
+                break
+            if not chunk:
+                break
+            buf += chunk
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        os.close(master)
+    return proc.returncode, out.decode(), buf.decode(errors="replace")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_writes_best_trajectory_so_far(tmp_path, sig, code):
+    extra = ["--out", "T.json"] + (["--rrd", "R.rrd"] if HAVE_RECORDER else [])
+    t0 = time.monotonic()
+    rc, out, err = plan_then_signal(tmp_path, sig, extra)
+    assert time.monotonic() - t0 < 45  # stopped at the signal, not at --time 60
+    assert rc == code, (out, err)
+    assert "interrupted" in err and "Traceback" not in err
+    m = re.search(r"cost ([0-9.e+-]+) after", out)
+    assert m, out
+    traj = aomj.Trajectory.load(tmp_path / "T.json")
+    problem = traj.resolve_problem()
+    rep = aomj.replay(problem, traj)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert traj.cost == pytest.approx(float(m.group(1)), rel=1e-5)
+    assert rep.cost == pytest.approx(traj.cost, rel=1e-9)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == (["R.rrd", "T.json"] if HAVE_RECORDER else ["T.json"]), names  # no temp files
+    if HAVE_RECORDER:
+        assert (tmp_path / "R.rrd").stat().st_size > 0
