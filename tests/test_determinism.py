@@ -1,0 +1,122 @@
+"""Same seed, same run: bit-identical trees, trajectories and improvement histories, with
+multithreaded rollouts; different seeds give different trees.
+
+Iteration budgets only (a time budget stops at a wall-clock-dependent iteration); so that the
+planners' tuning does not make the budgets stale, a run also stops (as Ctrl-C would) a fixed
+number of iterations after its first solution, which is as deterministic as the run itself.
+The tree is compared through the ExtensionsAdded/NodesPruned events: every node's uid, parent,
+state and cost, in order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+
+# (problem, planner, iteration budget, seed): seeds that find a first solution early
+CASES = [
+    ("kink", "ao-rrt", 600, 0),
+    ("kink", "ao-est", 6000, 2),
+    ("pendulum", "ao-rrt", 6000, 2),
+    ("pendulum", "ao-est", 6000, 2),
+]
+AFTER_FIRST = 150  # iterations planned on after the first solution
+
+_PROBLEMS: dict[str, aomj.Problem] = {}
+
+
+def problem(name: str) -> aomj.Problem:
+    if name not in _PROBLEMS:
+        _PROBLEMS[name] = aomj.load_problem(name)
+    return _PROBLEMS[name]
+
+
+class TreeDigest:
+    """Hashes every tree change, in order, bit for bit."""
+
+    def __init__(self, stop_after_first: int | None = None):
+        self.stop_after_first = stop_after_first
+        self.h = hashlib.sha256()
+        self.added = 0
+        self.pruned = 0
+        self.bests: list[tuple[int, float]] = []
+
+    def __call__(self, ev) -> None:
+        if isinstance(ev, ExtensionsAdded):
+            self.added += len(ev.uids)
+            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
+                self.h.update(np.ascontiguousarray(a).tobytes())
+            if self.stop_after_first is not None and self.bests \
+                    and ev.iteration >= self.bests[0][0] + self.stop_after_first:
+                raise KeyboardInterrupt
+        elif isinstance(ev, NodesPruned):
+            self.pruned += len(ev.uids)
+            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
+        elif isinstance(ev, NewBest):
+            self.bests.append((ev.iteration, ev.cost))
+            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes())
+
+    def hexdigest(self) -> str:
+        return self.h.hexdigest()
+
+
+def run(name: str, planner: str, iterations: int, seed: int, nthread: int = 2,
+        stop_after_first: int | None = None):
+    d = TreeDigest(stop_after_first)
+    res = aomj.plan(problem(name), planner, iterations=iterations, seed=seed, nthread=nthread, listeners=[d])
+    return res, d
+
+
+def assert_same(a: aomj.PlanResult, b: aomj.PlanResult, same_meta: bool = True) -> None:
+    assert a.solved == b.solved
+    assert a.cost == b.cost or (np.isinf(a.cost) and np.isinf(b.cost))
+    assert [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
+    for k in ("iterations", "nodes", "pruned", "rollout_steps", "extensions", "feasible", "collided",
+              "out_of_bounds", "diverged", "stop_reason"):
+        assert getattr(a, k) == getattr(b, k), k
+    if a.solved:
+        ta, tb = a.trajectory, b.trajectory
+        for k in ("controls", "steps", "states", "costs", "start_state"):
+            np.testing.assert_array_equal(getattr(ta, k), getattr(tb, k), err_msg=k)
+            assert getattr(ta, k).tobytes() == getattr(tb, k).tobytes(), k
+        ja, jb = ta.to_json(), tb.to_json()
+        if not same_meta:
+            del ja["meta"], jb["meta"]
+        assert ta.cost == tb.cost and ja == jb
+
+
+@pytest.mark.parametrize("name, planner, iterations, seed", CASES)
+def test_same_seed_same_run(name, planner, iterations, seed):
+    a, da = run(name, planner, iterations, seed, stop_after_first=AFTER_FIRST)
+    b, db = run(name, planner, iterations, seed, stop_after_first=AFTER_FIRST)
+    assert a.solved, (name, planner, a.to_json())
+    assert da.added > 0
+    assert_same(a, b)
+    assert da.hexdigest() == db.hexdigest()
+    assert da.bests == db.bests == [(i, c) for _, i, c in a.history]
+
+
+def test_thread_count_does_not_change_the_run():
+    a, da = run("kink", "ao-rrt", 600, 0, nthread=1)
+    b, db = run("kink", "ao-rrt", 600, 0, nthread=2)
+    assert_same(a, b)
+    assert da.hexdigest() == db.hexdigest()
+
+
+def test_explicit_rng_equals_seed():
+    a = aomj.plan(problem("kink"), "ao-rrt", iterations=300, seed=7, nthread=2)
+    b = aomj.plan(problem("kink"), "ao-rrt", iterations=300, rng=np.random.default_rng(7), nthread=2)
+    assert_same(a, b, same_meta=False)
+    assert a.trajectory.meta["seed"] == 7
+
+
+@pytest.mark.parametrize("name, planner", [("kink", "ao-rrt"), ("kink", "ao-est"), ("pendulum", "ao-rrt"),
+                                           ("pendulum", "ao-est")])
+def test_different_seeds_different_trees(name, planner):
+    digests = {run(name, planner, 200, seed)[1].hexdigest() for seed in (0, 1, 2)}
+    assert len(digests) == 3
