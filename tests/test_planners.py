@@ -1,0 +1,122 @@
+"""AO-RRT and AO-EST: seeded, small budgets; every answer is checked by replaying it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj.events import NewBest, NodesPruned
+from aomj.errors import PlannerError, SettingsError
+
+BUDGET = {("pendulum", "ao-rrt"): 6000, ("pendulum", "ao-est"): 3000,
+          ("kink", "ao-rrt"): 1500, ("kink", "ao-est"): 6000}
+
+
+@pytest.fixture(scope="module")
+def problems():
+    return {n: aomj.load_problem(n) for n in ("pendulum", "kink")}
+
+
+@pytest.mark.parametrize("name,planner", sorted(BUDGET))
+def test_solves_and_replays(problems, name, planner):
+    p = problems[name]
+    pruned_uids: set[int] = set()
+    best_uids: list[np.ndarray] = []
+
+    def listen(ev):
+        if isinstance(ev, NodesPruned):
+            pruned_uids.update(ev.uids.tolist())
+        elif isinstance(ev, NewBest):
+            best_uids.append(ev.uids)
+            # nothing on the new best path was pruned before it was found
+            assert not pruned_uids.intersection(ev.uids.tolist())
+
+    r = aomj.plan(p, planner, iterations=BUDGET[(name, planner)], seed=1, listeners=[listen])
+    assert r.solved, (name, planner)
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal
+    assert rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    costs = [c for _, _, c in r.history]
+    assert costs == sorted(costs, reverse=True) and len(set(costs)) == len(costs)
+    assert r.cost == costs[-1]
+    assert r.time_to_first == r.history[0][0]
+    # the best path's nodes outlive every later pruning
+    assert not pruned_uids.intersection(best_uids[-1].tolist())
+    assert r.iterations == BUDGET[(name, planner)]
+    assert r.rollout_steps > 0 and r.extensions >= r.iterations
+    if p.obstacle_geoms.size:
+        assert r.collided > 0  # kink: some candidates hit the walls and were rejected
+
+
+def test_cost_falls_with_more_iterations(problems):
+    p = problems["kink"]
+    short = aomj.plan(p, "ao-rrt", iterations=400, seed=3)
+    long = aomj.plan(p, "ao-rrt", iterations=4000, seed=3)
+    assert long.cost <= short.cost
+    assert long.cost < 1.0  # the first homotopy found is ~1.3; the corridor's optimum is 0.853
+
+
+def _run(p, planner, seed, iterations):
+    from aomj.events import ExtensionsAdded
+
+    xs = []
+    r = aomj.plan(p, planner, iterations=iterations, seed=seed,
+                  listeners=[lambda ev: xs.append(ev.x.copy()) if isinstance(ev, ExtensionsAdded) else None])
+    return r, np.concatenate(xs)
+
+
+def test_same_seed_same_tree(problems):
+    p = problems["pendulum"]
+    a, ta = _run(p, "ao-rrt", 7, 800)
+    b, tb = _run(p, "ao-rrt", 7, 800)
+    c, tc = _run(p, "ao-rrt", 8, 800)
+    np.testing.assert_array_equal(ta, tb)
+    assert a.nodes == b.nodes and a.cost == b.cost
+    assert [(i, x) for _, i, x in a.history] == [(i, x) for _, i, x in b.history]
+    assert ta.shape != tc.shape or not np.array_equal(ta, tc)
+
+
+def test_explicit_generator(problems):
+    p = problems["kink"]
+    a = aomj.plan(p, "ao-est", iterations=300, rng=np.random.default_rng(5))
+    b = aomj.plan(p, "ao-est", iterations=300, rng=np.random.default_rng(5))
+    assert a.nodes == b.nodes and a.cost == b.cost
+
+
+def test_epsilon_bounded_suboptimal_converges_with_heuristic(problems):
+    # with a huge epsilon the next bound falls below the admissible h(start): provably done
+    p = problems["kink"]
+    r = aomj.plan(p, "ao-rrt", iterations=20000, seed=0, settings={"epsilon": 10.0})
+    assert r.solved and r.stop_reason == "converged"
+    assert len(r.history) == 1
+
+
+def test_on_improve_and_time_budget(problems):
+    seen = []
+    r = aomj.plan(problems["kink"], "ao-rrt", time_limit=0.5, seed=0, on_improve=lambda t, i, c: seen.append(c))
+    assert r.stop_reason == "time" and 0.5 <= r.wall_time < 2.0
+    assert seen == [c for _, _, c in r.history]
+
+
+def test_settings_are_typed(problems):
+    with pytest.raises(SettingsError, match="valid: .*goal_bias"):
+        aomj.plan(problems["kink"], "ao-rrt", iterations=10, settings={"goal_bais": 0.2})
+    with pytest.raises(SettingsError, match="expects int"):
+        aomj.plan(problems["kink"], "ao-rrt", iterations=10, settings={"batch": "many"})
+    with pytest.raises(SettingsError, match="in \\[0, 1\\]"):
+        aomj.plan(problems["kink"], "ao-rrt", iterations=10, settings={"goal_bias": 2})
+    r = aomj.plan(problems["kink"], "ao-est", iterations=10, settings={"grid_size": "0.05"})
+    assert r.settings["grid_size"] == 0.05
+    with pytest.raises(PlannerError, match="valid: .*ao-est"):
+        aomj.plan(problems["kink"], "ao-xyz", iterations=10)
+    with pytest.raises(PlannerError, match="budget"):
+        aomj.plan(problems["kink"], "ao-rrt")
+
+
+def test_sequential_and_batched_rrt_both_solve(problems):
+    for batch in (1, 8):
+        r = aomj.plan(problems["kink"], "ao-rrt", iterations=1200, seed=2, settings={"batch": batch})
+        assert r.solved
+        assert aomj.replay(problems["kink"], r.trajectory).reached_goal
