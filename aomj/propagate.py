@@ -119,9 +119,14 @@ class Propagator:
         B = len(states)
         T = int(need.max())
         if B > 1:
-            key = np.concatenate([states, controls], axis=1)
-            uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-            inv = inv.reshape(-1)
+            key = np.ascontiguousarray(np.concatenate([states, controls], axis=1))
+            width = key.shape[1] * key.itemsize
+            raw = key.tobytes()
+            index: dict[bytes, int] = {}
+            inv = np.fromiter((index.setdefault(raw[i * width:(i + 1) * width], len(index)) for i in range(B)),
+                              dtype=np.int64, count=B)
+            first = np.full(len(index), B, dtype=np.int64)
+            np.minimum.at(first, inv, np.arange(B))
         else:
             first, inv = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         U = len(first)
