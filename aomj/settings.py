@@ -1,6 +1,6 @@
 """Typed planner settings: dataclasses with defaults, and strict parsing of overrides.
 
-An unknown name, a wrong type or an out-of-range value raises :class:`SettingsError` listing
+An unknown name, a wrong type, a non-finite float or an out-of-range value raises :class:`SettingsError` listing
 the valid settings with their types and defaults; nothing is silently dropped.
 """
 
@@ -78,8 +78,8 @@ def _coerce(value: Any, t: Any, name: str, cls: type) -> Any:
         else:
             v = None  # type: ignore[assignment]
         if v is not None:
-            if math.isnan(v):
-                raise SettingsError(f"setting {name!r} of {cls.__name__} must not be NaN")
+            if not math.isfinite(v):  # no setting means anything by inf; cost_weight=inf crashed the KD-tree
+                raise SettingsError(f"setting {name!r} of {cls.__name__} must be a finite number, got {value!r}")
             return v
     elif t is str:
         if isinstance(value, str):
