@@ -1,0 +1,765 @@
+"""The paper's comparison planners, on the same rollouts, metric and nearest-neighbour code as AO-x.
+
+Registered at import (``aomj.planners.registry`` imports this module):
+
+* ``m-rrt``, ``m-est``: M-x, rerun the feasible planner from scratch after each solution and
+  keep the best path (RRT in plain state space). ``m-rrt-prune``, ``m-est-prune``: the same
+  with every extension costlier than the best path so far rejected (M-x-Prune).
+* ``rrt*``: RRT* (Karaman & Frazzoli 2010) with the problem's straight-line steering, for the
+  kinematic problems only. Edges are collision-checked (and costed) by rolling them out.
+* ``anytime-rrt``: Anytime RRT (Ferguson & Stentz 2006): repeated RRT runs, each under a cost
+  bound (1 - epsilon_f) times the previous solution, nodes chosen by a weighted sum of
+  distance and cost.
+* ``sst``, ``sst*``: Stable Sparse RRT and SST* (Li, Littlefield & Bekris 2016): best-near
+  selection, random-control propagation, witness-based sparsification with leaf pruning.
+
+All of them return :class:`aomj.result.PlanResult` like :class:`aomj.planners.ao.MetaPlanner`,
+honour the :class:`aomj.planners.ao.Budget`, return the best so far on KeyboardInterrupt and emit
+events when someone listens.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aomj.errors import PlannerError, SettingsError
+from aomj.events import Event, ExtensionsAdded, NewBest, NodesPruned, Progress
+from aomj.nn import NearestNeighbors
+from aomj.planners.ao import Budget
+from aomj.planners.base import Candidates, SearchContext
+from aomj.planners.est import EST
+from aomj.planners.registry import register, register_feasible
+from aomj.planners.rrt import RRT
+from aomj.problem import Problem
+from aomj.propagate import Propagator
+from aomj.result import PlanResult
+from aomj.settings import in_unit, positive
+from aomj.trajectory import Trajectory
+from aomj.tree import Tree
+
+
+# ----------------------------------------------------------------------------------------------
+# shared machinery
+
+
+def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.ndarray, cost: float,
+                         seed: int | None) -> Trajectory:
+    """The trajectory along tree rows ``path`` (root first), as MetaPlanner builds it."""
+    r = path[1:]
+    return Trajectory(
+        problem=problem.name, spec=str(problem.spec_path), digest=problem.digest,
+        start_state=tree.state[0].copy(), controls=tree.control[r].copy(), steps=tree.steps[r].copy(),
+        states=tree.state[r].copy(), costs=tree.cost[r].copy(), cost=cost, timestep=problem.dt,
+        meta={"planner": planner, "seed": seed},
+    )
+
+
+def _roll(ctx: SearchContext, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray) -> Candidates:
+    """Roll out given controls/durations from tree rows to their full length (no goal stop),
+    counted like :meth:`SearchContext.extend`; ``ok`` is feasibility."""
+    t = ctx.tree
+    t_start = time.perf_counter()
+    ext = ctx.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
+                                   record=ctx.record_paths)
+    c = ctx.counters
+    c.physics_time += time.perf_counter() - t_start
+    c.rollout_steps += ext.rollout_steps
+    c.extensions += len(parents)
+    c.collided += int(ext.collided.sum())
+    c.out_of_bounds += int(ext.out_of_bounds.sum())
+    c.diverged += int(ext.diverged.sum())
+    c.feasible += int(ext.feasible.sum())
+    return Candidates(np.asarray(parents), controls, ext, ext.feasible.copy())
+
+
+def problems_with_steering() -> list[str]:
+    """Bundled problems whose spec has a [steering] table (read from the TOML, nothing compiled)."""
+    import importlib.resources
+
+    from aomj.problem import bundled_problems, tomllib
+
+    root = importlib.resources.files("aomj.models")
+    out = []
+    for n in bundled_problems():
+        try:
+            if "steering" in tomllib.loads((root / f"{n}.toml").read_text("utf-8")):
+                out.append(n)
+        except (OSError, ValueError):  # pragma: no cover - a broken spec is reported by its loader
+            pass
+    return out
+
+
+def _period(problem: Problem) -> np.ndarray:
+    sp = problem.space
+    return np.where(sp.wrap, 2 * np.pi * np.sqrt(sp.weights), 0.0)
+
+
+class BaselinePlanner:
+    """The anytime loop shared by the non-meta baselines: budget, best path, history, events.
+
+    Subclasses implement :meth:`setup` (called once the context exists) and :meth:`step`
+    (one or more iterations; returns the iterations done and the rows whose cost is new or
+    changed, which are checked against the goal).
+    """
+
+    def __init__(self, problem: Problem, name: str, settings: Any, rng: np.random.Generator,
+                 nthread: int | None = None):
+        self.problem = problem
+        self.name = name
+        self.settings = settings
+        self.rng = rng
+        self.nthread = nthread
+        self.best = np.inf
+        self.best_row = -1
+
+    # -- hooks -----------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Build planner state over ``self.ctx`` (a tree holding the root only)."""
+
+    def step(self) -> tuple[int, np.ndarray]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def final_trajectory(self) -> tuple[Trajectory | None, float]:
+        """The trajectory to return and its cost (default: the one built at the last improvement)."""
+        return self.best_traj, self.best
+
+    # -- helpers ---------------------------------------------------------------------------
+    def new_tree(self) -> Tree:
+        p = self.problem
+        return Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu)
+
+    def reset_tree(self) -> None:
+        """Start a fresh tree (restarting planners); the old nodes count as pruned."""
+        ctx = self.ctx
+        old = ctx.tree
+        ctx.tree = self.new_tree()
+        ctx.counters.pruned += old.n - 1
+        if ctx.emit is not None and old.n > 1:
+            ctx.emit(NodesPruned(ctx.iteration, time.perf_counter() - ctx.t0, old.uid[1: old.n].copy()))
+
+    def offer(self, rows: np.ndarray) -> bool:
+        """Check ``rows`` against the goal; record an improvement of the best path."""
+        if len(rows) == 0:
+            return False
+        p = self.problem
+        t = self.ctx.tree
+        rows = np.asarray(rows, dtype=np.int64)
+        goal_rows = rows[p.goal.contains(t.x[rows], t.sites[rows])]
+        if len(goal_rows) == 0:
+            return False
+        total = t.cost[goal_rows] + p.cost.phi(t.x[goal_rows])
+        j = int(np.argmin(total))
+        if not total[j] < self.best:
+            return False
+        self.best = float(total[j])
+        self.best_row = int(goal_rows[j])
+        path = t.path_to(self.best_row)
+        self.best_path = path
+        if self.build_on_improve:
+            self.best_traj = trajectory_from_rows(p, self.name, t, path, self.best, self.seed)
+        tnow = time.perf_counter() - self.ctx.t0
+        self.history.append((tnow, self.it, self.best))
+        if self.ctx.emit is not None:
+            self.ctx.emit(NewBest(self.it, tnow, self.best, t.uid[path].copy(), t.x[path].copy(),
+                                  t.cost[path].copy()))
+        if self.on_improve is not None:
+            self.on_improve(tnow, self.it, self.best)
+        self.improved()
+        return True
+
+    def improved(self) -> None:
+        """Called after each improvement of the best path."""
+
+    #: build the trajectory at every improvement (False: only at the end, see final_trajectory)
+    build_on_improve = True
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
+            seed: int | None = None) -> PlanResult:
+        p = self.problem
+        emit = None
+        if listeners:
+            lst = list(listeners)
+
+            def emit(ev: Event) -> None:
+                for fn in lst:
+                    fn(ev)
+        prop = Propagator(p, self.nthread)
+        self.ctx = ctx = SearchContext(problem=p, propagator=prop, tree=self.new_tree(), rng=self.rng,
+                                       emit=emit, record_paths=record_paths)
+        self.seed = seed
+        self.on_improve = on_improve
+        self.history: list[tuple[float, int, float]] = []
+        self.best_traj: Trajectory | None = None
+        self.best_path = np.empty(0, dtype=np.int64)
+        self.it = 0
+        stop = "iterations"
+        ctx.t0 = t0 = time.perf_counter()
+        last_progress = t0
+        try:
+            self.setup()
+            while True:
+                if budget.iterations is not None and self.it >= budget.iterations:
+                    stop = "iterations"
+                    break
+                now = time.perf_counter()
+                if budget.time_limit is not None and now - t0 >= budget.time_limit:
+                    stop = "time"
+                    break
+                if emit is not None and now - last_progress > 0.2:
+                    last_progress = now
+                    emit(Progress(self.it, now - t0, ctx.tree.n, self.best, self.current_bound()))
+                ctx.iteration = self.it
+                done, rows = self.step()
+                self.it += done
+                ctx.counters.iterations = self.it
+                self.offer(rows)
+        except KeyboardInterrupt:
+            stop = "interrupted"
+        try:
+            traj, cost = self.final_trajectory()
+        finally:
+            prop.close()
+        if traj is not None and self.history and cost != self.history[-1][2]:
+            t_, i_, _ = self.history[-1]
+            self.history[-1] = (t_, i_, cost)
+        wall = time.perf_counter() - t0
+        c = ctx.counters
+        return PlanResult(
+            problem=p.name, planner=self.name, seed=seed, solved=traj is not None,
+            cost=cost if traj is not None else math.inf, trajectory=traj, history=self.history,
+            time_to_first=self.history[0][0] if self.history else None, iterations=self.it,
+            nodes=self.node_count(), pruned=c.pruned, rollout_steps=c.rollout_steps, extensions=c.extensions,
+            feasible=c.feasible, collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged,
+            wall_time=wall, physics_time=prop.rollout_time, propagate_time=c.physics_time, stop_reason=stop,
+            settings=dict(vars(self.settings)),
+        )
+
+    def current_bound(self) -> float:
+        return self.best
+
+    def node_count(self) -> int:
+        return self.ctx.tree.n
+
+
+def _factory(cls: type[BaselinePlanner], name: str) -> Any:
+    def factory(problem: Problem, s: Any, rng: np.random.Generator, nthread: int | None) -> BaselinePlanner:
+        return cls(problem, name, s, rng, nthread)
+
+    return factory
+
+
+# ----------------------------------------------------------------------------------------------
+# RRT*
+
+
+@dataclass
+class RRTStarSettings:
+    """RRT* with the problem's straight-line steering."""
+
+    goal_bias: float = field(default=0.1, metadata={"help": "probability of sampling the target in the goal"})
+    rewire_factor: float = field(default=1.1, metadata={
+        "help": "gamma = rewire_factor * Karaman-Frazzoli's lower bound 2 (1 + 1/d)^(1/d) (mu(X)/zeta_d)^(1/d)"})
+    rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
+
+    def validate(self) -> None:
+        in_unit(self, "goal_bias")
+        positive(self, "rewire_factor", "rebuild_ratio")
+
+
+class RRTStar(BaselinePlanner):
+    """RRT*: nearest + steer, choose the cheapest feasible parent within the rewiring radius,
+    rewire neighbours through the new node (cost changes flow down the subtree)."""
+
+    build_on_improve = False
+    land_tol = 1e-6
+
+    def __init__(self, problem: Problem, name: str, settings: Any, rng: np.random.Generator,
+                 nthread: int | None = None):
+        if problem.steering is None:
+            raise PlannerError(f"{name} needs a steering function, and problem {problem.name!r} has none "
+                               f"(no [steering] table in its spec); bundled problems with one: "
+                               f"{', '.join(problems_with_steering()) or 'none'}")
+        super().__init__(problem, name, settings, rng, nthread)
+
+    def setup(self) -> None:
+        p = self.problem
+        sp = p.space
+        st = p.steering
+        assert st is not None
+        self.sqw = np.sqrt(sp.weights)
+        self.nn = NearestNeighbors(sp.dim, _period(p), rebuild_ratio=self.settings.rebuild_ratio)
+        self.nn.reset(self._embed(self.ctx.tree.x[:1]))
+        self.children: list[list[int]] = [[]]
+        self.max_steps = p.controls.max_steps
+        self.eta = self.max_steps * p.dt * st.speed  # the extension length
+        d = sp.dim
+        mu = float(np.prod((sp.upper - sp.lower) * self.sqw))
+        zeta = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+        self.gamma = self.settings.rewire_factor * 2 * (1 + 1 / d) ** (1 / d) * (mu / zeta) ** (1 / d)
+        self.goal_rows: list[int] = []
+        self.rewires = 0
+
+    def _embed(self, x: np.ndarray) -> np.ndarray:
+        return x * self.sqw
+
+    def radius(self, n: int) -> float:
+        d = self.problem.space.dim
+        if n < 2:
+            return self.eta
+        return min(self.gamma * (math.log(n) / n) ** (1 / d), self.eta)
+
+    def steer(self, x_from: np.ndarray, x_to: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The problem's straight-line steering, with the speed lowered (never raised) so that
+        a target within reach is hit exactly despite whole-step durations."""
+        p = self.problem
+        st = p.steering
+        assert st is not None
+        u, _ = st.steer(x_from, x_to, p.dt, self.max_steps)
+        dist = np.linalg.norm(x_to[..., st.columns] - x_from[..., st.columns], axis=-1)
+        reach = st.speed * p.dt
+        k = np.clip(np.ceil(dist / reach - 1e-9), 1, self.max_steps).astype(np.int64)
+        scale = np.where(k * reach >= dist, dist / np.maximum(k * reach, 1e-300), 1.0)
+        return u * scale[:, None], k
+
+    def step(self) -> tuple[int, np.ndarray]:
+        ctx = self.ctx
+        p = self.problem
+        sp = p.space
+        t = ctx.tree
+        rng = ctx.rng
+        if rng.uniform() < self.settings.goal_bias:
+            target = p.goal.sample(rng, 1, sp.lower, sp.upper)
+        else:
+            target = sp.sample(rng, 1)
+        near_i, _ = self.nn.nearest(self._embed(target))
+        nearest = int(near_i[0])
+        u, k = self.steer(t.x[nearest][None], target)
+        first = _roll(ctx, np.array([nearest]), u, k)
+        if not first.ok[0]:
+            return 1, np.empty(0, dtype=np.int64)
+        x_new = first.ext.x[0]
+        if sp.distance(x_new, t.x[nearest]) < 1e-12:
+            return 1, np.empty(0, dtype=np.int64)
+        # choose the cheapest feasible parent within the radius
+        n = t.n
+        r = self.radius(n)
+        dist = sp.distance(t.x[:n], x_new[None])
+        near = np.flatnonzero(dist <= r)
+        near = near[near != nearest]
+        best_cand, best_j = first, 0
+        if len(near):
+            u2, k2 = self.steer(t.x[near], np.repeat(x_new[None], len(near), axis=0))
+            cand = _roll(ctx, near, u2, k2)
+            landed = sp.distance(cand.ext.x, x_new[None]) <= self.land_tol
+            good = np.flatnonzero(cand.ok & landed)
+            if len(good):
+                j = int(good[np.argmin(cand.ext.cost[good])])
+                if cand.ext.cost[j] < first.ext.cost[0]:
+                    best_cand, best_j = cand, j
+        row = int(ctx.insert(best_cand, np.array([best_j]))[0])
+        self.nn.add(self._embed(t.x[row][None]))
+        self.children.append([])
+        parent = int(t.parent[row])
+        self.children[parent].append(row)
+        changed = [np.array([row])]
+        # rewire neighbours through the new node
+        others = np.flatnonzero(dist <= r)
+        others = others[others != parent]
+        if len(others):
+            anc = set(t.path_to(row).tolist())
+            others = np.array([o for o in others.tolist() if o not in anc and dist[o] > 1e-12], dtype=np.int64)
+        if len(others):
+            src = np.full(len(others), row)
+            u3, k3 = self.steer(np.repeat(t.x[row][None], len(others), axis=0), t.x[others])
+            cand = _roll(ctx, src, u3, k3)
+            ext = cand.ext
+            landed = sp.distance(ext.x, t.x[others]) <= self.land_tol
+            done = []
+            for j in np.flatnonzero(cand.ok & landed).tolist():
+                o = int(others[j])
+                if not ext.cost[j] < t.cost[o] - 1e-12:
+                    continue
+                changed.append(self._rewire(o, row, cand, j))
+                done.append(j)
+            if done and ctx.emit is not None:
+                self._emit_rewired(row, others, cand, np.array(done))
+        return 1, np.concatenate(changed)
+
+    def _rewire(self, o: int, new_parent: int, cand: Candidates, j: int) -> np.ndarray:
+        """Make ``new_parent`` the parent of ``o`` via candidate ``j``; returns the subtree rows."""
+        ctx = self.ctx
+        t = ctx.tree
+        ext = cand.ext
+        old_parent = int(t.parent[o])
+        self.children[old_parent].remove(o)
+        self.children[new_parent].append(o)
+        delta = float(ext.cost[j] - t.cost[o])
+        t.parent[o] = new_parent
+        t.state[o] = ext.state[j]
+        t.x[o] = ext.x[j]
+        t.sites[o] = ext.sites[j]
+        t.control[o] = cand.controls[j]
+        t.steps[o] = ext.steps[j]
+        sub = [o]
+        stack = list(self.children[o])
+        while stack:
+            q = stack.pop()
+            sub.append(q)
+            stack.extend(self.children[q])
+        rows = np.array(sub, dtype=np.int64)
+        t.cost[rows] += delta
+        t.cost[o] = ext.cost[j]
+        self.rewires += 1
+        return rows
+
+    def _emit_rewired(self, parent: int, others: np.ndarray, cand: Candidates, js: np.ndarray) -> None:
+        """The edges into the rewired nodes changed: retract the old edges (NodesPruned) and
+        announce the new ones (ExtensionsAdded, same uids, new parent). Descendants' costs
+        changed as well, which no event carries."""
+        ctx = self.ctx
+        assert ctx.emit is not None
+        t = ctx.tree
+        ext = cand.ext
+        uids = t.uid[others[js]].copy()
+        now = time.perf_counter() - ctx.t0
+        ctx.emit(NodesPruned(ctx.iteration, now, uids))
+        if ext.path is not None and ext.path_cost is not None:
+            paths, pcost, lengths = ext.path[js], ext.path_cost[js], ext.steps[js].copy()
+        else:
+            paths = np.stack([np.repeat(t.x[[parent]], len(js), axis=0), ext.x[js]], axis=1)
+            pcost = np.stack([np.repeat(t.cost[[parent]], len(js)), ext.cost[js]], axis=1)
+            lengths = np.ones(len(js), dtype=np.int64)
+        ctx.emit(ExtensionsAdded(ctx.iteration, now, uids, np.full(len(js), t.uid[parent]), ext.x[js].copy(),
+                                 ext.cost[js].copy(), paths, pcost, lengths))
+
+    def final_trajectory(self) -> tuple[Trajectory | None, float]:
+        """Re-propagate the best path's edges in order from the start, so the returned states
+        and cost are exactly what a replay gives (rewiring leaves descendants' stored states a
+        round-off away from their new ancestors' rollouts)."""
+        if self.best_row < 0:
+            return None, math.inf
+        p = self.problem
+        t = self.ctx.tree
+        goal = np.flatnonzero(p.goal.contains(t.x[: t.n], t.sites[: t.n]))
+        total = t.cost[goal] + p.cost.phi(t.x[goal])
+        for row in goal[np.argsort(total, kind="stable")][:5].tolist():
+            traj = self._rebuild(t.path_to(int(row)))
+            if traj is not None:
+                return traj, traj.cost
+        return None, math.inf  # pragma: no cover - no re-propagated path stayed feasible
+
+    def _rebuild(self, path: np.ndarray) -> Trajectory | None:
+        p = self.problem
+        t = self.ctx.tree
+        prop = self.ctx.propagator
+        r = path[1:]
+        state, cost = t.state[0].copy(), 0.0
+        states = np.empty((len(r), p.nstate))
+        costs = np.empty(len(r))
+        x, sites = t.x[0], t.sites[0]
+        for i, row in enumerate(r.tolist()):
+            ext = prop.propagate(state[None], np.array([cost]), t.control[[row]], t.steps[[row]])
+            if not ext.feasible[0]:
+                return None
+            state, cost, x, sites = ext.state[0], float(ext.cost[0]), ext.x[0], ext.sites[0]
+            states[i], costs[i] = state, cost
+        if not p.goal.contains(x, sites):
+            return None
+        total = cost + float(p.cost.phi(x[None])[0])
+        return Trajectory(
+            problem=p.name, spec=str(p.spec_path), digest=p.digest, start_state=t.state[0].copy(),
+            controls=t.control[r].copy(), steps=t.steps[r].copy(), states=states, costs=costs, cost=total,
+            timestep=p.dt, meta={"planner": self.name, "seed": self.seed},
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Anytime RRT
+
+
+@dataclass
+class AnytimeRRTSettings:
+    """Anytime RRT (Ferguson & Stentz 2006) with random-control extensions."""
+
+    epsilon_f: float = field(default=0.01, metadata={
+        "help": "each run's cost bound is (1 - epsilon_f) times the previous solution's cost"})
+    delta_d: float = field(default=0.1, metadata={"help": "decrease of the distance weight d_b per run"})
+    delta_c: float = field(default=0.1, metadata={"help": "increase of the cost weight c_b per run"})
+    k_nearest: int = field(default=5, metadata={
+        "help": "best-scoring nodes tried in order until one extends under the bound"})
+    goal_bias: float = field(default=0.1, metadata={"help": "probability of sampling the target in the goal"})
+    control_samples: int | None = field(default=None, metadata={
+        "help": "controls tried per extension, the one ending nearest the target kept "
+                "(default: the problem's controls.samples)"})
+    target_tries: int = field(default=100, metadata={
+        "help": "samples drawn per target to find one whose heuristic fits under the bound"})
+
+    def validate(self) -> None:
+        in_unit(self, "epsilon_f", "delta_d", "delta_c", "goal_bias")
+        positive(self, "k_nearest", "control_samples", "target_tries")
+
+
+class AnytimeRRT(BaselinePlanner):
+    """Repeated RRT runs under a shrinking cost bound; node selection by
+    d_b * d(q, target) + c_b * (g(q) + d(q, target)) over all nodes (brute force)."""
+
+    def setup(self) -> None:
+        s = self.settings
+        p = self.problem
+        self.k = p.controls.samples if s.control_samples is None else s.control_samples
+        self.bound = math.inf
+        self.d_b, self.c_b = 1.0, 0.0
+        self.runs = 1
+        h = p.cost.heuristic
+        self.reject = h is not None and not getattr(h, "use_sites", False)
+
+    def current_bound(self) -> float:
+        return self.bound
+
+    def improved(self) -> None:
+        s = self.settings
+        self.bound = (1.0 - s.epsilon_f) * self.best
+        self.d_b = max(self.d_b - s.delta_d, 0.0)
+        self.c_b = min(self.c_b + s.delta_c, 1.0)
+        self.runs += 1
+        self.reset_tree()
+
+    def _target(self) -> np.ndarray:
+        ctx = self.ctx
+        p = self.problem
+        sp = p.space
+        rng = ctx.rng
+        if rng.uniform() < self.settings.goal_bias:
+            return p.goal.sample(rng, 1, sp.lower, sp.upper)[0]
+        x = sp.sample(rng, 1)
+        if self.reject and math.isfinite(self.bound):
+            nos = np.zeros((1, 3 * len(p.sites)))
+            for _ in range(self.settings.target_tries - 1):
+                if p.cost.h(x, nos)[0] <= self.bound:
+                    break
+                x = sp.sample(rng, 1)
+        return x[0]
+
+    def step(self) -> tuple[int, np.ndarray]:
+        ctx = self.ctx
+        p = self.problem
+        sp = p.space
+        t = ctx.tree
+        n = t.n
+        target = self._target()
+        dist = sp.distance(t.x[:n], target[None])
+        score = (self.d_b + self.c_b) * dist + self.c_b * t.cost[:n]
+        kk = min(self.settings.k_nearest, n)
+        order = np.argpartition(score, kk - 1)[:kk] if kk < n else np.arange(n)
+        order = order[np.argsort(score[order], kind="stable")]
+        for q in order.tolist():
+            cand = ctx.extend(np.full(self.k, q), self.bound)
+            if not cand.ok.any():
+                continue
+            ext = cand.ext
+            d = sp.distance(ext.x, target[None])
+            sc = np.where(cand.ok & ext.in_goal, ext.cost - 1e300, d)
+            sc[~cand.ok] = np.inf
+            rows = ctx.insert(cand, np.array([int(np.argmin(sc))]))
+            return 1, rows
+        return 1, np.empty(0, dtype=np.int64)
+
+
+# ----------------------------------------------------------------------------------------------
+# SST / SST*
+
+
+@dataclass
+class SSTSettings:
+    """Stable Sparse RRT (Li, Littlefield & Bekris 2016)."""
+
+    selection_radius: float | None = field(default=None, metadata={
+        "help": "delta_BN of best-near selection (default: the problem's sst.selection_radius, else 0.1)"})
+    witness_radius: float | None = field(default=None, metadata={
+        "help": "delta_s of the witness set (default: the problem's sst.witness_radius, else 0.03)"})
+    goal_bias: float = field(default=0.1, metadata={"help": "probability of sampling the selection target in the goal"})
+    batch: int = field(default=4, metadata={
+        "help": "selections propagated per MuJoCo batch (each one SST iteration; 1 = textbook sequential)"})
+    rebuild_ratio: float = field(default=0.5, metadata={"help": "witness KD-tree rebuild when buffer > ratio * size"})
+
+    def validate(self) -> None:
+        positive(self, "selection_radius", "witness_radius", "batch", "rebuild_ratio")
+        in_unit(self, "goal_bias")
+
+
+@dataclass
+class SSTStarSettings(SSTSettings):
+    """SST*: SST in epochs with radii shrinking by xi and epochs growing (Li et al. 2016)."""
+
+    xi: float = field(default=0.5, metadata={"help": "radius shrink factor per epoch, in (0, 1)"})
+    initial_iterations: int = field(default=1000, metadata={
+        "help": "K: iterations of the first epoch; epoch j lasts (1 + log j) xi^-(d+l+1)j K"})
+
+    def validate(self) -> None:
+        super().validate()
+        positive(self, "initial_iterations")
+        if not 0.0 < self.xi < 1.0:
+            raise SettingsError(f"setting 'xi' of {type(self).__name__} must be in (0, 1), got {self.xi!r}")
+
+
+class SST(BaselinePlanner):
+    """SST: best-near selection among active nodes, one random control and duration, and a
+    witness set that keeps the cheapest node per witness ball; dominated leaves are pruned."""
+
+    def setup(self) -> None:
+        s = self.settings
+        p = self.problem
+        spec = p.spec.get("sst", {}) if isinstance(p.spec.get("sst", {}), dict) else {}
+        self.delta_bn = float(s.selection_radius if s.selection_radius is not None
+                              else spec.get("selection_radius", 0.1))
+        self.delta_s = float(s.witness_radius if s.witness_radius is not None
+                             else spec.get("witness_radius", 0.03))
+        sp = p.space
+        self.sqw = np.sqrt(sp.weights)
+        self.wit = NearestNeighbors(sp.dim, _period(p), rebuild_ratio=s.rebuild_ratio)
+        t = self.ctx.tree
+        self.wit.reset(self._embed(t.x[:1]))
+        self.wit_x = t.x[:1].copy()
+        self.wit_rep = np.zeros(1, dtype=np.int64)
+        self.active = np.zeros(1024, dtype=bool)
+        self.alive = np.zeros(1024, dtype=bool)
+        self.nchild = np.zeros(1024, dtype=np.int64)
+        self.active[0] = self.alive[0] = True
+        self.live = 1
+
+    def _embed(self, x: np.ndarray) -> np.ndarray:
+        return x * self.sqw
+
+    def node_count(self) -> int:
+        return self.live
+
+    def _ensure(self, n: int) -> None:
+        if n > len(self.active):
+            cap = max(n, 2 * len(self.active))
+            for name in ("active", "alive", "nchild"):
+                old = getattr(self, name)
+                new = np.zeros(cap, dtype=old.dtype)
+                new[: len(old)] = old
+                setattr(self, name, new)
+
+    def _select(self, targets: np.ndarray) -> np.ndarray:
+        t = self.ctx.tree
+        sp = self.problem.space
+        act = np.flatnonzero(self.active[: t.n])
+        d = sp.distance(t.x[act][None, :, :], targets[:, None, :])  # (m, A)
+        within = d <= self.delta_bn
+        cost = np.where(within, t.cost[act][None, :], np.inf)
+        best = np.argmin(cost, axis=1)
+        nearest = np.argmin(d, axis=1)
+        has = within.any(axis=1)
+        return act[np.where(has, best, nearest)]
+
+    def step(self) -> tuple[int, np.ndarray]:
+        ctx = self.ctx
+        p = self.problem
+        sp = p.space
+        rng = ctx.rng
+        m = self.settings.batch
+        targets = sp.sample(rng, m)
+        biased = rng.uniform(size=m) < self.settings.goal_bias
+        if biased.any():
+            targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
+        sel = self._select(targets)
+        cand = ctx.extend(sel, np.inf)
+        added: list[int] = []
+        for j in np.flatnonzero(cand.ok).tolist():
+            r = self._add_if_locally_best(cand, j)
+            if r >= 0:
+                added.append(r)
+        return m, np.array(added, dtype=np.int64)
+
+    def _add_if_locally_best(self, cand: Candidates, j: int) -> int:
+        ctx = self.ctx
+        t = ctx.tree
+        ext = cand.ext
+        x_new = ext.x[j]
+        wi, wd = self.wit.nearest(self._embed(x_new[None]))
+        w = int(wi[0])
+        if wd[0] > self.delta_s:
+            self.wit.add(self._embed(x_new[None]))
+            self.wit_x = np.concatenate([self.wit_x, x_new[None]])
+            self.wit_rep = np.concatenate([self.wit_rep, [-1]])
+            w = len(self.wit_rep) - 1
+        peer = int(self.wit_rep[w])
+        if peer >= 0 and not ext.cost[j] < t.cost[peer]:
+            return -1
+        parent = int(cand.parents[j])
+        if not self.alive[parent]:  # pruned earlier in this batch
+            return -1
+        row = int(ctx.insert(cand, np.array([j]))[0])
+        self._ensure(t.n)
+        self.active[row] = self.alive[row] = True
+        self.nchild[parent] += 1
+        self.live += 1
+        self.wit_rep[w] = row
+        if peer >= 0:
+            self.active[peer] = False
+            removed = []
+            while peer > 0 and self.nchild[peer] == 0 and not self.active[peer] and self.alive[peer]:
+                self.alive[peer] = False
+                removed.append(peer)
+                par = int(t.parent[peer])
+                self.nchild[par] -= 1
+                peer = par
+            if removed:
+                self.live -= len(removed)
+                ctx.counters.pruned += len(removed)
+                if ctx.emit is not None:
+                    ctx.emit(NodesPruned(ctx.iteration, time.perf_counter() - ctx.t0, t.uid[removed].copy()))
+        return row
+
+
+class SSTStar(SST):
+    """SST* (Li et al. 2016): SST epochs; after epoch j the radii shrink by xi and epoch j+1
+    lasts (1 + log j) xi^-(d+l+1)j K iterations."""
+
+    def setup(self) -> None:
+        super().setup()
+        self.epoch = 0
+        self.epoch_left = self.settings.initial_iterations
+
+    def step(self) -> tuple[int, np.ndarray]:
+        done, rows = super().step()
+        self.epoch_left -= done
+        if self.epoch_left <= 0:
+            s = self.settings
+            p = self.problem
+            self.epoch += 1
+            j = self.epoch
+            self.delta_s *= s.xi
+            self.delta_bn *= s.xi
+            dim = p.space.dim + p.controls.dim + 1
+            self.epoch_left = int(math.ceil((1 + math.log(j)) * s.xi ** (-dim * j) * s.initial_iterations))
+        return done, rows
+
+
+# ----------------------------------------------------------------------------------------------
+# registration
+
+register_feasible("m-rrt", RRT, "M-RRT: rerun kinodynamic RRT (state-space metric) from scratch after each "
+                  "solution, keep the best path", restart=True, bounded=False, prune=False, cost_weight=0.0)
+register_feasible("m-rrt-prune", RRT, "M-RRT-Prune: M-RRT that rejects extensions costlier than the best path",
+                  restart=True, bounded=True, prune=True, cost_weight=0.0)
+register_feasible("m-est", EST, "M-EST: rerun kinodynamic EST from scratch after each solution, keep the best path",
+                  restart=True, bounded=False, prune=False)
+register_feasible("m-est-prune", EST, "M-EST-Prune: M-EST that rejects extensions costlier than the best path",
+                  restart=True, bounded=True, prune=True)
+register("rrt*", "RRT* with straight-line steering and rewiring (kinematic problems: kink, bugtrap, box)",
+         RRTStarSettings, _factory(RRTStar, "rrt*"))
+register("anytime-rrt", "Anytime RRT (Ferguson & Stentz): RRT reruns under a shrinking cost bound",
+         AnytimeRRTSettings, _factory(AnytimeRRT, "anytime-rrt"))
+register("sst", "Stable Sparse RRT: best-near selection, random controls, witness-set sparsification",
+         SSTSettings, _factory(SST, "sst"))
+register("sst*", "SST*: SST with selection and witness radii shrinking over epochs",
+         SSTStarSettings, _factory(SSTStar, "sst*"))
