@@ -361,7 +361,7 @@ class _Loader:
         joint_range: dict[str, tuple[float, float]] = {}
         for j in range(m.njnt):
             jn = self.qpos_names[m.jnt_qposadr[j]]
-            if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                 if m.jnt_limited[j]:
                     joint_range[jn] = (float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1]))
                 elif m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:

@@ -7,9 +7,14 @@ integrated independently here (closed form or ``scipy.integrate.solve_ivp``).
 
 from __future__ import annotations
 
+import sys
+
 import importlib.util
 import math
-import tomllib
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10
+    import tomli as tomllib
 from pathlib import Path
 
 import mujoco

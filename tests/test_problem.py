@@ -13,7 +13,10 @@ import json
 import math
 import shutil
 import sys
-import tomllib
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10
+    import tomli as tomllib
 from pathlib import Path
 
 import mujoco
@@ -419,3 +422,21 @@ def test_sum_cost_terms_fuzz(tmp_path):
         d.mkdir()
         e = load_err(d, edited(cost={"type": "sum", "terms": terms}))
         assert "cost" in str(e)
+
+
+def test_joint_ranges_bound_and_free_hinges_wrap_by_default(tmp_path):
+    """Without [state.bounds]/wrap: a limited slide is bounded by its range, a hinge without a
+    range is an SO(2) angle (regression: numpy ints compared with `in` against the enums)."""
+    xml = """<mujoco><option gravity="0 0 0"/><worldbody><body>
+      <joint name="s" type="slide" axis="1 0 0" range="-0.5 2"/>
+      <body><joint name="h" type="hinge" axis="0 0 1"/>
+        <geom type="sphere" size="0.05" mass="1"/></body></body></worldbody>
+      <actuator><motor name="m" joint="s" ctrlrange="-1 1"/></actuator></mujoco>"""
+    (tmp_path / "j.xml").write_text(xml)
+    (tmp_path / "j.toml").write_text(
+        'model = "j.xml"\n[state]\ncoordinates = ["s", "h"]\n'
+        '[goal]\ntype = "ball"\ncenter = { s = 1.0 }\nradius = 0.1\n'
+        '[controls]\nduration = [0.01, 0.1]\n[cost]\ntype = "time"\n')
+    p = aomj.load_problem(tmp_path / "j.toml")
+    assert p.space.lower.tolist() == [-0.5, -math.pi] and p.space.upper.tolist() == [2.0, math.pi]
+    assert p.space.wrap.tolist() == [False, True]
