@@ -427,7 +427,7 @@ def test_sum_cost_terms_fuzz(tmp_path):
 def test_joint_ranges_bound_and_free_hinges_wrap_by_default(tmp_path):
     """Without [state.bounds]/wrap: a limited slide is bounded by its range, a hinge without a
     range is an SO(2) angle (regression: numpy ints compared with `in` against the enums)."""
-    xml = """<mujoco><option gravity="0 0 0"/><worldbody><body>
+    xml = """<mujoco><option gravity="0 0 0"/><worldbody><body><geom type="sphere" size="0.05" mass="1"/>
       <joint name="s" type="slide" axis="1 0 0" range="-0.5 2"/>
       <body><joint name="h" type="hinge" axis="0 0 1"/>
         <geom type="sphere" size="0.05" mass="1"/></body></body></worldbody>
