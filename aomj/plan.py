@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -59,12 +59,26 @@ def plan(
     if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
                                    or iterations <= 0):
         raise PlannerError(f"iterations must be a positive integer, got {iterations!r}")
-    s = make_settings(info.settings, settings)
-    if rng is None:
-        rng = np.random.default_rng(seed)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise PlannerError(f"seed must be a non-negative integer or None, got {seed!r}")
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        raise PlannerError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer))
+                                or nthread < 1):
+        raise PlannerError(f"nthread must be a positive integer or None (all cores), got {nthread!r}")
+    if settings is not None and not isinstance(settings, Mapping):
+        raise PlannerError(f"settings must be a mapping of name -> value, got {type(settings).__name__}")
     lst = list(listeners)
     if recorder is not None:
         lst.append(recorder)
+    for fn in lst:
+        if not callable(fn):
+            raise PlannerError(f"listeners must be callables taking an event, got {fn!r}")
+    if on_improve is not None and not callable(on_improve):
+        raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
+    s = make_settings(info.settings, settings)
+    if rng is None:
+        rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)
     return runner.run(Budget(time_limit, iterations), lst, on_improve, record_paths=recorder is not None,
                       seed=seed)

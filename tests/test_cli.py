@@ -158,6 +158,18 @@ def test_bad_budget_api(kw):
         aomj.plan("kink", **kw)
 
 
+@pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": "x"}, {"seed": 1.5}, {"nthread": 0}, {"nthread": "2"},
+                                {"rng": 3}, {"settings": ["batch"]}, {"listeners": [1]}, {"on_improve": 3}])
+def test_bad_plan_arguments_api(kw):
+    with pytest.raises(PlannerError):
+        aomj.plan("kink", iterations=10, **kw)
+
+
+def test_negative_seed(capsys):
+    line = usage_error(capsys, "plan", "kink", "--seed", "-1", "--iterations", "10")
+    assert "seed" in line and "non-negative" in line
+
+
 def test_unwritable_outputs_fail_before_planning(capsys, tmp_path):
     (tmp_path / "file").write_text("x")
     t0 = time.perf_counter()
