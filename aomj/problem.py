@@ -45,7 +45,7 @@ else:  # pragma: no cover
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
-_TOP_KEYS = {"steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
+_TOP_KEYS = {"sst", "steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
              "controls", "cost", "heuristic", "view"}
 
 
@@ -303,6 +303,7 @@ class _Loader:
         cost = self.build_cost(space, goal, sites)
         view = self.build_view(space, sites)
         steering = self.build_steering(space, controls)
+        self.check_sst()
 
         # append sensors: contact per obstacle geom, framepos per site
         for g in obstacles:
@@ -674,6 +675,14 @@ class _Loader:
                 raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
                                        field=f"view.workspace[{i}]")
         return {"workspace": list(ws)}
+
+    def check_sst(self) -> None:
+        """[sst]: Stable Sparse RRT's per-problem radii (selection_radius, witness_radius)."""
+        st = self.table("sst")
+        self.check_keys(st, "sst", {"selection_radius", "witness_radius"})
+        for k, v in st.items():
+            if self.number(v, f"sst.{k}") <= 0:
+                raise self.err("must be > 0", f"sst.{k}")
 
     def build_steering(self, space: StateSpace, controls: ControlSpace) -> "Steering | None":
         st = self.table("steering")

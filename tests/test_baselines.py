@@ -130,7 +130,7 @@ def test_sst_radii_from_spec_and_sparsity(problems):
     info = aomj.get_planner("sst")
     pl = SST(prob, "sst", make_settings(info.settings), np.random.default_rng(0), 1)
     pl.run(Budget(iterations=4))
-    assert (pl.delta_bn, pl.delta_s) == (0.1, 0.03)  # the paper's defaults
+    assert (pl.delta_bn, pl.delta_s) == (0.3, 0.3)  # the reference implementation's radii, from the spec
     pl = SST(prob, "sst", make_settings(info.settings, {"witness_radius": 0.2}), np.random.default_rng(0), 1)
     r = pl.run(Budget(iterations=400))
     assert r.pruned > 0
