@@ -13,6 +13,7 @@ import math
 import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -48,6 +49,33 @@ class _Signals:
         if self.received == signal.SIGTERM:
             return EXIT_SIGTERM
         return EXIT_SIGINT if interrupted else None
+
+
+class _HoldSignals:
+    """While the outputs are written, hold a first SIGINT/SIGTERM until they are (a second one
+    interrupts, for a write that hangs): a Ctrl-C pressed twice to stop a long plan must not
+    throw away its trajectory. A no-op outside the main thread (signals cannot be set there)."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> "_HoldSignals":
+        if threading.current_thread() is not threading.main_thread():
+            return self
+
+        def hold(signum: int, frame: Any) -> None:
+            if self.received is not None:
+                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+            self.received = signum
+
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, hold)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
@@ -97,12 +125,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
         result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
                            seed=args.seed, settings=settings, listeners=[progress], recorder=recorder)
     progress.close()
-    # outputs are written whatever stopped the run; a second Ctrl-C here is not caught
-    if result.trajectory is not None and args.out:
-        result.trajectory.save(args.out)
-    if recorder is not None and recording is not None:
-        recorder.finish(result)
-        recording.close()
+    # outputs are written whatever stopped the run; a Ctrl-C/SIGTERM meanwhile waits for them
+    with _HoldSignals() as held:
+        if result.trajectory is not None and args.out:
+            result.trajectory.save(args.out)
+        if recorder is not None and recording is not None:
+            recorder.finish(result)
+            recording.close()
     if args.json:
         print(json.dumps(result.to_json()))
     else:
@@ -116,6 +145,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.rrd:
             print(f"recording: {args.rrd}")
     code = sig.exit_code(result.stop_reason == "interrupted")
+    if held.received is not None and code is None:
+        code = EXIT_SIGTERM if held.received == signal.SIGTERM else EXIT_SIGINT
     if code is not None:
         print(f"interrupted: stopped after {result.wall_time:.1f} s; outputs written", file=sys.stderr)
         return code

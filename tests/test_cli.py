@@ -317,3 +317,23 @@ def test_signal_writes_best_trajectory_so_far(tmp_path, sig, code):
     assert names == (["R.rrd", "T.json"] if HAVE_RECORDER else ["T.json"]), names  # no temp files
     if HAVE_RECORDER:
         assert (tmp_path / "R.rrd").stat().st_size > 0
+
+
+def test_signal_while_writing_outputs_waits_for_them(capsys, tmp_path, monkeypatch):
+    """A (second) Ctrl-C that lands while the trajectory is written does not lose it."""
+    real_save = aomj.Trajectory.save
+
+    def save_interrupted(self, path):
+        os.kill(os.getpid(), signal.SIGINT)  # delivered at the next bytecode, mid-write
+        time.sleep(0.01)
+        return real_save(self, path)
+
+    monkeypatch.setattr(aomj.Trajectory, "save", save_interrupted)
+    out = tmp_path / "T.json"
+    code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "300", "--out", str(out), "--quiet")
+    assert code == 130, (stdout, err)
+    assert "wrote" in stdout and "outputs written" in err
+    traj = aomj.Trajectory.load(out)
+    assert aomj.replay(traj.resolve_problem(), traj).reached_goal
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
