@@ -20,7 +20,9 @@ import aomj
 from aomj import Propagator
 from aomj.events import NewBest, NodesPruned
 from aomj.nn import NearestNeighbors
+from aomj.planners.ao import Budget, MetaPlanner
 from aomj.planners.rrt import RRT
+from aomj.settings import make_settings
 from aomj.planners.est import EST
 from aomj.tree import Tree
 
@@ -54,20 +56,24 @@ class _KeepEST(EST):
         super().__init__(ctx, settings)
 
 
-aomj.register_feasible("_test-keep-rrt", _KeepRRT, "test only: AO-RRT that exposes its tree")
-aomj.register_feasible("_test-keep-est", _KeepEST, "test only: AO-EST that exposes its tree")
+_KEEP = {"ao-rrt": _KeepRRT, "ao-est": _KeepEST}
 
 
 def grow(name: str, planner: str, seed: int, iterations: int) -> tuple[aomj.PlanResult, Tree]:
+    """Run the registered planner's meta-planner (its settings, pruning and all) around the
+    tree-keeping subclass, without registering anything globally."""
     _GROWN.clear()
-    res = aomj.plan(problem(name), planner, iterations=iterations, seed=seed, nthread=1)
+    info = aomj.get_planner(planner)
+    runner = MetaPlanner(problem(name), planner, _KEEP[planner], make_settings(info.settings),
+                         np.random.default_rng(seed), 1)
+    res = runner.run(Budget(iterations=iterations), seed=seed)
     assert len(_GROWN) == 1
     return res, _GROWN[0].tree
 
 
 @PLANS
 @given(name=st.sampled_from(["kink", "pendulum", "double_integrator", "dubins"]),
-       planner=st.sampled_from(["_test-keep-rrt", "_test-keep-est"]),
+       planner=st.sampled_from(["ao-rrt", "ao-est"]),
        seed=st.integers(0, 2**32 - 1))
 def test_node_cost_is_parent_cost_plus_edge_cost(name, planner, seed):
     p = problem(name)
