@@ -79,13 +79,20 @@ class EST(FeasiblePlanner):
         return h * 64 + np.arange(len(self.proj))[None, :]  # grid id in the low bits
 
     def _rebuild(self) -> None:
+        """Recount every grid from the tree (after pruning or a cost rescale), vectorised per
+        grid: Python work is per occupied cell, not per node."""
         t = self.ctx.tree
         keys = self._keys(t.x[: t.n], t.cost[: t.n])
         self.count: dict[int, int] = {}
         self.members: dict[int, list[int]] = {}
-        self.occupied: list[list[int]] = [[] for _ in range(len(self.proj))]
-        self._node_keys = np.empty((0, len(self.proj)), dtype=np.int64)
-        self._insert(np.arange(t.n), keys)
+        self.occupied: list[list[int]] = []
+        for g in range(keys.shape[1]):
+            order = np.argsort(keys[:, g], kind="stable")
+            cells, starts, counts = np.unique(keys[order, g], return_index=True, return_counts=True)
+            cell_list = cells.tolist()
+            self.count.update(zip(cell_list, counts.tolist()))
+            self.members.update(zip(cell_list, (m.tolist() for m in np.split(order, starts[1:]))))
+            self.occupied.append(cell_list)
 
     def _insert(self, rows: np.ndarray, keys: np.ndarray) -> None:
         count, members, occupied = self.count, self.members, self.occupied
