@@ -619,8 +619,9 @@ def time_grid(axis: str, budget: float, log: bool, recs: Sequence[Record] = (), 
 
 def plot_curves(ax: Any, ax_frac: Any, recs: Sequence[Record], grid: np.ndarray, axis: str, label: str,
                 color: Any = None, min_solved: float = 0.5) -> None:
-    """Mean best cost (where >= ``min_solved`` of the runs have a solution) with a ±1 std band
-    over the solved runs on ``ax``, and the solved fraction on ``ax_frac`` (if given)."""
+    """Mean best cost over the solved runs with a ±1 std band: solid where at least
+    ``min_solved`` of the runs have a solution, dotted (no band) where fewer do; the solved
+    fraction on ``ax_frac`` (if given)."""
     m = cost_matrix(recs, grid, axis)
     fin = np.isfinite(m)
     frac = fin.mean(axis=0) if len(recs) else np.zeros(len(grid))
@@ -631,19 +632,32 @@ def plot_curves(ax: Any, ax_frac: Any, recs: Sequence[Record], grid: np.ndarray,
         var = (np.where(fin, (m - mean) ** 2, 0.0)).sum(axis=0) / np.maximum(cnt - 1, 1)
     std = np.sqrt(var)
     show = frac >= min_solved
-    mean_s = np.where(show, mean, np.nan)
-    (line,) = ax.plot(grid, mean_s, label=label, color=color, lw=1.8)
+    some = (cnt > 0) & ~show
+    # the dotted part runs up to the first solid point so the line has no gap
+    some_ext = some | (show & np.concatenate([[False], some[:-1]]))
+    (line,) = ax.plot(grid, np.where(show, mean, np.nan), label=label, color=color, lw=1.8)
+    ax.plot(grid, np.where(some_ext, mean, np.nan), color=line.get_color(), lw=1.0, ls=":")
     ax.fill_between(grid, np.where(show, mean - std, np.nan), np.where(show, mean + std, np.nan),
                     color=line.get_color(), alpha=0.18, lw=0)
     if ax_frac is not None:
         ax_frac.plot(grid, frac, color=line.get_color(), lw=1.5, label=label)
 
 
+def plain_log_ticks(ax: Any) -> None:
+    """Label a log x axis 0.1, 0.2, 0.5, 1, 2, ... (no crowded minor labels)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def plot_problem(records: Sequence[Record], problem: str, path: str | Path, *, cost_label: str | None = None,
-                 log_time: bool = False, title: str | None = None) -> Path:
+                 log_time: bool = False, title: str | None = None, planner_order: Sequence[str] = ()) -> Path:
     """The paper's benchmark figure for one problem: mean best cost vs time per planner, ±1 std
-    band over the solved runs, drawn where at least half the runs have a solution; below it the
-    fraction of runs solved."""
+    band over the solved runs, solid where at least half the runs have a solution (dotted where
+    fewer do); below it the fraction of runs solved. Planners are drawn (and coloured) in
+    ``planner_order``, then in the order of the records."""
     plt = require_matplotlib()
     recs = [r for r in records if r["problem"] == problem and r.get("error") is None]
     by_pl: dict[str, list[Record]] = {}
@@ -656,9 +670,12 @@ def plot_problem(records: Sequence[Record], problem: str, path: str | Path, *, c
     fig, (ax, axf) = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True,
                                   gridspec_kw={"height_ratios": [3, 1], "hspace": 0.08})
     colors = plt.get_cmap("tab10")
-    for i, (pl, rs) in enumerate(sorted(by_pl.items())):
-        plot_curves(ax, axf, rs, grid, axis, f"{pl} ({sum(bool(r['solved']) for r in rs)}/{len(rs)} solved)",
-                    colors(i % 10))
+    order = _dedupe([*planner_order, *by_pl])
+    for i, pl in enumerate(order):
+        rs = by_pl.get(pl)
+        if rs:
+            plot_curves(ax, axf, rs, grid, axis, f"{pl} ({sum(bool(r['solved']) for r in rs)}/{len(rs)} solved)",
+                        colors(i % 10))
     n = max(len(rs) for rs in by_pl.values())
     ax.set_title(title or f"{problem}: best cost vs {'time' if axis == 'time' else 'iterations'} "
                           f"(mean of {n} runs; band ±1 std)")
@@ -671,7 +688,10 @@ def plot_problem(records: Sequence[Record], problem: str, path: str | Path, *, c
     axf.set_xlabel("time [s]" if axis == "time" else "iterations")
     if log_time:
         axf.set_xscale("log")
-    ax.text(0.01, 0.02, "curves where at least half the runs have a solution", transform=ax.transAxes,
+        plain_log_ticks(axf)
+    axf.set_xlim(grid[0], grid[-1])
+    ax.text(0.01, 0.02, "mean over solved runs: solid where at least half the runs have a solution, "
+                        "dotted where fewer", transform=ax.transAxes,
             fontsize=7, color="0.4")
     return save_figure(fig, path)
 
@@ -815,14 +835,15 @@ def _store(out: Path, log: RunLog, rec: Record) -> None:
 
 def run_bench(config: BenchConfig, out: str | Path, *, workers: int | None = None, scheduler: Any = None,
               plot: bool = True, log_time: bool = False, progress: TextIO | None = sys.stderr,
-              runner: Runner | None = None) -> BenchOutcome:
+              runner: Runner | None = None, planner_order: Sequence[str] = ()) -> BenchOutcome:
     """Run (or resume) a benchmark into ``out``; see the module docstring.
 
     Args:
         workers: local worker processes (default: ``os.cpu_count()``; 0 = in this process).
         scheduler: a Dask scheduler address (``tcp://host:port``) or ``distributed.Client``;
             when given, runs go to the cluster and ``workers`` is ignored.
-        plot: write ``<problem>.png`` per problem (needs matplotlib).
+        plot: write ``<problem>.png`` for each problem of ``config`` (needs matplotlib), with
+            every planner ``out`` has runs of (colours in ``planner_order``, then config order).
         progress: where the progress bar / lines go (None: nowhere).
         runner: replaces :func:`run_one` (must be picklable for worker processes).
     """
@@ -877,19 +898,10 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int | None = Non
     summary = write_summary_csv(rows, out / "summary.csv") if rows else None
     figures = []
     if plot:
-        from aomj.problem import load_problem
-
-        for prob in _dedupe(r["problem"] for r in all_records if r.get("error") is None):
-            info = infos.get(prob)
-            if info is None:
-                arg = next(r.get("problem_arg", prob) for r in all_records if r["problem"] == prob)
-                try:
-                    p = load_problem(arg)
-                    info = ProblemInfo(p.name, p.cost.description)
-                except AomjError:
-                    info = ProblemInfo(prob, "cost")
-            figures.append(plot_problem(all_records, prob, out / f"{prob}.png", cost_label=info.cost,
-                                        log_time=log_time))
+        for prob, info in infos.items():
+            if any(r["problem"] == prob and r.get("error") is None for r in all_records):
+                figures.append(plot_problem(all_records, prob, out / f"{prob}.png", cost_label=info.cost,
+                                            log_time=log_time, planner_order=[*planner_order, *(p.strip() for p in config.planners)]))
     errors = [r for r in mine if r.get("error") is not None]
     return BenchOutcome(out, mine, rows, errors, ran, len(specs) - len(todo), len(specs), interrupted,
                         got[0] if got else None, figures, summary)
