@@ -1,8 +1,11 @@
 """Nearest-neighbour search that stays fast as the tree grows and shrinks.
 
 A scipy ``cKDTree`` over the points present at the last rebuild plus a brute-force buffer of
-the points added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it
-(geometric rebuilds: amortised O(log n) per insert). Periodic coordinates (SO(2) angles) use
+the points added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it, or
+``buffer_scale * sqrt(n)`` points, whichever is fewer. (A buffer of a fixed fraction of n makes
+every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
+with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
+per insert, amortised.) Points are kept in a growable array (appends are amortised O(1)). Periodic coordinates (SO(2) angles) use
 the KD-tree's toroidal topology and the same wrap in the brute-force part, so answers are exact
 under the wrapped weighted Euclidean metric.
 """
@@ -24,28 +27,46 @@ class NearestNeighbors:
     """
 
     def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
-                 min_buffer: int = 64):
+                 min_buffer: int = 64, buffer_scale: float = 16.0):
         self.dim = dim
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
         self._periodic = bool((self.period > 0).any())
         self.rebuild_ratio = rebuild_ratio
         self.min_buffer = min_buffer
-        self.points = np.empty((0, dim))
+        self.buffer_scale = buffer_scale
+        self._pts = np.empty((64, dim))
+        self._n = 0
         self._kd: cKDTree | None = None
         self._nkd = 0
         self.rebuilds = 0
 
+    @property
+    def points(self) -> np.ndarray:
+        """The points, in insertion order (a view; indices are what :meth:`nearest` returns)."""
+        return self._pts[: self._n]
+
     def __len__(self) -> int:
-        return len(self.points)
+        return self._n
 
     def reset(self, points: np.ndarray) -> None:
         """Replace all points (after pruning) and rebuild."""
-        self.points = np.array(points, dtype=float).reshape(-1, self.dim)
+        pts = np.array(points, dtype=float).reshape(-1, self.dim)
+        self._pts = np.empty((max(64, 2 * len(pts)), self.dim))
+        self._pts[: len(pts)] = pts
+        self._n = len(pts)
         self._rebuild()
 
     def add(self, points: np.ndarray) -> None:
-        self.points = np.concatenate([self.points, np.asarray(points, float).reshape(-1, self.dim)])
-        if len(self.points) - self._nkd > max(self.min_buffer, self.rebuild_ratio * self._nkd):
+        new = np.asarray(points, float).reshape(-1, self.dim)
+        need = self._n + len(new)
+        if need > len(self._pts):
+            grown = np.empty((max(need, 2 * len(self._pts)), self.dim))
+            grown[: self._n] = self._pts[: self._n]
+            self._pts = grown
+        self._pts[self._n: need] = new
+        self._n = need
+        limit = min(self.rebuild_ratio * self._nkd, self.buffer_scale * np.sqrt(self._nkd))
+        if self._n - self._nkd > max(self.min_buffer, limit):
             self._rebuild()
 
     def _wrap(self, pts: np.ndarray) -> np.ndarray:
@@ -59,7 +80,7 @@ class NearestNeighbors:
         return pts
 
     def _rebuild(self) -> None:
-        self._nkd = len(self.points)
+        self._nkd = self._n
         self.rebuilds += 1
         if self._nkd == 0:
             self._kd = None
@@ -88,8 +109,8 @@ class NearestNeighbors:
         if self._kd is not None and self._nkd:
             d, i = self._kd.query(self._wrap(q))
             best_d, best_i = np.asarray(d, float), np.asarray(i, np.int64)
-        if len(self.points) > self._nkd:
-            buf = self.points[self._nkd:]
+        if self._n > self._nkd:
+            buf = self._pts[self._nkd: self._n]
             diff = self._diff(q[:, None, :], buf[None, :, :])
             dd = np.sqrt(np.einsum("mbi,mbi->mb", diff, diff))
             j = np.argmin(dd, axis=1)

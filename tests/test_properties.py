@@ -258,3 +258,17 @@ def test_best_cost_never_increases_and_best_path_is_never_pruned(case, seed):
     if res.solved:
         assert res.cost == costs[-1] == res.trajectory.cost
         assert res.nodes == len(live)
+
+
+def test_nearest_neighbors_buffer_stays_small():
+    """The brute-force buffer is O(sqrt n), not a fraction of n (which made queries O(n))."""
+    rng = np.random.default_rng(0)
+    nn = NearestNeighbors(3, np.array([2 * np.pi, 0.0, 0.0]))
+    nn.reset(rng.uniform(0, 6, (20000, 3)))
+    worst = 0
+    for _ in range(3000):
+        nn.add(rng.uniform(0, 6, (4, 3)))
+        worst = max(worst, len(nn) - nn._nkd)
+    assert worst <= 16 * np.sqrt(len(nn)) + 4
+    i, d = nn.nearest(nn.points[-5:])
+    np.testing.assert_array_equal(i, np.arange(len(nn) - 5, len(nn)))
