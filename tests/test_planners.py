@@ -120,3 +120,29 @@ def test_sequential_and_batched_rrt_both_solve(problems):
         r = aomj.plan(problems["kink"], "ao-rrt", iterations=1200, seed=2, settings={"batch": batch})
         assert r.solved
         assert aomj.replay(problems["kink"], r.trajectory).reached_goal
+
+
+def test_max_nodes_caps_the_tree_and_keeps_the_best_path(problems):
+    p = problems["pendulum"]  # no heuristic: pruning alone lets the tree grow
+    seen = []
+    pruned: set[int] = set()
+    best: list[np.ndarray] = []
+
+    def listen(ev):
+        from aomj.events import ExtensionsAdded
+
+        if isinstance(ev, ExtensionsAdded):
+            seen.append(len(ev.uids))
+        elif isinstance(ev, NodesPruned):
+            pruned.update(ev.uids.tolist())
+        elif isinstance(ev, NewBest):
+            best.append(ev.uids)
+
+    r = aomj.plan(p, "ao-rrt", iterations=4000, seed=1, settings={"max_nodes": 400}, listeners=[listen])
+    assert sum(seen) > 1000  # far more nodes were added than the cap allows
+    assert r.nodes <= 400 + 4 * 10  # at most one batch over the cap
+    if best:
+        assert not pruned.intersection(best[-1].tolist())
+        assert aomj.replay(p, r.trajectory).reached_goal
+    with pytest.raises(SettingsError, match="max_nodes"):
+        aomj.plan(p, "ao-rrt", iterations=10, settings={"max_nodes": 3})

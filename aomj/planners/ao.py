@@ -39,12 +39,17 @@ class MetaSettings:
         "help": "rerun the feasible planner from scratch after each solution (the M-x baseline)"})
     bounded: bool = field(default=True, metadata={
         "help": "plan in state-cost space under the bound (False: plain feasible runs, as M-x)"})
+    max_nodes: int | None = field(default=200_000, metadata={
+        "help": "memory cap: past it, the nodes with the highest c + h(x) are dropped down to 3/4 of "
+                "the cap (their ancestors and the best path stay); None = unbounded"})
 
     def validate(self) -> None:
-        if not self.epsilon >= 0:
-            from aomj.errors import SettingsError
+        from aomj.errors import SettingsError
 
+        if not self.epsilon >= 0:
             raise SettingsError(f"setting 'epsilon' must be >= 0, got {self.epsilon!r}")
+        if self.max_nodes is not None and self.max_nodes < 16:
+            raise SettingsError(f"setting 'max_nodes' must be >= 16 or None, got {self.max_nodes!r}")
 
 
 @dataclass
@@ -104,6 +109,9 @@ class MetaPlanner:
                 if emit is not None and now - last_progress > 0.2:
                     last_progress = now
                     emit(Progress(it, now - t0, tree.n, best, bound))
+                if s.max_nodes is not None and ctx.tree.n > s.max_nodes:
+                    self._cap(ctx, sub, best_uids, it, t0)
+                    tree = ctx.tree
                 ctx.iteration = it
                 rows = sub.iterate(bound if s.bounded else np.inf)
                 it += sub.iterations_per_call
@@ -170,12 +178,29 @@ class MetaPlanner:
 
     def _prune(self, ctx: SearchContext, sub: FeasiblePlanner, bound: float, best_path: np.ndarray,
                it: int, t0: float) -> None:
+        """Drop every node with c + h(x) > bound, except the best path and ancestors of kept nodes."""
         t = ctx.tree
         n = t.n
         keep = t.cost[:n] + ctx.problem.cost.h(t.x[:n], t.sites[:n]) <= bound
         keep[best_path] = True
+        self._drop(ctx, sub, keep, it, t0)
+
+    def _cap(self, ctx: SearchContext, sub: FeasiblePlanner, best_uids: np.ndarray, it: int, t0: float) -> None:
+        """Bound memory: keep the 3/4 * max_nodes nodes of lowest c + h(x) (the ones that can still
+        lead to cheaper paths), their ancestors and the best path."""
+        t = ctx.tree
+        n = t.n
+        score = t.cost[:n] + ctx.problem.cost.h(t.x[:n], t.sites[:n])
+        keep = np.zeros(n, dtype=bool)
+        keep[np.argsort(score, kind="stable")[: int(0.75 * self.settings.max_nodes)]] = True
+        if len(best_uids):
+            keep |= np.isin(t.uid[:n], best_uids)
+        self._drop(ctx, sub, keep, it, t0)
+
+    def _drop(self, ctx: SearchContext, sub: FeasiblePlanner, keep: np.ndarray, it: int, t0: float) -> None:
+        t = ctx.tree
         keep = t.keep_closure(keep)
-        if keep[:n].all():
+        if keep[: t.n].all():
             return
         removed, _ = t.compact(keep)
         ctx.counters.pruned += len(removed)
