@@ -618,7 +618,7 @@ def time_grid(axis: str, budget: float, log: bool, recs: Sequence[Record] = (), 
 
 
 def plot_curves(ax: Any, ax_frac: Any, recs: Sequence[Record], grid: np.ndarray, axis: str, label: str,
-                color: Any = None, min_solved: float = 0.5) -> None:
+                color: Any = None, min_solved: float = 0.5, band_alpha: float = 0.18) -> None:
     """Mean best cost over the solved runs with a ±1 std band: solid where at least
     ``min_solved`` of the runs have a solution, dotted (no band) where fewer do; the solved
     fraction on ``ax_frac`` (if given)."""
@@ -638,7 +638,7 @@ def plot_curves(ax: Any, ax_frac: Any, recs: Sequence[Record], grid: np.ndarray,
     (line,) = ax.plot(grid, np.where(show, mean, np.nan), label=label, color=color, lw=1.8)
     ax.plot(grid, np.where(some_ext, mean, np.nan), color=line.get_color(), lw=1.0, ls=":")
     ax.fill_between(grid, np.where(show, mean - std, np.nan), np.where(show, mean + std, np.nan),
-                    color=line.get_color(), alpha=0.18, lw=0)
+                    color=line.get_color(), alpha=band_alpha, lw=0)
     if ax_frac is not None:
         ax_frac.plot(grid, frac, color=line.get_color(), lw=1.5, label=label)
 

@@ -204,7 +204,8 @@ def plot_wc_pendulum(by_w: dict[float, list[dict[str, Any]]], cost_label: str, p
         reach = min(r["counters"]["iterations"] for r in rs)
         grid = np.linspace(1, reach, 200)
         solved = sum(bool(r["solved"]) for r in rs)
-        bench.plot_curves(a1, None, rs, grid, "iterations", f"w_c = {w:g} ({solved}/{len(rs)} solved)", color)
+        bench.plot_curves(a1, None, rs, grid, "iterations", f"w_c = {w:g} ({solved}/{len(rs)} solved)", color,
+                          band_alpha=0.07)
         edges = np.linspace(0, max(r["counters"]["iterations"] for r in rs), 21)
         tpi = np.array([_time_per_iteration(r, edges) for r in rs])
         with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -212,7 +213,7 @@ def plot_wc_pendulum(by_w: dict[float, list[dict[str, Any]]], cost_label: str, p
             a2.plot(0.5 * (edges[1:] + edges[:-1]), np.nanmean(tpi, axis=0), color=color, lw=1.8, marker=".",
                     label=f"w_c = {w:g}")
     n = max(len(rs) for rs in by_w.values())
-    a1.set_title(f"pendulum, AO-RRT: mean best cost ({n} runs each)")
+    a1.set_title(f"pendulum, AO-RRT: mean best cost ({n} runs each; band ±1 std)")
     a1.set_xlabel("iterations")
     a1.set_ylabel(f"cost [{cost_label}, s]" if cost_label == "time" else f"cost [{cost_label}]")
     a2.set_title("pendulum, AO-RRT: planning time per iteration (mean per bin)")
@@ -236,7 +237,7 @@ def plot_wc_kink(by_w: dict[float, list[dict[str, Any]]], cost_label: str, path:
         grid = bench.time_grid(axis, b, False, rs)
         solved = sum(bool(r["solved"]) for r in rs)
         bench.plot_curves(ax, None, rs, grid, axis, f"w_c = {w:g} ({solved}/{len(rs)} solved)",
-                          cmap(i / max(len(by_w) - 1, 1)))
+                          cmap(i / max(len(by_w) - 1, 1)), band_alpha=0.07)
     n = max(len(rs) for rs in by_w.values())
     ax.set_title(f"kink (planar kinematic), AO-RRT: cost weight w_c ({n} runs each; band ±1 std)")
     ax.set_xlabel("time [s]")

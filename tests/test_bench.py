@@ -6,6 +6,7 @@ validation and the CLI entry point. Iteration budgets keep every record determin
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 import statistics
@@ -20,6 +21,7 @@ from aomj.cli import main
 from aomj.errors import AomjError, PlannerError, SettingsError
 
 PNG = b"\x89PNG\r\n\x1a\n"
+HAVE_MPL = importlib.util.find_spec("matplotlib") is not None  # the aomj[bench] extra
 # kink/ao-rrt solves within ~120 iterations for seeds 0 and 1; the others stay unsolved here
 CONFIG = dict(problems=["kink", "pendulum"], planners=["ao-rrt", "ao-est"], trials=2, iterations=160)
 
@@ -36,7 +38,7 @@ def lines(path: Path) -> list[dict]:
 def local(tmp_path_factory):
     """The reference benchmark: 2 problems x 2 planners x 2 seeds over 2 worker processes."""
     out = tmp_path_factory.mktemp("bench") / "local"
-    res = run_bench(BenchConfig(**CONFIG), out, workers=2, progress=None)
+    res = run_bench(BenchConfig(**CONFIG), out, workers=2, progress=None, plot=HAVE_MPL)
     return out, res
 
 
@@ -135,6 +137,7 @@ def test_summary_matches_records(local):
     assert float(kink["success_100"]) == 1.0 and float(kink["success_10"]) == 0.0
 
 
+@pytest.mark.skipif(not HAVE_MPL, reason="figures need matplotlib (aomj[bench])")
 def test_figures_are_pngs(local):
     out, res = local
     assert sorted(p.name for p in res.figures) == ["kink.png", "pendulum.png"]
@@ -289,6 +292,8 @@ def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "cli"
     argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "1", "--iterations", "150",
             "--out", str(out), "--workers", "0", "--set", "ao-rrt:goal_bias=0.2", "--log-time"]
+    if not HAVE_MPL:
+        argv.append("--no-plot")
     assert main(argv) == 0
     cap = capsys.readouterr()
     table = cap.out.splitlines()
@@ -297,7 +302,9 @@ def test_cli_end_to_end(tmp_path, capsys):
     assert "1/1 runs" in cap.err  # plain progress lines when stderr is not a terminal
     rec = lines(out / "runs.jsonl")[0]
     assert rec["overrides"] == {"goal_bias": "0.2"} and rec["settings"]["goal_bias"] == 0.2
-    assert (out / "kink.png").read_bytes()[:8] == PNG and (out / "summary.csv").exists()
+    assert (out / "summary.csv").exists()
+    if HAVE_MPL:
+        assert (out / "kink.png").read_bytes()[:8] == PNG
 
 
 def test_optional_extras_missing(monkeypatch):
