@@ -113,8 +113,12 @@ class MetaPlanner:
                     self._cap(ctx, sub, best_uids, it, t0)
                     tree = ctx.tree
                 ctx.iteration = it
+                n_call = sub.iterations_per_call
+                if budget.iterations is not None:
+                    n_call = min(n_call, budget.iterations - it)
+                sub.call_limit = n_call
                 rows = sub.iterate(bound if s.bounded else np.inf)
-                it += sub.iterations_per_call
+                it += n_call
                 ctx.counters.iterations = it
                 if len(rows) == 0:
                     continue

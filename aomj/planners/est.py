@@ -127,7 +127,7 @@ class EST(FeasiblePlanner):
         if not np.isfinite(bound) and scale > 4 * self.cscale or np.isfinite(bound) and scale != self.cscale:
             self.cscale = scale
             self._rebuild()
-        m, n = s.batch, s.candidates
+        m, n = min(s.batch, self.call_limit or s.batch), s.candidates
         total = m * n
         grids = rng.integers(len(self.proj), size=total)
         cell_pick = rng.random(total)

@@ -82,7 +82,7 @@ class RRT(FeasiblePlanner):
         sp = p.space
         rng = ctx.rng
         t = ctx.tree
-        m, k = self.settings.batch, self.k
+        m, k = min(self.settings.batch, self.call_limit or self.settings.batch), self.k
         if np.isfinite(bound) != self.bounded:
             self.bounded = bool(np.isfinite(bound))
             self.tree_changed()
