@@ -20,6 +20,9 @@ class ControlSpace:
         discrete: per actuator, the finite values it may take (None: continuous in the box).
         values: a finite set of whole control vectors (``(k, nu)``), or None.
         max_norm: optional bound on the Euclidean norm of the control vector.
+        min_norm: optional lower bound on that norm (with ``max_norm``): controls are drawn
+            uniformly from the shell min_norm <= |u| <= max_norm inside the box; equal bounds
+            give unit-speed directions, the paper's kinematic "control = direction".
         min_steps, max_steps: extension duration range in model timesteps.
         dt: the model timestep.
         samples: candidate controls per extension a planner should try (RRT's k).
@@ -35,6 +38,7 @@ class ControlSpace:
     max_steps: int
     dt: float
     samples: int = 10
+    min_norm: float | None = None
 
     @property
     def dim(self) -> int:
@@ -50,7 +54,10 @@ class ControlSpace:
             else:
                 parts.append(f"{a} in [{self.lower[i]:g}, {self.upper[i]:g}]")
         s = "box " + ", ".join(parts)
-        if self.max_norm is not None:
+        if self.min_norm is not None and self.max_norm is not None:
+            s += (f", |u| = {self.max_norm:g}" if self.min_norm == self.max_norm
+                  else f", {self.min_norm:g} <= |u| <= {self.max_norm:g}")
+        elif self.max_norm is not None:
             s += f", |u| <= {self.max_norm:g}"
         return s
 
@@ -58,8 +65,11 @@ class ControlSpace:
         """``n`` controls drawn uniformly from the control set, shape ``(n, nu)``."""
         if self.values is not None:
             return self.values[rng.integers(len(self.values), size=n)].copy()
-        u = rng.uniform(self.lower, self.upper, size=(n, self.dim))
-        if self.max_norm is not None:
+        if self.min_norm is not None and self.max_norm is not None:
+            u = self._shell(rng, n)
+        else:
+            u = rng.uniform(self.lower, self.upper, size=(n, self.dim))
+        if self.max_norm is not None and self.min_norm is None:
             # rejection sampling keeps the distribution uniform over the ball-box intersection
             bad = np.linalg.norm(u, axis=1) > self.max_norm
             while bad.any():
@@ -69,6 +79,23 @@ class ControlSpace:
             if vals is not None:
                 u[:, i] = vals[rng.integers(len(vals), size=n)]
         return u
+
+    def _shell(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Uniform in {min_norm <= |u| <= max_norm} within the box (rejection on the box)."""
+        d = self.dim
+        lo, hi = self.min_norm, self.max_norm
+        assert lo is not None and hi is not None
+        out = np.empty((n, d))
+        todo = np.arange(n)
+        while len(todo):
+            g = rng.standard_normal((len(todo), d))
+            g /= np.linalg.norm(g, axis=1, keepdims=True)
+            r = rng.uniform(lo**d, hi**d, size=(len(todo), 1)) ** (1.0 / d)
+            v = g * r
+            inside = np.all((v >= self.lower) & (v <= self.upper), axis=1)
+            out[todo[inside]] = v[inside]
+            todo = todo[~inside]
+        return out
 
     def sample_steps(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` extension durations in whole timesteps, uniform over the duration range."""

@@ -508,7 +508,7 @@ class _Loader:
     def build_controls(self) -> ControlSpace:
         c = self.table("controls", required=True)
         self.check_keys(c, "controls", {"type", "lower", "upper", "values", "discrete", "duration",
-                                        "max_norm", "samples"})
+                                        "max_norm", "min_norm", "samples"})
         m = self.base
         if m.nu == 0:
             raise self.err("the model has no actuators", "controls")
@@ -567,6 +567,17 @@ class _Loader:
             max_norm = self.number(c["max_norm"], "controls.max_norm")
             if max_norm <= 0:
                 raise self.err("must be > 0", "controls.max_norm")
+        min_norm = None
+        if "min_norm" in c:
+            min_norm = self.number(c["min_norm"], "controls.min_norm")
+            if max_norm is None or not 0 <= min_norm <= max_norm:
+                raise self.err("needs controls.max_norm and 0 <= min_norm <= max_norm", "controls.min_norm")
+            if kind == "discrete" or any(v is not None for v in discrete):
+                raise self.err("only for continuous box controls", "controls.min_norm")
+            # some direction must reach min_norm inside the box, or sampling could never end
+            reach = np.sqrt(np.sum(np.maximum(np.abs(lower), np.abs(upper)) ** 2))
+            if min_norm > reach:
+                raise self.err(f"no control in the box has norm >= {min_norm:g}", "controls.min_norm")
         if "duration" not in c:
             raise self.err("missing: extension duration range [min, max] in seconds", "controls.duration")
         dmin, dmax = self.range_(c["duration"], "controls.duration", allow_equal=True)
@@ -583,7 +594,8 @@ class _Loader:
             raise self.err(f"expected a positive integer, got {samples!r}", "controls.samples")
         return ControlSpace(actuators=tuple(acts), lower=np.asarray(lower, float), upper=np.asarray(upper, float),
                             discrete=tuple(discrete), values=values, max_norm=max_norm,
-                            min_steps=min_steps, max_steps=max_steps, dt=dt, samples=samples)
+                            min_steps=min_steps, max_steps=max_steps, dt=dt, samples=samples,
+                            min_norm=min_norm)
 
     def step_cost(self, t: dict[str, Any], fld: str, space: StateSpace, sites: list[str]) -> StepCost:
         kind = self.choice(t.get("type"), f"{fld}.type",

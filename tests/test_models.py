@@ -110,7 +110,7 @@ def test_sidecar_numbers_follow_benchmarks():
     assert sidecar("flappy_low")["cost"]["function"] == "aomj.examples:flappy_lower_half_length"
     for k in KINEMATIC:
         c = sidecar(k)["controls"]
-        assert c["max_norm"] == 1.0 and c["duration"] == [0.0, 0.15]
+        assert c["max_norm"] == c["min_norm"] == 1.0 and c["duration"] == [0.05, 0.15]
 
 
 # --------------------------------------------------------------------------- dynamics

@@ -440,3 +440,19 @@ def test_joint_ranges_bound_and_free_hinges_wrap_by_default(tmp_path):
     p = aomj.load_problem(tmp_path / "j.toml")
     assert p.space.lower.tolist() == [-0.5, -math.pi] and p.space.upper.tolist() == [2.0, math.pi]
     assert p.space.wrap.tolist() == [False, True]
+
+
+def test_unit_norm_controls(tmp_path):
+    """min_norm = max_norm: directions at unit speed, inside the box; bad combinations refused."""
+    p = aomj.load_problem("kink")
+    u = p.controls.sample(np.random.default_rng(0), 500)
+    np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1.0, atol=1e-12)
+    assert (np.abs(u) <= 1.0).all()
+    # the directions cover the circle (all four quadrants, evenly)
+    ang = np.arctan2(u[:, 1], u[:, 0])
+    counts = np.histogram(ang, bins=4, range=(-np.pi, np.pi))[0]
+    assert counts.min() > 80
+    spec = bundled_spec("kink")
+    spec["controls"]["min_norm"] = 2.0
+    err = load_err(tmp_path, spec)
+    assert "min_norm" in str(err)
