@@ -1,11 +1,15 @@
-"""Rerun visualisation of MuJoCo models and trajectories.
+"""Rerun visualisation of MuJoCo models, trajectories and planning runs.
 
 ``log_scene`` logs a model's geometry once; ``log_replay`` animates a (times, qpos, ctrl)
-trajectory on the ``sim_time`` timeline. Both write to a caller-provided
-``rr.RecordingStream``, never to rerun's global recording.
+trajectory on the ``sim_time`` timeline; ``PlanRecorder`` records a planning run (tree, best
+paths, cost plots) from aomj's planner events; ``Recording`` is a private stream written to an
+``.rrd`` atomically; ``record_replay`` logs a replayed trajectory. All write to a
+caller-provided ``rr.RecordingStream``, never to rerun's global recording.
 """
 
+from .recorder import PlanRecorder, Recording, record_replay
 from .replay import TIMELINE, log_replay
 from .scene import OBSTACLE_RGBA, body_path, body_poses, log_scene
 
-__all__ = ["OBSTACLE_RGBA", "TIMELINE", "body_path", "body_poses", "log_replay", "log_scene"]
+__all__ = ["OBSTACLE_RGBA", "TIMELINE", "PlanRecorder", "Recording", "body_path", "body_poses", "log_replay",
+           "log_scene", "record_replay"]
