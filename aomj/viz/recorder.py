@@ -789,12 +789,17 @@ def _json_default(o: Any) -> Any:
 def record_replay(problem: Problem, rep: Any, rec: rr.RecordingStream, *, scene: bool = True,
                   blueprint: bool = True) -> None:
     """Log a replayed trajectory (``aomj.trajectory.Replay``): scene, body poses on ``sim_time``
-    (one send_columns call per body), the traced path (the view's site, else the first moving
-    body) and the controls."""
+    (one send_columns call per body), the traced path (the view's site, else the last named site
+    on a moving body, else the first moving body) and the controls."""
     m = problem.model
     if scene:
         log_scene(rec, m, "world", set(problem.obstacle_geoms.tolist()))
     site = (problem.view or {}).get("site")
+    if site is None:
+        # a body's origin can sit still (a pendulum's pivot): prefer a site on a moving body
+        moving = [i for i in range(m.nsite) if m.body_weldid[m.site_bodyid[i]] != 0]
+        if moving:
+            site = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, moving[-1]) or None
     log_replay(rec, m, rep.times, rep.qpos, rep.ctrl, root="world", trace_site=site)
     if blueprint:
         rec.send_blueprint(rrb.Blueprint(
