@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import aomj
+from models_for_tests import SLIDER_XML
 from aomj import Propagator, Trajectory, TrajectoryError, replay
 from aomj.problem import STATE_SPEC
 
@@ -212,22 +213,6 @@ def test_replay_counts_obstacle_contacts(kink):
     assert r.obstacle_contacts > 0 and r.final_error == 0.0 and not r.reached_goal
 
 
-SLIDER_XML = """<mujoco model="slider">
-  <option timestep="0.01" solver="{solver}"/>
-  <worldbody>
-    <geom name="ground" type="plane" size="5 5 0.1"/>
-    <body name="box" pos="0 0 0.1">
-      <joint name="x" type="slide" axis="1 0 0"/>
-      <joint name="z" type="slide" axis="0 0 1"/>
-      <joint name="r" type="hinge" axis="0 1 0"/>
-      <geom name="box" type="box" size="0.1 0.1 0.1" mass="1" friction="0.8"/>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor name="push" joint="x" ctrlrange="-20 20"/>
-  </actuator>
-</mujoco>
-"""
 SLIDER_TOML = """name = "slider"
 model = "slider.xml"
 [state]

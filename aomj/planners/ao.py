@@ -59,6 +59,14 @@ class Budget:
     time_limit: float | None = None
     iterations: int | None = None
 
+    def exhausted(self, iterations: int, elapsed: float) -> str | None:
+        """The stop reason ("iterations" or "time") once the budget is spent, else None."""
+        if self.iterations is not None and iterations >= self.iterations:
+            return "iterations"
+        if self.time_limit is not None and elapsed >= self.time_limit:
+            return "time"
+        return None
+
 
 class MetaPlanner:
     """AO-x (or M-x) around a feasible planner class."""
@@ -99,12 +107,10 @@ class MetaPlanner:
         h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
         try:
             while True:
-                if budget.iterations is not None and it >= budget.iterations:
-                    stop = "iterations"
-                    break
                 now = time.perf_counter()
-                if budget.time_limit is not None and now - t0 >= budget.time_limit:
-                    stop = "time"
+                spent = budget.exhausted(it, now - t0)
+                if spent is not None:
+                    stop = spent
                     break
                 if emit is not None and now - last_progress > 0.2:
                     last_progress = now

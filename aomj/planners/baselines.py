@@ -204,12 +204,10 @@ class BaselinePlanner:
         try:
             self.setup()
             while True:
-                if budget.iterations is not None and self.it >= budget.iterations:
-                    stop = "iterations"
-                    break
                 now = time.perf_counter()
-                if budget.time_limit is not None and now - t0 >= budget.time_limit:
-                    stop = "time"
+                spent = budget.exhausted(self.it, now - t0)
+                if spent is not None:
+                    stop = spent
                     break
                 if emit is not None and now - last_progress > 0.2:
                     last_progress = now
