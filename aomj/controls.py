@@ -37,7 +37,7 @@ class ControlSpace:
     min_steps: int
     max_steps: int
     dt: float
-    samples: int = 10
+    samples: int = 1
     min_norm: float | None = None
 
     @property

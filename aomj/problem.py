@@ -589,7 +589,7 @@ class _Loader:
             raise self.err(f"longest duration {dmax:g} s is shorter than the timestep {dt:g} s",
                            "controls.duration")
         min_steps = max(1, int(round(dmin / dt)))
-        samples = c.get("samples", 10)
+        samples = c.get("samples", 1)
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
             raise self.err(f"expected a positive integer, got {samples!r}", "controls.samples")
         return ControlSpace(actuators=tuple(acts), lower=np.asarray(lower, float), upper=np.asarray(upper, float),

@@ -106,7 +106,7 @@ def kink(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    run = _plan(tmp_path_factory.mktemp("pendulum"), "pendulum", 1200, 6, max_batch=64)
+    run = _plan(tmp_path_factory.mktemp("pendulum"), "pendulum", 2500, 6, max_batch=64)
     assert run["result"].solved
     return run
 
