@@ -53,7 +53,7 @@ def test_solves_and_replays(problems, name, planner):
 def test_cost_falls_with_more_iterations(problems):
     p = problems["kink"]
     short = aomj.plan(p, "ao-rrt", iterations=400, seed=3)
-    long = aomj.plan(p, "ao-rrt", iterations=4000, seed=3)
+    long = aomj.plan(p, "ao-rrt", iterations=10000, seed=3)
     assert long.cost <= short.cost
     assert long.cost < 1.0  # the first homotopy found is ~1.3; the corridor's optimum is 0.853
 

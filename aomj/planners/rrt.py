@@ -29,7 +29,7 @@ class RRTSettings:
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
                 "does on its 2-D problems)"})
-    batch: int = field(default=4, metadata={
+    batch: int = field(default=16, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
     def validate(self) -> None:
@@ -49,7 +49,7 @@ class RRT(FeasiblePlanner):
 
     @property
     def iterations_per_call(self) -> int:
-        return self.settings.batch
+        return min(self.settings.batch, max(1, self.ctx.tree.n // 4))
 
     def tree_changed(self) -> None:
         p = self.ctx.problem
@@ -82,7 +82,9 @@ class RRT(FeasiblePlanner):
         sp = p.space
         rng = ctx.rng
         t = ctx.tree
-        m, k = min(self.settings.batch, self.call_limit or self.settings.batch), self.k
+        # a batch's new nodes cannot be parents within it: while the tree is small, batch less
+        m = min(self.settings.batch, self.call_limit or self.settings.batch, max(1, t.n // 4))
+        k = self.k
         if np.isfinite(bound) != self.bounded:
             self.bounded = bool(np.isfinite(bound))
             self.tree_changed()
