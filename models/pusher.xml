@@ -18,11 +18,15 @@
     walls (group 3, obstacles, contype 0, conaffinity 6) touch pusher and box, never the
     table. Any wall contact is infeasible.
   * Arena walls enclose x in [-0.5, 0.5], y in [-0.4, 0.4].
-  * implicitfast at 0.01 s (the velocity servos' damping is integrated implicitly).
+  * implicitfast at 0.02 s (the velocity servos' damping is integrated implicitly). Was 0.01 s;
+    0.02 s halves the physics per extension, which AO-EST needed (issue 6: 2/4 -> 4/4 solved in
+    20 s). MuJoCo's refsafe raises the contact time constant to 2 timesteps (0.04 s): the
+    resting box sinks at most 4 mm into the table (2 mm at 0.01 s) and a 1.5 s off-centre push
+    gives the same box position within 3 mm and a 0.41 rad turn instead of 0.52.
 -->
 <mujoco model="pusher">
   <compiler angle="radian"/>
-  <option timestep="0.01" gravity="0 0 -9.81" integrator="implicitfast"/>
+  <option timestep="0.02" gravity="0 0 -9.81" integrator="implicitfast"/>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="wall">

@@ -4,8 +4,8 @@
 
   How MuJoCo provides the dynamics (no hand-written equations):
   * body "base" on free joint "base" (planning state: position base.x/y/z, orientation
-    quaternion base.qw/qx/qy/qz, world-frame linear velocity base.vx/vy/vz and body-frame
-    angular velocity base.wx/wy/wz). Mass 1 kg, diagonal inertia (0.012, 0.012, 0.02) kg m^2.
+    quaternion base.qw/qx/qy/qz and world-frame linear velocity base.vx/vy/vz; the body-frame
+    angular velocity base.wx/wy/wz is in the physics state but not the planning state). Mass 1 kg, diagonal inertia (0.012, 0.012, 0.02) kg m^2.
     Gravity (0, 0, -9.81): hover needs 9.81 N in total, 2.45 N per rotor.
   * Four rotors in "+" layout at sites rotor_front/left/back/right, 0.17 m from the centre.
     Each is a motor with a site transmission whose gear (0 0 1 0 0 +-0.02) produces, in the

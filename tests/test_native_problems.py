@@ -163,3 +163,37 @@ def test_short_plan_grows_tree(problem, planner):
         rp = aomj.replay(problem, r.trajectory)
         assert rp.reached_goal and rp.obstacle_contacts == 0
         assert rp.cost == pytest.approx(r.cost, rel=1e-6, abs=1e-9)
+
+
+# ------------------------------------------------------------------------------ spec choices (issue 6)
+
+def test_quadrotor_attitude_limit_and_planning_state():
+    p = aomj.load_problem("quadrotor")
+    sp = p.space
+    assert not any(n.startswith("base.w") for n in sp.names)  # spin rates: physics state only
+    assert len(sp.names) == 10
+    iw = sp.names.index("base.qw")
+    assert sp.lower[iw] == pytest.approx(0.7)
+    # hovering stays inside the box; a hard differential thrust tips it past the limit
+    with aomj.Propagator(p, nthread=1) as pr:
+        hover = 9.81 / 4
+        e = pr.propagate(np.repeat(p.start_state[None], 2, axis=0), np.zeros(2),
+                         np.array([[hover] * 4, [5.0, hover, 0.0, hover]]), np.array([30, 30]))
+        assert e.feasible[0] and not e.feasible[1] and e.out_of_bounds[1]
+
+
+@pytest.mark.parametrize("name,joint,lo,hi", [("car", "yaw", -1.2, 2.8), ("pusher", "box_yaw", -1.0, 1.8)])
+def test_yaw_bounded_not_wrapped(name, joint, lo, hi):
+    p = aomj.load_problem(name)
+    i = p.space.names.index(joint)
+    assert not p.space.wrap[i]
+    assert (p.space.lower[i], p.space.upper[i]) == pytest.approx((lo, hi))
+    assert p.start_x[i] == 0.0
+
+
+def test_pusher_timestep_and_resting_box():
+    p = aomj.load_problem("pusher")
+    assert p.dt == pytest.approx(0.02)
+    iz = qadr(p, "box_z")
+    q = roll(p, [0.0, 0.0], 100)  # 2 s at rest: the box settles on the table, sinking < 5 mm
+    assert np.abs(q[:, iz]).max() < 5e-3
