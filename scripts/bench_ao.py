@@ -179,39 +179,49 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
     return rows
 
 
-def scale_study(name: str, sizes: list[int]) -> list[dict]:
-    """Time per iteration and memory per node as the tree grows (pruning off, so it only grows)."""
+def scale_study(name: str, sizes: list[int], planner: str = "ao-rrt") -> dict:
+    """Time per iteration and memory per node as the tree grows to ``max(sizes)`` nodes.
+
+    The run is unbounded (``bounded=False, prune=False``: every feasible extension joins the
+    tree, no solution ever shrinks it), so the tree only grows; a listener stops the run at the
+    largest size. Memory: bytes of the tree's arrays per node, plus the traced peak of the
+    whole run (numpy temporaries, nearest-neighbour points and KD-trees included) per node.
+    """
     import tracemalloc
 
+    from aomj.events import ExtensionsAdded, Progress
+
     problem = aomj.load_problem(name)
-    out = []
-    marks: dict[int, tuple[float, int]] = {}
+    marks: list[tuple[int, float, int]] = []
+    target = max(sizes)
+    count = [1]
 
     def listener(ev: object) -> None:
-        from aomj.events import Progress
-
-        if isinstance(ev, Progress):
-            marks[ev.nodes] = (ev.time, ev.iteration)
+        if isinstance(ev, ExtensionsAdded):
+            count[0] += len(ev.uids)
+            if count[0] >= target:
+                raise KeyboardInterrupt  # the planner returns its result as after Ctrl-C
+        elif isinstance(ev, Progress):
+            marks.append((ev.nodes, ev.time, ev.iteration))
 
     tracemalloc.start()
-    r = aomj.plan(problem, "ao-rrt", iterations=int(max(sizes) * 1.3), seed=0, nthread=1,
-                  settings={"prune": False, "goal_bias": 0.0}, listeners=[listener])
+    r = aomj.plan(problem, planner, time_limit=3600, seed=0, nthread=1,
+                  settings={"prune": False, "bounded": False}, listeners=[listener])
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    pts = sorted(marks.items())
+    curve = []
     for n in sizes:
-        near = [(nn, t, it) for nn, (t, it) in pts if nn >= n]
-        before = [(nn, t, it) for nn, (t, it) in pts if nn <= n * 0.8]
-        if not near or not before:
-            continue
-        n1, t1, i1 = near[0]
-        n0, t0, i0 = before[-1]
-        out.append({"nodes": n, "us_per_iteration": (t1 - t0) / max(i1 - i0, 1) * 1e6})
-    tree_bytes = r.nodes * (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1
-                            + 3 * len(problem.sites) + 1) * 8
-    return [{"problem": name, "final_nodes": r.nodes, "peak_traced_MiB": peak / 2**20,
-             "bytes_per_node_tree_arrays": tree_bytes / max(r.nodes, 1),
-             "bytes_per_node_traced_peak": peak / max(r.nodes, 1), "curve": out}]
+        # iterations/time between the progress marks bracketing n nodes (0.8 n .. 1.2 n)
+        win = [m for m in marks if 0.8 * n <= m[0] <= 1.25 * n]
+        if len(win) >= 2:
+            (n0, t0, i0), (n1, t1, i1) = win[0], win[-1]
+            curve.append({"nodes": n, "us_per_iteration": (t1 - t0) / max(i1 - i0, 1) * 1e6,
+                          "nodes_per_s": (n1 - n0) / max(t1 - t0, 1e-9)})
+    per_node = (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1 + 3 * len(problem.sites) + 1) * 8
+    return {"problem": name, "planner": planner, "final_nodes": r.nodes, "iterations": r.iterations,
+            "wall_s": r.wall_time, "bytes_per_node_tree_arrays": per_node,
+            "peak_traced_MiB": peak / 2**20, "peak_traced_bytes_per_node": peak / max(r.nodes, 1),
+            "curve": curve}
 
 
 def main() -> int:
@@ -228,7 +238,7 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.scale:
-        rows = scale_study("kink", [1000, 10000, 100000])
+        rows = [scale_study("kink", [1000, 10000, 100000], pl) for pl in args.planners.split(",")]
         print(json.dumps(rows, indent=1))
         (out / "scale.json").write_text(json.dumps(rows, indent=1))
         return 0
