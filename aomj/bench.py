@@ -505,7 +505,8 @@ def summary_columns() -> list[str]:
         p = _pct(f)
         cols += [f"at_{p}", f"solved_{p}", f"success_{p}", f"median_cost_{p}", f"mean_cost_{p}",
                  f"std_cost_{p}"]
-    cols += ["median_time_to_first", "median_iterations_to_first", "mean_iterations", "mean_wall_time"]
+    cols += ["median_time_to_first", "median_iterations_to_first", "mean_iterations", "mean_wall_time",
+             "replay_verified"]
     return cols
 
 
@@ -539,8 +540,19 @@ def summarize(records: Iterable[Record]) -> list[dict[str, Any]]:
         row["median_iterations_to_first"] = _stats([r["history"][0][1] for r in firsts])[0]
         row["mean_iterations"] = _stats([r["counters"]["iterations"] for r in ok])[1]
         row["mean_wall_time"] = _stats([r["counters"]["wall_time"] for r in ok])[1]
+        row["replay_verified"] = f"{sum(_verified(r) for r in ok if r.get('solved'))}/{sum(bool(r.get('solved')) for r in ok)}"
         rows.append(row)
     return rows
+
+
+def _verified(r: Record) -> bool:
+    """A solved run's replay through plain mj_step reached the goal, touched no obstacle and
+    cost what the planner said (1e-6 relative)."""
+    rep = r.get("replay")
+    if not rep:
+        return False
+    return bool(rep["reached_goal"] and rep["obstacle_contacts"] == 0
+                and abs(rep["cost"] - rep["planner_cost"]) <= 1e-6 * max(1.0, abs(rep["cost"])))
 
 
 def _csv_value(v: Any) -> Any:

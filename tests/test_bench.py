@@ -116,6 +116,8 @@ def test_summary_matches_records(local):
         assert "solved runs only" in row["cost_stats_over"]
         assert float(row["success_rate"]) == sum(r["solved"] for r in rs) / 2
         assert float(row["mean_iterations"]) == 160
+        n_solved = sum(r["solved"] for r in rs)
+        assert row["replay_verified"] == f"{n_solved}/{n_solved}"
         for p, frac in (("10", 0.1), ("25", 0.25), ("50", 0.5), ("100", 1.0)):
             assert float(row[f"at_{p}"]) == pytest.approx(160 * frac)
             costs = [c for c in (_cost_at(r, 160 * frac) for r in rs) if math.isfinite(c)]
