@@ -27,7 +27,7 @@ class NearestNeighbors:
     """
 
     def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
-                 min_buffer: int = 64, buffer_scale: float = 16.0):
+                 min_buffer: int = 64, buffer_scale: float = 8.0):
         self.dim = dim
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
         self._periodic = bool((self.period > 0).any())
@@ -92,13 +92,18 @@ class NearestNeighbors:
         else:
             self._kd = cKDTree(self.points)
 
-    def _diff(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d = a - b
-        if self._periodic:
-            m = self.period > 0
-            p = self.period[m]
-            d[..., m] = (d[..., m] + p / 2) % p - p / 2
-        return d
+    def _sqdist(self, q: np.ndarray, buf: np.ndarray) -> np.ndarray:
+        """Squared distances (m, b) from queries to buffered points, column by column (2-D
+        temporaries; periodic axes by the minimum image, after wrapping into one period)."""
+        d2 = np.zeros((len(q), len(buf)))
+        for j in range(self.dim):
+            dj = np.abs(q[:, j, None] - buf[None, :, j])
+            p = self.period[j]
+            if p > 0:
+                np.mod(dj, p, out=dj)
+                np.minimum(dj, p - dj, out=dj)
+            d2 += dj * dj
+        return d2
 
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances of the nearest point to each query row ``(m, dim)``."""
@@ -110,9 +115,7 @@ class NearestNeighbors:
             d, i = self._kd.query(self._wrap(q))
             best_d, best_i = np.asarray(d, float), np.asarray(i, np.int64)
         if self._n > self._nkd:
-            buf = self._pts[self._nkd: self._n]
-            diff = self._diff(q[:, None, :], buf[None, :, :])
-            dd = np.sqrt(np.einsum("mbi,mbi->mb", diff, diff))
+            dd = np.sqrt(self._sqdist(q, self._pts[self._nkd: self._n]))
             j = np.argmin(dd, axis=1)
             dj = dd[np.arange(m), j]
             better = dj < best_d
