@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import tempfile
@@ -306,6 +307,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # `aomj problems --json | head`: the reader left, nothing to report
+        # point stdout at devnull so the interpreter's final flush does not raise again
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):  # stdout is not a real file
+            pass
+        return EXIT_OK
     except OSError as e:  # writing an output failed (disk full, permissions) after planning
         if args.debug:
             raise

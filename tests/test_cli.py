@@ -337,3 +337,22 @@ def test_signal_while_writing_outputs_waits_for_them(capsys, tmp_path, monkeypat
     assert aomj.replay(traj.resolve_problem(), traj).reached_goal
     assert sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_closed_pipe_is_not_an_error(monkeypatch, capsys):
+    """`aomj problems --json | head -1`: the reader leaving early is no error and no traceback."""
+    from aomj.cli import main
+
+    class ClosedPipe:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            raise ValueError("not a file")
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["problems", "--json"]) == 0
+    assert capsys.readouterr().err == ""
