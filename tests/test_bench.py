@@ -292,7 +292,7 @@ def test_cli_bad_input_exits_2(tmp_path, capsys):
 
 def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "cli"
-    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "1", "--iterations", "150",
+    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "1", "--iterations", "300",
             "--out", str(out), "--workers", "0", "--set", "ao-rrt:goal_bias=0.2", "--log-time"]
     if not HAVE_MPL:
         argv.append("--no-plot")
