@@ -159,7 +159,7 @@ class MetaPlanner:
                     ctx.counters.pruned += tree.n - 1
                     sub.tree_changed()
                     continue
-                if h_root >= bound and s.epsilon >= 0 and p.cost.heuristic is not None:
+                if p.cost.heuristic is not None and h_root >= bound:
                     stop = "converged"
                     break
                 if s.prune:

@@ -124,7 +124,7 @@ class EST(FeasiblePlanner):
         t = ctx.tree
         s = self.settings
         scale = self._cost_scale(bound)
-        if not np.isfinite(bound) and scale > 4 * self.cscale or np.isfinite(bound) and scale != self.cscale:
+        if (not np.isfinite(bound) and scale > 4 * self.cscale) or (np.isfinite(bound) and scale != self.cscale):
             self.cscale = scale
             self._rebuild()
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
