@@ -462,6 +462,14 @@ class _Loader:
             sites.append(s)
         return sites.index(s)
 
+    def planning_columns(self, names: list[Any], fld: str, space: StateSpace) -> np.ndarray:
+        """Indices of a list of planning coordinate names; an unknown one lists the valid ones."""
+        for i, cn in enumerate(names):
+            if cn not in space.names:
+                raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
+                                       field=f"{fld}[{i}]")
+        return np.array([space.index(cn) for cn in names], dtype=int)
+
     def named_values(self, tbl: Any, fld: str, space: StateSpace) -> dict[str, float]:
         if not isinstance(tbl, dict) or not tbl:
             raise self.err("expected a table {coordinate = value}", fld)
@@ -612,11 +620,7 @@ class _Loader:
             coords = t.get("coordinates")
             if not isinstance(coords, list) or not coords:
                 raise self.err("path_length needs coordinates = [...] or site = '...'", f"{fld}.coordinates")
-            for i, cn in enumerate(coords):
-                if cn not in space.names:
-                    raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
-                                           field=f"{fld}.coordinates[{i}]")
-            cols = np.array([space.index(cn) for cn in coords])
+            cols = self.planning_columns(coords, f"{fld}.coordinates", space)
             return PathLengthCost(cols, space.wrap[cols], False, ", ".join(coords))
         if kind == "control_effort":
             self.check_keys(t, fld, common | {"weights"})
@@ -665,10 +669,7 @@ class _Loader:
                     if not isinstance(coords, list) or not coords:
                         raise self.err("expected a list of planning coordinates", "heuristic.coordinates")
                     goal_names = [space.names[i] for i in goal.columns]
-                    for i, cn in enumerate(coords):
-                        if cn not in space.names:
-                            raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
-                                                   field=f"heuristic.coordinates[{i}]")
+                    self.planning_columns(coords, "heuristic.coordinates", space)
                     sub = np.array([goal_names.index(cn) for cn in coords if cn in goal_names], dtype=int)
                     heuristic = StraightLineHeuristic(goal, sub, scale, False, ", ".join(coords))
         return Cost(step, terminal, str(c["terminal"]) if terminal else None, heuristic)
@@ -682,10 +683,7 @@ class _Loader:
         ws = v.get("workspace", list(space.names[:3]))
         if not isinstance(ws, list) or not 2 <= len(ws) <= 3:
             raise self.err("expected 2 or 3 planning coordinate names", "view.workspace")
-        for i, cn in enumerate(ws):
-            if cn not in space.names:
-                raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
-                                       field=f"view.workspace[{i}]")
+        self.planning_columns(ws, "view.workspace", space)
         return {"workspace": list(ws)}
 
     def check_sst(self) -> None:
@@ -708,12 +706,7 @@ class _Loader:
             raise self.err("expected a list of planning coordinates", "steering.coordinates")
         if not isinstance(acts, list) or len(acts) != len(coords):
             raise self.err("expected one actuator per steering coordinate", "steering.actuators")
-        cols = []
-        for i, cn in enumerate(coords):
-            if cn not in space.names:
-                raise UnknownNameError("planning coordinate", cn, space.names, file=self.file,
-                                       field=f"steering.coordinates[{i}]")
-            cols.append(space.index(cn))
+        cols = self.planning_columns(coords, "steering.coordinates", space)
         if len(cols) != space.dim:
             raise self.err("straight-line steering must drive every planning coordinate", "steering.coordinates")
         idx = []
