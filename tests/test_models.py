@@ -348,3 +348,42 @@ def test_flappy_lower_half_length():
     c = mod.flappy_lower_half_length(x0, x1, np.zeros((1, 1)), 0.2)
     assert c.shape == (1, 3)
     np.testing.assert_allclose(c, [[5.0, 0.0, 0.0]])  # v_y does not count; y = 300 is upper
+
+
+def _examples():
+    spec = importlib.util.spec_from_file_location("aomj_examples", ROOT / "aomj" / "examples.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("rate", [None, math.sqrt(2.0)])
+def test_pendulum_energy_heuristic_is_consistent(rate, monkeypatch):
+    """h drops by at most one timestep over every MuJoCo step from a 301 x 301 grid of the
+    state bounds under every torque, and h = 0 on the goal: so h never overestimates the time
+    to go. The continuous-time rate sqrt(2) is NOT enough for the discrete scheme (the test
+    proves it fails), which is why the heuristic uses 1.75."""
+    mod = _examples()
+    if rate is not None:
+        monkeypatch.setattr(mod, "PENDULUM_SQRT_ENERGY_RATE", rate)
+    assert sidecar("pendulum")["heuristic"]["function"] == "aomj.examples:pendulum_energy_heuristic"
+    m = load("pendulum")
+    th, om = (a.ravel() for a in np.meshgrid(np.linspace(-math.pi, math.pi, 301), np.linspace(-10, 10, 301)))
+    base = start_state(m)
+    x0s = np.repeat(base[None], len(th), axis=0)
+    x0s[:, 1], x0s[:, 2] = th, om
+    worst = 0.0
+    for tau in (-2.0, 0.0, 2.0):
+        _, qpos, qvel = roll(m, x0s, [[tau]] * len(th), 1)
+        after = np.stack([qpos[:, 0, 0], qvel[:, 0, 0]], axis=1)
+        ok = np.abs(after[:, 1]) <= 10.0  # steps leaving the bounds are infeasible anyway
+        drop = mod.pendulum_energy_heuristic(np.stack([th, om], axis=1)) - mod.pendulum_energy_heuristic(after)
+        worst = max(worst, float(drop[ok].max()) / m.opt.timestep)
+    if rate is None:
+        assert worst <= 1.0, worst  # measured 0.931
+        goal = np.stack(np.meshgrid(np.linspace(math.pi - 0.1, math.pi + 0.1, 41), np.linspace(-0.5, 0.5, 41)),
+                        axis=-1).reshape(-1, 2)
+        assert (mod.pendulum_energy_heuristic(goal) == 0).all()
+        assert 2.5 < mod.pendulum_energy_heuristic(np.zeros((1, 2)))[0] < 5.43
+    else:
+        assert worst > 1.0, worst  # measured 1.152: sqrt(2) alone would overestimate
