@@ -5,9 +5,11 @@ the points added since; the KD-tree is rebuilt when the buffer outgrows a fracti
 ``buffer_scale * sqrt(n)`` points, whichever is fewer. (A buffer of a fixed fraction of n makes
 every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
 with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
-per insert, amortised.) Points are kept in a growable array (appends are amortised O(1)). Periodic coordinates (SO(2) angles) use
-the KD-tree's toroidal topology and the same wrap in the brute-force part, so answers are exact
-under the wrapped weighted Euclidean metric.
+per insert, amortised.) Points are kept in a growable array (appends are amortised O(1)),
+periodic coordinates (SO(2) angles) wrapped into one period: the KD-tree uses its toroidal
+topology and the brute-force part the minimum image, so answers are exact under the wrapped
+weighted Euclidean metric. The buffer is scanned first and its distances bound the KD-tree
+search.
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ class NearestNeighbors:
 
     @property
     def points(self) -> np.ndarray:
-        """The points, in insertion order (a view; indices are what :meth:`nearest` returns)."""
+        """The points, in insertion order, periodic coordinates wrapped into [0, period) (a view;
+        indices are what :meth:`nearest` returns)."""
         return self._pts[: self._n]
 
     def __len__(self) -> int:
@@ -52,7 +55,7 @@ class NearestNeighbors:
         """Replace all points (after pruning) and rebuild."""
         pts = np.array(points, dtype=float).reshape(-1, self.dim)
         self._pts = np.empty((max(64, 2 * len(pts)), self.dim))
-        self._pts[: len(pts)] = pts
+        self._pts[: len(pts)] = self._wrap(pts)
         self._n = len(pts)
         self._rebuild()
 
@@ -63,13 +66,14 @@ class NearestNeighbors:
             grown = np.empty((max(need, 2 * len(self._pts)), self.dim))
             grown[: self._n] = self._pts[: self._n]
             self._pts = grown
-        self._pts[self._n: need] = new
+        self._pts[self._n: need] = self._wrap(new)
         self._n = need
         limit = min(self.rebuild_ratio * self._nkd, self.buffer_scale * np.sqrt(self._nkd))
         if self._n - self._nkd > max(self.min_buffer, limit):
             self._rebuild()
 
     def _wrap(self, pts: np.ndarray) -> np.ndarray:
+        """Periodic coordinates into [0, period) (a copy; the metric is unchanged)."""
         if not self._periodic:
             return pts
         pts = pts.copy()
@@ -85,40 +89,44 @@ class NearestNeighbors:
         if self._nkd == 0:
             self._kd = None
             return
-        if self._periodic:
-            # periodic axes: toroidal boxsize (data wrapped into [0, period)); a zero boxsize
-            # leaves an axis non-periodic, so queries anywhere get exact answers
-            self._kd = cKDTree(self._wrap(self.points), boxsize=np.where(self.period > 0, self.period, 0.0))
-        else:
-            self._kd = cKDTree(self.points)
+        # Unbalanced sliding-midpoint splits with uncompacted boxes: built 1.7x faster and
+        # queried 1.5-2.8x faster than scipy's defaults on planner trees (pendulum, 20k nodes:
+        # 281 -> 102 us per 16 queries), because RRT's targets often lie far outside the
+        # reachable set, where a balanced tree's thin boxes all look equally close.
+        # Periodic axes: toroidal boxsize (points are stored wrapped into [0, period)); a zero
+        # boxsize leaves an axis non-periodic, so queries anywhere get exact answers.
+        box = np.where(self.period > 0, self.period, 0.0) if self._periodic else None
+        self._kd = cKDTree(self.points, boxsize=box, compact_nodes=False, balanced_tree=False)
 
     def _sqdist(self, q: np.ndarray, buf: np.ndarray) -> np.ndarray:
-        """Squared distances (m, b) from queries to buffered points, column by column (2-D
-        temporaries; periodic axes by the minimum image, after wrapping into one period)."""
+        """Squared distances (m, b) from wrapped queries to wrapped buffered points, column by
+        column (2-D temporaries; periodic axes by the minimum image)."""
         d2 = np.zeros((len(q), len(buf)))
         for j in range(self.dim):
             dj = np.abs(q[:, j, None] - buf[None, :, j])
             p = self.period[j]
-            if p > 0:
-                np.mod(dj, p, out=dj)
+            if p > 0:  # both in [0, p): |difference| < p
                 np.minimum(dj, p - dj, out=dj)
             d2 += dj * dj
         return d2
 
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances of the nearest point to each query row ``(m, dim)``."""
-        q = np.asarray(q, float).reshape(-1, self.dim)
+        q = self._wrap(np.asarray(q, float).reshape(-1, self.dim))
         m = len(q)
         best_d = np.full(m, np.inf)
         best_i = np.zeros(m, dtype=np.int64)
-        if self._kd is not None and self._nkd:
-            d, i = self._kd.query(self._wrap(q))
-            best_d, best_i = np.asarray(d, float), np.asarray(i, np.int64)
         if self._n > self._nkd:
-            dd = np.sqrt(self._sqdist(q, self._pts[self._nkd: self._n]))
-            j = np.argmin(dd, axis=1)
-            dj = dd[np.arange(m), j]
-            better = dj < best_d
-            best_d = np.where(better, dj, best_d)
-            best_i = np.where(better, self._nkd + j, best_i)
+            d2 = self._sqdist(q, self._pts[self._nkd: self._n])
+            j = np.argmin(d2, axis=1)
+            best_d = np.sqrt(d2[np.arange(m), j])
+            best_i = self._nkd + j
+        if self._kd is not None and self._nkd:
+            # the buffer's answers bound the search (exact: a query whose KD-tree neighbour is
+            # beyond the bound has its nearest point in the buffer)
+            bound = float(best_d.max()) * (1 + 1e-9) + 1e-300 if np.isfinite(best_d).all() else np.inf
+            d, i = self._kd.query(q, distance_upper_bound=bound)
+            better = d <= best_d  # ties go to the KD-tree, as before the bound existed
+            best_d = np.where(better, d, best_d)
+            best_i = np.where(better, i, best_i)
         return best_i, best_d
