@@ -6,7 +6,9 @@ replay-verified through plain MuJoCo. Reported per (problem, planner), medians o
 cost at 3 s and at the end of the budget, time to reach the paper's reference implementation's
 30-s median cost, iterations per second, the share of wall time inside ``mujoco.rollout``, and
 per-iteration Python overhead vs physics. For kink and box the optimal cost is computed exactly
-with a visibility graph and the final cost compared with it.
+with a visibility graph, for the pendulum the best known by scripts/pendulum_optimum.py (5.43 s;
+the reference implementation integrates explicit Euler, whose optimum is 5.16 s), and the final
+cost is compared with it.
 
     python scripts/bench_ao.py                       # everything (about 20 min on 2 cores)
     python scripts/bench_ao.py --problems kink --planners ao-rrt --seeds 2 --time 5
@@ -247,11 +249,14 @@ def main() -> int:
     jobs = []
     for name in problems:
         for planner in planners:
-            if name == "flappy" and planner == "ao-est" and (name, planner) not in REFERENCE_30S:
-                pass
             budget = args.kinematic_time if name in BUDGET else args.time
             jobs += [(name, planner, seed, budget) for seed in range(args.seeds)]
     optimum = {n: visibility_optimum(aomj.load_problem(n), 1e-3) for n in problems if n in ("kink", "box")}
+    if "pendulum" in problems:  # best known: grid reachable-set search on MuJoCo's integrator
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from pendulum_optimum import search
+
+        optimum["pendulum"] = search(4000, "mujoco")[0]
     t0 = time.time()
     records = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:

@@ -27,10 +27,12 @@ def problems():
 
 
 def _case(name: str) -> tuple[str, int]:
-    """(problem, iterations) that solve reliably (seed 0 solves well within; seeds 1-5 also do)."""
+    """(problem, iterations) within which seed 0 solves, and seeds 1-5 too except for plain SST
+    (RRT-based planners at their default batch of 32 need 288-2032 iterations on the double
+    integrator; SST solves seeds 0, 2, 3 in 2000, SST* all six)."""
     if name == "rrt*":
         return "box", 300
-    return "double_integrator", 2000 if name.startswith("sst") else 800
+    return "double_integrator", 2000 if name.startswith("sst") else 3000
 
 
 def test_all_baselines_registered():

@@ -29,7 +29,7 @@ class RRTSettings:
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
                 "does on its 2-D problems)"})
-    batch: int = field(default=16, metadata={
+    batch: int = field(default=32, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
     def validate(self) -> None:
