@@ -44,6 +44,7 @@ class Extensions:
         first_bad: (B,) first step index whose state is infeasible (0 if none within the asked
             duration): the rollout "stops" there.
         collided, out_of_bounds, diverged: (B,) why an extension is infeasible.
+        truncated: (B,) cut at its last valid state (``truncate=True``), so feasible.
         path: (B, T + 1, n) planning states from the start (index 0) on, when recorded.
         path_cost: (B, T + 1) accumulated cost along ``path``, when recorded.
         rollout_steps: MuJoCo steps simulated for this batch.
@@ -63,6 +64,7 @@ class Extensions:
     path: np.ndarray | None
     path_cost: np.ndarray | None
     rollout_steps: int
+    truncated: np.ndarray | None = None
 
 
 class Propagator:
@@ -168,7 +170,7 @@ class Propagator:
             feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
             cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
             collided=z, out_of_bounds=z, diverged=z, path=np.zeros((0, 1, n)) if record else None,
-            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0)
+            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0, truncated=z)
 
     def propagate(
         self,
@@ -180,6 +182,7 @@ class Propagator:
         record: bool = False,
         stop_at_goal: bool = False,
         cost_bound: float = np.inf,
+        truncate: bool = False,
     ) -> Extensions:
         """Roll out B extensions.
 
@@ -192,6 +195,9 @@ class Propagator:
             stop_at_goal: end an extension at its first state inside the goal whose cost plus
                 terminal cost is within ``cost_bound`` (the goal set G_cbar of the paper).
             cost_bound: the bound cbar used with ``stop_at_goal``.
+            truncate: an extension that collides or leaves the bounds ends at its last valid
+                state instead (the same control for fewer steps), feasible if at least the
+                problem's shortest duration remains. Extensions that diverge are never truncated.
         """
         p = self.problem
         sp = p.space
@@ -260,6 +266,14 @@ class Propagator:
         b_any = bad.any(axis=1)
         first_bad = np.where(b_any, np.argmax(bad, axis=1) + 1, 0)
         feasible = ~b_any | (first_bad > end)
+        truncated = np.zeros(B, dtype=bool)
+        if truncate:
+            # the state before the first bad one is valid, and a prefix of a constant-control
+            # rollout is exactly a shorter rollout: replay reproduces it bit for bit
+            bad_col = np.maximum(first_bad - 1, 0)
+            truncated = ~feasible & (first_bad - 1 >= max(1, p.controls.min_steps)) & ~diverged[np.arange(B), bad_col]
+            end = np.where(truncated, first_bad - 1, end)
+            feasible = feasible | truncated
         rows = np.arange(B)
         ex = np.where(feasible, end, np.maximum(first_bad, 1))
         x_end = X[rows, ex]
@@ -281,4 +295,5 @@ class Propagator:
             path=X if record else None,
             path_cost=cum if record else None,
             rollout_steps=simulated,
+            truncated=truncated,
         )

@@ -21,6 +21,7 @@ class PlanResult:
         iterations, nodes, pruned, rollout_steps, extensions, feasible: counters (nodes: final
             tree size; extensions: candidate rollouts; feasible: those without collision etc.).
         collided, out_of_bounds, diverged: why candidate extensions were infeasible.
+        truncated: candidates cut at their last valid state (the ``truncate`` setting).
         wall_time, physics_time: seconds in total and inside ``mujoco.rollout`` calls.
         propagate_time: seconds in the propagator (rollouts plus their vectorised checks).
         stop_reason: "time", "iterations", "converged" or "interrupted".
@@ -48,6 +49,7 @@ class PlanResult:
     physics_time: float
     stop_reason: str
     propagate_time: float = 0.0
+    truncated: int = 0
     settings: dict[str, Any] = field(default_factory=dict)
 
     def cost_at(self, t: float) -> float:
@@ -66,7 +68,7 @@ class PlanResult:
             "iterations": self.iterations, "nodes": self.nodes, "pruned": self.pruned,
             "rollout_steps": self.rollout_steps, "extensions": self.extensions,
             "feasible": self.feasible, "collided": self.collided, "out_of_bounds": self.out_of_bounds,
-            "diverged": self.diverged, "wall_time": self.wall_time, "physics_time": self.physics_time,
+            "diverged": self.diverged, "truncated": self.truncated, "wall_time": self.wall_time, "physics_time": self.physics_time,
             "propagate_time": self.propagate_time,
             "stop_reason": self.stop_reason,
             "history": [[t, i, c] for t, i, c in self.history],

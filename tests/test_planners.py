@@ -146,3 +146,16 @@ def test_max_nodes_caps_the_tree_and_keeps_the_best_path(problems):
         assert aomj.replay(p, r.trajectory).reached_goal
     with pytest.raises(SettingsError, match="max_nodes"):
         aomj.plan(p, "ao-rrt", iterations=10, settings={"max_nodes": 3})
+
+
+@pytest.mark.parametrize("planner", ["ao-est", "ao-rrt"])
+def test_truncated_extensions_replay_exactly(problems, planner):
+    """truncate=true keeps the valid prefix of colliding extensions (counted as truncated, and
+    feasible): the plan still replays with no contact and costs what the planner said."""
+    p = problems["kink"]
+    r = aomj.plan(p, planner, iterations=3000, seed=1, nthread=1, settings={"truncate": True})
+    assert r.solved and r.truncated > 0 and r.to_json()["truncated"] == r.truncated
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    assert aomj.plan(p, planner, iterations=300, seed=1, nthread=1).truncated == 0  # off by default

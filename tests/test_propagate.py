@@ -122,6 +122,35 @@ def test_leaving_bounds_is_infeasible(kink, kprop):
     assert ok.feasible[0] and ok.x[0, 1] > 0
 
 
+def test_truncate_ends_at_the_last_valid_state(kink, kprop):
+    """truncate=True: an extension into a wall or out of the bounds ends one step before its
+    first bad state, exactly the shorter rollout (same state, cost and sites), provided the
+    problem's shortest duration remains; divergence is never truncated."""
+    wall = (kink.start_state, np.array([1.0, 0.0]))
+    down = (with_qpos(kink, [0.06, 0.255]), np.array([0.0, -1.0]))
+    for start, u in (wall, down):
+        plain = kprop.propagate(start[None], np.zeros(1), u[None], np.array([40]))
+        cut = kprop.propagate(start[None], np.zeros(1), u[None], np.array([40]), truncate=True)
+        k = int(plain.first_bad[0]) - 1
+        assert not plain.feasible[0] and k >= kink.controls.min_steps
+        short = kprop.propagate(start[None], np.zeros(1), u[None], np.array([k]))
+        assert cut.feasible[0] and short.feasible[0] and cut.steps[0] == k
+        for f in ("state", "x", "cost", "sites", "in_goal"):
+            np.testing.assert_array_equal(getattr(cut, f), getattr(short, f))
+        np.testing.assert_array_equal(cut.state[0], mj_step_states(kink, start, u, k)[-1])
+    # a wall closer than the shortest duration (5 steps at unit speed): still infeasible
+    m = kink.model
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "obs3")
+    face = m.geom_pos[gid, 0] - m.geom_size[gid, 0]
+    near = with_qpos(kink, [face - 0.035, 0.25])
+    ext = kprop.propagate(near[None], np.zeros(1), np.array([[1.0, 0.0]]), np.array([10]), truncate=True)
+    assert ext.first_bad[0] - 1 < kink.controls.min_steps
+    assert not ext.feasible[0] and ext.collided[0]
+    s = with_qpos(kink, [0.06, 0.25], [1e20, 0.0], time=2.5)
+    ext = kprop.propagate(s[None], np.zeros(1), np.zeros((1, 2)), np.array([10]), truncate=True)
+    assert not ext.feasible[0] and ext.diverged[0]
+
+
 # ---- divergence ----------------------------------------------------------------------------
 def test_huge_start_velocity_diverges(kink, kprop):
     for t0 in (0.0, 2.5):  # from time 0 MuJoCo's reset state even has the expected time dt

@@ -176,7 +176,7 @@ class MetaPlanner:
             trajectory=best_traj, history=history,
             time_to_first=history[0][0] if history else None, iterations=it, nodes=ctx.tree.n,
             pruned=c.pruned, rollout_steps=c.rollout_steps, extensions=c.extensions, feasible=c.feasible,
-            collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged,
+            collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged, truncated=c.truncated,
             wall_time=wall, physics_time=prop.rollout_time, propagate_time=c.physics_time,
             stop_reason=stop,
             settings=dict(vars(s)),

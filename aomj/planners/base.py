@@ -55,6 +55,7 @@ class Counters:
     collided: int = 0
     out_of_bounds: int = 0
     diverged: int = 0
+    truncated: int = 0
     over_bound: int = 0
     pruned: int = 0
     rollout_steps: int = 0
@@ -106,7 +107,7 @@ class SearchContext:
         return g.distance(v, np.arange(3 if g.kind == "site" else len(g.columns)))
 
     def extend(self, parents: np.ndarray, bound: float, controls: np.ndarray | None = None,
-               steps: np.ndarray | None = None) -> Candidates:
+               steps: np.ndarray | None = None, truncate: bool = False) -> Candidates:
         """Roll out one extension from each parent row (random controls/durations unless given).
 
         Returns the extensions and the mask of useful ones: feasible and with
@@ -121,7 +122,8 @@ class SearchContext:
             steps = cs.sample_steps(self.rng, n)
         t_start = time.perf_counter()
         ext = self.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
-                                        record=self.record_paths, stop_at_goal=True, cost_bound=bound)
+                                        record=self.record_paths, stop_at_goal=True, cost_bound=bound,
+                                        truncate=truncate)
         c = self.counters
         c.physics_time += time.perf_counter() - t_start
         c.rollout_steps += ext.rollout_steps
@@ -129,6 +131,8 @@ class SearchContext:
         c.collided += int(ext.collided.sum())
         c.out_of_bounds += int(ext.out_of_bounds.sum())
         c.diverged += int(ext.diverged.sum())
+        if ext.truncated is not None:
+            c.truncated += int(ext.truncated.sum())
         ok = ext.feasible.copy()
         c.feasible += int(ok.sum())
         if np.isfinite(bound) and ok.any():

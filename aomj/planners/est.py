@@ -29,6 +29,8 @@ class ESTSettings:
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
+    truncate: bool = field(default=False, metadata={
+        "help": "a candidate that collides or leaves the bounds ends at its last valid state instead of being discarded"})
     batch: int = field(default=4, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 
@@ -142,7 +144,7 @@ class EST(FeasiblePlanner):
             near_goal = rng.uniform(size=total) < s.goal_bias
             if near_goal.any():
                 src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
-        cand = ctx.extend(src, bound)
+        cand = ctx.extend(src, bound, truncate=s.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext

@@ -29,6 +29,8 @@ class RRTSettings:
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
                 "does on its 2-D problems)"})
+    truncate: bool = field(default=False, metadata={
+        "help": "an extension that collides or leaves the bounds ends at its last valid state instead of being discarded"})
     batch: int = field(default=32, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
@@ -101,7 +103,7 @@ class RRT(FeasiblePlanner):
         if self.settings.steer and p.steering is not None:
             u0, k0 = p.steering.steer(t.x[near], targets, p.dt, p.controls.max_steps)
             controls[::k], steps[::k] = u0, k0
-        cand = ctx.extend(parents, bound, controls, steps)
+        cand = ctx.extend(parents, bound, controls, steps, truncate=self.settings.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext
