@@ -1,6 +1,9 @@
 """Kinodynamic EST in state-cost space (the feasible subroutine of AO-EST), as the paper
 specifies: density from grids over random 3-D projections of the state-cost space scaled to
-[0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1; each iteration draws sources uniformly
+[0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1 (but at least ``min_grids`` = 16: in the
+paper's low-dimensional problems the formula gives a single grid, 4 for n = 3, and several
+randomly rotated grids estimate density much better; measured on kink, box, dubins and the
+pendulum, see ``min_grids``); each iteration draws sources uniformly
 over occupied cells, one random control each, and keeps one feasible extension with
 probability proportional to 1 / (N(x_t) + 1)^2, N counting the nodes that share x_t's cells.
 """
@@ -24,7 +27,11 @@ class ESTSettings:
 
     grid_size: float = field(default=0.1, metadata={"help": "cell size h in the scaled space"})
     projection_dim: int = field(default=3, metadata={"help": "dimension k of each random projection"})
-    grids: int | None = field(default=None, metadata={"help": "number of grids (default C(n+1, k))"})
+    grids: int | None = field(default=None, metadata={
+        "help": "number of grids (default C(n+1, k), at least min_grids, at most max_grids)"})
+    min_grids: int = field(default=16, metadata={
+        "help": "floor on the default number of grids (1: exactly the paper's C(n+1, k), which is 1 for "
+                "n = 2 and 4 for n = 3)"})
     candidates: int = field(default=10, metadata={"help": "candidate extensions per iteration"})
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
@@ -35,7 +42,7 @@ class ESTSettings:
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 
     def validate(self) -> None:
-        positive(self, "grid_size", "projection_dim", "grids", "candidates", "max_grids", "batch")
+        positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch")
         in_unit(self, "goal_bias")
 
 
@@ -55,7 +62,7 @@ class EST(FeasiblePlanner):
         d = sp.dim + 1
         k = min(s.projection_dim, d)
         if not hasattr(self, "proj"):
-            g = s.grids if s.grids is not None else min(comb(d, k), s.max_grids)
+            g = s.grids if s.grids is not None else min(max(comb(d, k), s.min_grids), s.max_grids)
             # random orthonormal k-dim projections (rows of a random rotation)
             mats = []
             for _ in range(g):
