@@ -148,7 +148,7 @@ class _Interrupt:
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 13, 40, 120])
 def test_interrupt_at_any_event_returns_a_consistent_result(n):
     lst = _Interrupt(n)
-    res = aomj.plan("kink", "ao-rrt", iterations=3000, seed=2, nthread=1, listeners=[lst])
+    res = aomj.plan("kink", "ao-rrt", iterations=20000, seed=2, nthread=1, listeners=[lst])
     assert res.stop_reason == "interrupted" and lst.seen == n
     consistent(res)
     assert [c for _, _, c in res.history] == lst.bests

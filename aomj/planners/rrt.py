@@ -31,7 +31,7 @@ class RRTSettings:
                 "does on its 2-D problems)"})
     truncate: bool = field(default=False, metadata={
         "help": "an extension that collides or leaves the bounds ends at its last valid state instead of being discarded"})
-    batch: int = field(default=32, metadata={
+    batch: int = field(default=64, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
     def validate(self) -> None:
