@@ -92,7 +92,8 @@ def test_drive_into_wall_stops_at_first_contact(kink, kprop):
     # the point moves at (almost exactly) speed 1 along x: x_s = x0 + s dt; touches when x_s + r >= face
     s_touch = next(s for s in range(1, 1000) if x0 + s * dt + r >= face)
     u = np.array([[1.0, 0.0]])
-    ext = kprop.propagate(kink.start_state[None], np.zeros(1), u, np.array([40]), record=True)
+    far = int(round(0.4 / dt))  # 0.4 long: past the wall
+    ext = kprop.propagate(kink.start_state[None], np.zeros(1), u, np.array([far]), record=True)
     assert not ext.feasible[0] and ext.collided[0] and not ext.out_of_bounds[0] and not ext.diverged[0]
     assert ext.first_bad[0] == s_touch
     # the end state is the (first) contact state, and it is what mj_step gives there
@@ -114,11 +115,13 @@ def test_drive_into_wall_stops_at_first_contact(kink, kprop):
 
 def test_leaving_bounds_is_infeasible(kink, kprop):
     start = with_qpos(kink, [0.06, 0.255])
-    ext = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([40]))
-    # y_s = 0.255 - s dt < 0 first at s = 26
+    dt = kink.dt
+    ext = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([int(round(0.4 / dt))]))
+    # y_s = 0.255 - s dt < 0 first at s = 0.255 / dt + 1 (26 at dt = 0.01, 52 at 0.005)
+    s_out = next(s for s in range(1, 1000) if 0.255 - s * dt < 0)
     assert not ext.feasible[0] and ext.out_of_bounds[0] and not ext.collided[0]
-    assert ext.first_bad[0] == 26 and ext.x[0, 1] < 0 < ext.x[0, 1] + kink.dt
-    ok = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([25]))
+    assert ext.first_bad[0] == s_out and ext.x[0, 1] < 0 < ext.x[0, 1] + kink.dt
+    ok = kprop.propagate(start[None], np.zeros(1), np.array([[0.0, -1.0]]), np.array([s_out - 1]))
     assert ok.feasible[0] and ok.x[0, 1] > 0
 
 
@@ -128,9 +131,10 @@ def test_truncate_ends_at_the_last_valid_state(kink, kprop):
     problem's shortest duration remains; divergence is never truncated."""
     wall = (kink.start_state, np.array([1.0, 0.0]))
     down = (with_qpos(kink, [0.06, 0.255]), np.array([0.0, -1.0]))
+    far = np.array([int(round(0.4 / kink.dt))])
     for start, u in (wall, down):
-        plain = kprop.propagate(start[None], np.zeros(1), u[None], np.array([40]))
-        cut = kprop.propagate(start[None], np.zeros(1), u[None], np.array([40]), truncate=True)
+        plain = kprop.propagate(start[None], np.zeros(1), u[None], far)
+        cut = kprop.propagate(start[None], np.zeros(1), u[None], far, truncate=True)
         k = int(plain.first_bad[0]) - 1
         assert not plain.feasible[0] and k >= kink.controls.min_steps
         short = kprop.propagate(start[None], np.zeros(1), u[None], np.array([k]))
@@ -142,12 +146,12 @@ def test_truncate_ends_at_the_last_valid_state(kink, kprop):
     m = kink.model
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "obs3")
     face = m.geom_pos[gid, 0] - m.geom_size[gid, 0]
-    near = with_qpos(kink, [face - 0.035, 0.25])
-    ext = kprop.propagate(near[None], np.zeros(1), np.array([[1.0, 0.0]]), np.array([10]), truncate=True)
+    near = with_qpos(kink, [face - (kink.controls.min_steps - 1.5) * kink.dt, 0.25])
+    ext = kprop.propagate(near[None], np.zeros(1), np.array([[1.0, 0.0]]), far, truncate=True)
     assert ext.first_bad[0] - 1 < kink.controls.min_steps
     assert not ext.feasible[0] and ext.collided[0]
     s = with_qpos(kink, [0.06, 0.25], [1e20, 0.0], time=2.5)
-    ext = kprop.propagate(s[None], np.zeros(1), np.zeros((1, 2)), np.array([10]), truncate=True)
+    ext = kprop.propagate(s[None], np.zeros(1), np.zeros((1, 2)), far, truncate=True)
     assert not ext.feasible[0] and ext.diverged[0]
 
 
@@ -240,30 +244,31 @@ def test_bad_arguments(kink, kprop):
 
 # ---- goal stops ----------------------------------------------------------------------------
 def test_stop_at_goal_truncates_at_first_goal_state(kink, kprop):
-    start = with_qpos(kink, [0.755, 0.25])
+    start = with_qpos(kink, [0.7525, 0.25])
+    k = kink.controls.max_steps  # 0.15 long: into the goal ball, which starts 0.0875 ahead (no step lands on its edge)
     c, r = np.array([0.94, 0.25]), 0.1
-    first = next(s for s in range(1, 100) if np.linalg.norm([0.755 + s * kink.dt - c[0], 0.0]) <= r)
+    first = next(s for s in range(1, 1000) if np.linalg.norm([0.7525 + s * kink.dt - c[0], 0.0]) <= r)
     u = np.array([[1.0, 0.0]])
-    ext = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True, record=True)
+    ext = kprop.propagate(start[None], np.array([0.5]), u, np.array([k]), stop_at_goal=True, record=True)
     assert ext.feasible[0] and ext.in_goal[0] and ext.steps[0] == first
     assert ext.cost[0] == pytest.approx(0.5 + first * kink.dt, abs=1e-6)
     np.testing.assert_array_equal(ext.state[0], mj_step_states(kink, start, u[0], first)[-1])
     assert not kink.goal.contains(ext.path[0, first - 1])
     # without stop_at_goal the extension goes on; with a cost bound below the goal cost it does too
-    full = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]))
-    assert full.steps[0] == 15 and full.in_goal[0]
-    tight = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True,
+    full = kprop.propagate(start[None], np.array([0.5]), u, np.array([k]))
+    assert full.steps[0] == k and full.in_goal[0]
+    tight = kprop.propagate(start[None], np.array([0.5]), u, np.array([k]), stop_at_goal=True,
                             cost_bound=0.5 + (first + 2.5) * kink.dt)
     assert tight.steps[0] == first
-    tighter = kprop.propagate(start[None], np.array([0.5]), u, np.array([15]), stop_at_goal=True,
+    tighter = kprop.propagate(start[None], np.array([0.5]), u, np.array([k]), stop_at_goal=True,
                               cost_bound=0.5)
-    assert tighter.steps[0] == 15
+    assert tighter.steps[0] == k
 
 
 def test_collision_before_goal_is_infeasible_after_goal_is_not(kink, kprop):
     # from (0.06, 0.25) the wall comes first: stop_at_goal cannot rescue it
-    ext = kprop.propagate(kink.start_state[None], np.zeros(1), np.array([[1.0, 0.0]]), np.array([40]),
-                          stop_at_goal=True)
+    ext = kprop.propagate(kink.start_state[None], np.zeros(1), np.array([[1.0, 0.0]]),
+                          np.array([int(round(0.4 / kink.dt))]), stop_at_goal=True)
     assert not ext.feasible[0]
 
 

@@ -43,10 +43,14 @@ def chain(p: aomj.Problem, segments, start=None) -> Trajectory:
                       cost=float(costs[-1]) + phi, timestep=p.dt, meta={"planner": "hand"})
 
 
-def kink_path() -> list:
-    """Around the kink obstacles: up above them (y > 0.7), across, down into the goal."""
+def kink_path(dt: float) -> list:
+    """Around the kink obstacles: up above them (y > 0.7), across, down into the goal
+    (segment lengths in units of 0.01, converted to whole timesteps of ``dt``)."""
     up, right, down = [0.0, 1.0], [1.0, 0.0], [0.0, -1.0]
-    return [(up, 15)] * 4 + [(right, 15)] * 5 + [(right, 13)] + [(down, 15)] * 3 + [(down, 12)]
+
+    def k(n: int) -> int:
+        return int(round(n * 0.01 / dt))
+    return [(up, k(15))] * 4 + [(right, k(15))] * 5 + [(right, k(13))] + [(down, k(15))] * 3 + [(down, k(12))]
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +60,7 @@ def kink():
 
 @pytest.fixture(scope="module")
 def kink_traj(kink):
-    return chain(kink, kink_path())
+    return chain(kink, kink_path(kink.dt))
 
 
 # ---- files ---------------------------------------------------------------------------------
@@ -142,7 +146,7 @@ def test_other_problem_or_version(tmp_path, kink, kink_traj):
     spec = tmp_path / "kink.toml"
     spec.write_text((MODELS / "kink.toml").read_text())
     mine = aomj.load_problem(spec)
-    t = chain(mine, kink_path()[:2])
+    t = chain(mine, kink_path(mine.dt)[:2])
     path = t.save(tmp_path / "t.json")
     assert Trajectory.load(path).resolve_problem(path).digest == mine.digest
     spec.write_text((MODELS / "kink.toml").read_text().replace("radius = 0.1", "radius = 0.12"))
@@ -154,7 +158,7 @@ def test_other_problem_or_version(tmp_path, kink, kink_traj):
     assert str(path) in str(ei.value)
     # the model file counts too
     spec.write_text((MODELS / "kink.toml").read_text())
-    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace('damping="1e8"', 'damping="1e8" '))
+    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace('damping="2e8"', 'damping="2e8" '))
     with pytest.raises(TrajectoryError, match="another version"):
         replay(aomj.load_problem(spec), t)
 
@@ -200,14 +204,16 @@ def test_replay_counts_obstacle_contacts(kink):
     mujoco.mj_setState(m, d, kink.start_state, STATE_SPEC)
     d.ctrl[:] = [1.0, 0.0]
     states = []
-    for k in (15, 15, 10):  # into obs3 at x = 0.3 (step 24) and on
+    seg = [int(round(n * 0.01 / kink.dt)) for n in (15, 15, 10)]  # 0.15, 0.15, 0.1 long
+    for k in seg:  # into obs3 at x = 0.3 (0.24 from the start) and on
+        d.qacc_warmstart[:] = 0.0  # as each planner extension (one rollout call) starts
         for _ in range(k):
             mujoco.mj_step(m, d)
         s = np.empty(kink.nstate)
         mujoco.mj_getState(m, d, s, STATE_SPEC)
         states.append(s)
     t = Trajectory(problem="kink", spec=str(kink.spec_path), digest=kink.digest, start_state=kink.start_state.copy(),
-                   controls=np.tile([1.0, 0.0], (3, 1)), steps=np.array([15, 15, 10]), states=np.array(states),
+                   controls=np.tile([1.0, 0.0], (3, 1)), steps=np.array(seg), states=np.array(states),
                    costs=np.array([0.15, 0.3, 0.4]), cost=0.4, timestep=kink.dt)
     r = replay(kink, t)
     assert r.obstacle_contacts > 0 and r.final_error == 0.0 and not r.reached_goal
