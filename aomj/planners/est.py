@@ -1,9 +1,9 @@
 """Kinodynamic EST in state-cost space (the feasible subroutine of AO-EST), as the paper
 specifies: density from grids over random 3-D projections of the state-cost space scaled to
-[0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1 (but at least ``min_grids`` = 16: in the
+[0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1 (but at least ``min_grids`` = 8: in the
 paper's low-dimensional problems the formula gives a single grid, 4 for n = 3, and several
 randomly rotated grids estimate density much better; measured on kink, box, dubins and the
-pendulum, see ``min_grids``); each iteration draws sources uniformly
+pendulum); each iteration draws sources uniformly
 over occupied cells, one random control each, and keeps one feasible extension with
 probability proportional to 1 / (N(x_t) + 1)^2, N counting the nodes that share x_t's cells.
 """
@@ -29,7 +29,7 @@ class ESTSettings:
     projection_dim: int = field(default=3, metadata={"help": "dimension k of each random projection"})
     grids: int | None = field(default=None, metadata={
         "help": "number of grids (default C(n+1, k), at least min_grids, at most max_grids)"})
-    min_grids: int = field(default=16, metadata={
+    min_grids: int = field(default=8, metadata={
         "help": "floor on the default number of grids (1: exactly the paper's C(n+1, k), which is 1 for "
                 "n = 2 and 4 for n = 3)"})
     candidates: int = field(default=10, metadata={"help": "candidate extensions per iteration"})
