@@ -61,10 +61,10 @@ class Extensions:
     collided: np.ndarray
     out_of_bounds: np.ndarray
     diverged: np.ndarray
+    truncated: np.ndarray
     path: np.ndarray | None
     path_cost: np.ndarray | None
     rollout_steps: int
-    truncated: np.ndarray | None = None
 
 
 class Propagator:
@@ -169,8 +169,8 @@ class Propagator:
         return Extensions(
             feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
             cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
-            collided=z, out_of_bounds=z, diverged=z, path=np.zeros((0, 1, n)) if record else None,
-            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0, truncated=z)
+            collided=z, out_of_bounds=z, diverged=z, truncated=z, path=np.zeros((0, 1, n)) if record else None,
+            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0)
 
     def propagate(
         self,
@@ -266,15 +266,15 @@ class Propagator:
         b_any = bad.any(axis=1)
         first_bad = np.where(b_any, np.argmax(bad, axis=1) + 1, 0)
         feasible = ~b_any | (first_bad > end)
+        rows = np.arange(B)
         truncated = np.zeros(B, dtype=bool)
         if truncate:
             # the state before the first bad one is valid, and a prefix of a constant-control
             # rollout is exactly a shorter rollout: replay reproduces it bit for bit
-            bad_col = np.maximum(first_bad - 1, 0)
-            truncated = ~feasible & (first_bad - 1 >= max(1, p.controls.min_steps)) & ~diverged[np.arange(B), bad_col]
-            end = np.where(truncated, first_bad - 1, end)
+            last_ok = first_bad - 1
+            truncated = ~feasible & (last_ok >= max(1, p.controls.min_steps)) & ~diverged[rows, np.maximum(last_ok, 0)]
+            end = np.where(truncated, last_ok, end)
             feasible = feasible | truncated
-        rows = np.arange(B)
         ex = np.where(feasible, end, np.maximum(first_bad, 1))
         x_end = X[rows, ex]
         s_end = S[rows, ex]
@@ -292,8 +292,8 @@ class Propagator:
             collided=(hit & within).any(axis=1) & ~feasible,
             out_of_bounds=(oob & within).any(axis=1) & ~feasible,
             diverged=diverged_any,
+            truncated=truncated,
             path=X if record else None,
             path_cost=cum if record else None,
             rollout_steps=simulated,
-            truncated=truncated,
         )

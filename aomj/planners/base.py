@@ -131,8 +131,7 @@ class SearchContext:
         c.collided += int(ext.collided.sum())
         c.out_of_bounds += int(ext.out_of_bounds.sum())
         c.diverged += int(ext.diverged.sum())
-        if ext.truncated is not None:
-            c.truncated += int(ext.truncated.sum())
+        c.truncated += int(ext.truncated.sum())
         ok = ext.feasible.copy()
         c.feasible += int(ok.sum())
         if np.isfinite(bound) and ok.any():

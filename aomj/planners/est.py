@@ -37,7 +37,8 @@ class ESTSettings:
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
     truncate: bool = field(default=False, metadata={
-        "help": "a candidate that collides or leaves the bounds ends at its last valid state instead of being discarded"})
+        "help": "a candidate that collides or leaves the bounds ends at its last valid state "
+                "instead of being discarded"})
     batch: int = field(default=4, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 

@@ -30,7 +30,8 @@ class RRTSettings:
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
                 "does on its 2-D problems)"})
     truncate: bool = field(default=False, metadata={
-        "help": "an extension that collides or leaves the bounds ends at its last valid state instead of being discarded"})
+        "help": "an extension that collides or leaves the bounds ends at its last valid state "
+                "instead of being discarded"})
     batch: int = field(default=64, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
 
