@@ -339,22 +339,21 @@ def test_bugtrap_is_a_trap():
 
 # --------------------------------------------------------------------------- cost callable
 
-def test_flappy_lower_half_length():
+def _examples():
+    """aomj/examples.py loaded from its file (this module tests the models without the package)."""
     spec = importlib.util.spec_from_file_location("aomj_examples", ROOT / "aomj" / "examples.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_flappy_lower_half_length():
+    mod = _examples()
     x0 = np.array([[[0.0, 299.0, 1.0], [3.0, 303.0, -7.0], [10.0, 300.0, 0.0]]])
     x1 = np.array([[[3.0, 303.0, 9.0], [6.0, 299.0, 5.0], [13.0, 304.0, 0.0]]])
     c = mod.flappy_lower_half_length(x0, x1, np.zeros((1, 1)), 0.2)
     assert c.shape == (1, 3)
     np.testing.assert_allclose(c, [[5.0, 0.0, 0.0]])  # v_y does not count; y = 300 is upper
-
-
-def _examples():
-    spec = importlib.util.spec_from_file_location("aomj_examples", ROOT / "aomj" / "examples.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.mark.parametrize("rate", [None, math.sqrt(2.0)])
