@@ -43,9 +43,12 @@ class Extensions:
         in_goal: (B,) end state lies in the goal region.
         first_bad: (B,) first step index whose state is infeasible (0 if none within the asked
             duration): the rollout "stops" there.
-        collided, out_of_bounds, diverged: (B,) why an extension is infeasible.
+        collided, out_of_bounds, diverged: (B,) why an extension is infeasible: what is wrong
+            with its first bad state (more than one can hold).
         truncated: (B,) cut at its last valid state (``truncate=True``), so feasible.
-        path: (B, T + 1, n) planning states from the start (index 0) on, when recorded.
+        path: (B, T + 1, n) planning states from the start (index 0) on, when recorded. Past
+            an infeasible extension's first bad state its rollout may have stopped: the rows
+            there repeat a later state and mean nothing.
         path_cost: (B, T + 1) accumulated cost along ``path``, when recorded.
         rollout_steps: MuJoCo steps simulated for this batch.
     """
@@ -67,6 +70,37 @@ class Extensions:
     rollout_steps: int
 
 
+def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> bool:
+    """Whether a rollout cut into chunks, each continued from the last physics state, gives the
+    same numbers as one rollout for as long as no obstacle is touched.
+
+    A continued rollout starts with a zero solver warm start (rollout's default), which
+    changes results only when the model has active constraints. So this holds when the only
+    constraints the model can produce are obstacle contacts, which end an extension anyway: no
+    equality constraints, joint or tendon limits, friction loss or flexes, and no pair of geoms
+    that can collide unless one of them is an obstacle.
+    """
+    m = model
+    if m.neq or m.nflex or m.jnt_limited.any() or m.dof_frictionloss.any():
+        return False
+    if m.ntendon and (m.tendon_limited.any() or m.tendon_frictionloss.any()):
+        return False
+    if m.opt.disableflags & (mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_CONTACT):
+        return True
+    obstacle = np.zeros(m.ngeom, dtype=bool)
+    obstacle[np.asarray(obstacle_geoms, dtype=int)] = True
+    if m.npair and not (obstacle[m.pair_geom1] | obstacle[m.pair_geom2]).all():
+        return False
+    ct, ca = m.geom_contype, m.geom_conaffinity
+    can = ((ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])) != 0
+    can &= m.geom_bodyid[:, None] != m.geom_bodyid[None, :]
+    can &= ~(obstacle[:, None] | obstacle[None, :])
+    return not can.any()
+
+
+_CTRL = mujoco.mjtState.mjSTATE_CTRL.value
+
+
 class Propagator:
     """Rolls batches of constant-control extensions forward through MuJoCo.
 
@@ -81,15 +115,21 @@ class Propagator:
         self.nthread = max(1, nthread or os.cpu_count() or 1)
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
         self._pool = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
+        self._serial: rollout.Rollout | None = rollout.Rollout(nthread=0)
+        self._models = [self.model] * 64
         self._sensors = self.model.nsensordata > 0
+        # rollouts are cut into chunks so that members which collide or leave the bounds stop
+        # early, where that gives exactly the same numbers (see `chunking_is_exact`)
+        self.chunks = 4 if chunking_is_exact(self.model, problem.obstacle_geoms) else 1
         self.rollout_steps = 0
         self.rollout_time = 0.0  # seconds inside mujoco.rollout
 
     def close(self) -> None:
         """Release the rollout thread pool."""
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
+        for pool in (self._pool, self._serial):
+            if pool is not None:
+                pool.close()
+        self._pool = self._serial = None
 
     def __enter__(self) -> "Propagator":
         return self
@@ -98,28 +138,44 @@ class Propagator:
         self.close()
 
     def _rollout(self, states: np.ndarray, controls: np.ndarray, nstep: int) -> tuple[np.ndarray, np.ndarray]:
-        ctrl = np.ascontiguousarray(controls[:, None, :], dtype=np.float64)
+        """One ``mujoco.rollout`` call: B constant controls for ``nstep`` steps. Arguments are
+        built here in the exact layout rollout wants, so its checks are skipped (they cost
+        more than a short rollout), and the thread pools persist across calls."""
+        B = len(states)
+        m = self.model
+        ctrl = np.empty((B, nstep, m.nu))
+        ctrl[:] = controls[:, None, :]
         init = np.ascontiguousarray(states, dtype=np.float64)
-        t0 = time.perf_counter()
-        if self._pool is not None and len(states) > 1:
-            res = self._pool.rollout(self.model, self._datas, init, ctrl, nstep=nstep)
+        state = np.empty((B, nstep, self.problem.nstate))
+        sens = np.empty((B, nstep, m.nsensordata))
+        if len(self._models) < B:
+            self._models = [m] * max(B, 2 * len(self._models))
+        pool = self._pool if self._pool is not None and B > 1 else None
+        if pool is None:
+            if self._serial is None:
+                self._serial = rollout.Rollout(nthread=0)
+            pool, datas = self._serial, self._datas[:1]
         else:
-            res = rollout.rollout(self.model, self._datas[0], init, ctrl, nstep=nstep)
+            datas = self._datas
+        t0 = time.perf_counter()
+        pool.rollout(self._models[:B], datas, init, ctrl, control_spec=_CTRL, skip_checks=True, nstep=nstep,
+                     state=state, sensordata=sens if self._sensors else None)
         self.rollout_time += time.perf_counter() - t0
-        return res
+        return state, sens
 
     def _rollout_batch(self, states: np.ndarray, controls: np.ndarray,
-                       need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+                       need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
         """Roll member i for ``need[i]`` steps; return (state, sensordata) padded to max(need)
-        by repeating each member's last row, and the number of steps simulated.
+        by repeating each member's last row, the number of steps simulated, and (None, or per
+        member) how many rows of the state were simulated when some member stopped early.
 
         Exact shortcuts, since a rollout of a constant control is a prefix of any longer one:
-        members with the same start state and control share one rollout (the longest), and
-        the distinct rollouts are split into at most two groups by length when that saves
-        enough steps to pay for the extra call.
+        members with the same start state and control share one rollout (the longest). Where
+        :func:`chunking_is_exact`, the rollout runs in up to ``self.chunks`` consecutive parts;
+        after each, members whose states so far touch an obstacle, leave the bounds or are not
+        finite stop, and the rest continue from their last state.
         """
         B = len(states)
-        T = int(need.max())
         if B > 1:
             key = np.ascontiguousarray(np.concatenate([states, controls], axis=1))
             width = key.shape[1] * key.itemsize
@@ -127,41 +183,97 @@ class Propagator:
             index: dict[bytes, int] = {}
             inv = np.fromiter((index.setdefault(raw[i * width:(i + 1) * width], len(index)) for i in range(B)),
                               dtype=np.int64, count=B)
-            first = np.full(len(index), B, dtype=np.int64)
-            np.minimum.at(first, inv, np.arange(B))
-        else:
-            first, inv = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
-        U = len(first)
-        u_need = np.zeros(U, dtype=np.int64)
-        np.maximum.at(u_need, inv, need)
-        order = np.argsort(u_need, kind="stable")
-        srt = u_need[order]
+        if B == 1 or len(index) == B:
+            out, sens, simulated, sim_len = self._rollout_chunked(states, controls, need)
+            return out, sens, simulated, sim_len
+        # ids are numbered in order of first appearance
+        first = np.flatnonzero(np.concatenate([[True], inv[1:] > np.maximum.accumulate(inv)[:-1]]))
+        order = np.argsort(inv, kind="stable")
+        starts = np.flatnonzero(np.concatenate([[True], np.diff(inv[order]) != 0]))
+        u_need = np.maximum.reduceat(need[order], starts)
+        out, sens, simulated, sim_len = self._rollout_chunked(states[first], controls[first], u_need)
+        return out[inv], sens[inv], simulated, None if sim_len is None else sim_len[inv]
+
+    def _rollout_chunked(self, states: np.ndarray, controls: np.ndarray,
+                         need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
+        """:meth:`_rollout_batch` for distinct members, in up to ``self.chunks`` parts."""
+        B, T = len(states), int(need.max())
+        if self.chunks <= 1 or T < 2 * self.chunks:
+            out, sens, simulated = self._rollout_split(states, controls, need)
+            return out, sens, simulated, None
+        p = self.problem
+        out = np.empty((B, T, p.nstate))
+        sens = np.empty((B, T, self.model.nsensordata))
+        sim_len: np.ndarray | None = None
+        cur = states
+        live = np.arange(B)
+        simulated = t = 0
+        for k in range(1, self.chunks + 1):
+            stop = T * k // self.chunks
+            n = np.minimum(need[live], stop) - t
+            o, se, sim = self._rollout_split(cur, controls[live], n)
+            simulated += sim
+            L = o.shape[1]
+            out[live, t : t + L] = o
+            sens[live, t : t + L] = se
+            go = need[live] > stop  # members that still have steps to take
+            if not go.all():  # the finished ones: repeat their last row to T
+                done = live[~go]
+                out[done, t + L :] = out[done, t + L - 1 : t + L]
+                sens[done, t + L :] = sens[done, t + L - 1 : t + L]
+            if k == self.chunks or not go.any():
+                break
+            oc = o[go]
+            dead = ~np.isfinite(oc).all(axis=(1, 2)) | ~p.space.in_bounds(oc).all(axis=1)
+            if len(p.contact_sensors):
+                dead |= (se[go][:, :, p.contact_sensors] > 0).any(axis=(1, 2))
+            cont = live[go]
+            if dead.any():
+                gone = cont[dead]
+                out[gone, stop:] = out[gone, stop - 1 : stop]
+                sens[gone, stop:] = sens[gone, stop - 1 : stop]
+                if sim_len is None:
+                    sim_len = np.full(B, T, dtype=np.int64)
+                sim_len[gone] = stop
+                cont = cont[~dead]
+                if not len(cont):
+                    break
+            live = cont
+            cur = out[live, stop - 1]
+            t = stop
+        return out, sens, simulated, sim_len
+
+    def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
+                       need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Roll member i for ``need[i]`` steps, padded to max(need), in one rollout call or,
+        when that saves enough steps to pay for the extra call, two (split by length)."""
+        U = len(states)
+        T = int(need.max())
+        order = np.argsort(need, kind="stable")
+        srt = need[order]
         # best single split: group A = order[:j] rolled to srt[j-1], group B the rest to T
-        cost_one = U * T
-        split, best = U, cost_one
-        overhead = 8 + 2 * U  # an extra call costs about this many steps' worth of time
-        for j in range(1, U):
-            c = j * int(srt[j - 1]) + (U - j) * T + overhead
-            if c < best:
-                split, best = j, c
-        out_u = np.empty((U, T, self.problem.nstate))
-        sens_u = np.empty((U, T, self.model.nsensordata))
+        j = np.arange(1, U)
+        c = j * srt[:-1] + (U - j) * T + 8 + 2 * U  # an extra call costs about 8 + 2U steps
+        split = U
+        if U > 1 and c.min() < U * T:
+            split = int(j[np.argmin(c)])
+        if split == U:
+            o, se = self._rollout(states, controls, T)
+            return o, se.reshape(U, T, -1), U * T
+        out = np.empty((U, T, self.problem.nstate))
+        sens = np.empty((U, T, self.model.nsensordata))
         simulated = 0
         for grp in (order[:split], order[split:]):
-            if len(grp) == 0:
-                continue
-            g_T = int(u_need[grp].max())
-            rows = first[grp]
-            o, se = self._rollout(states[rows], controls[rows], g_T)
+            g_T = int(need[grp].max())
+            o, se = self._rollout(states[grp], controls[grp], g_T)
+            se = se.reshape(len(grp), g_T, -1)
             simulated += len(grp) * g_T
-            out_u[grp, :g_T] = o
-            sens_u[grp, :g_T] = se.reshape(len(grp), g_T, -1)
+            out[grp, :g_T] = o
+            sens[grp, :g_T] = se
             if g_T < T:
-                out_u[grp, g_T:] = o[:, -1:]
-                sens_u[grp, g_T:] = se.reshape(len(grp), g_T, -1)[:, -1:]
-        if U == B and np.array_equal(inv, np.arange(B)):
-            return out_u, sens_u, simulated
-        return out_u[inv], sens_u[inv], simulated
+                out[grp, g_T:] = o[:, -1:]
+                sens[grp, g_T:] = se[:, -1:]
+        return out, sens, simulated
 
     def _empty(self, record: bool) -> Extensions:
         p = self.problem
@@ -221,7 +333,7 @@ class Propagator:
         # step that triggered MuJoCo's instability reset (the rollout stops and repeats that
         # state) from an ordinary one.
         T = kmax + 1
-        out, sens, simulated = self._rollout_batch(states, controls, steps + 1)
+        out, sens, simulated, sim_len = self._rollout_batch(states, controls, steps + 1)
         self.rollout_steps += simulated
         # planning states, index s = 0 (start) .. kmax
         X = np.empty((B, kmax + 1, sp.dim))
@@ -240,12 +352,20 @@ class Propagator:
         # the reset state has the expected time dt), and the next state is an exact copy (caught
         # by comparing it with its successor: an ordinary step always advances the time).
         frozen = (out[:, 1 : kmax + 1] == out[:, :kmax]).all(axis=2)
-        diverged = ~finite | (np.abs(out[:, :kmax, 0] - expected_t) > 0.5 * p.dt) | frozen
-        oob = ~sp.in_bounds(out[:, :kmax]) & ~diverged
+        diverged = ~finite | (np.abs(out[:, :kmax, 0] - expected_t) > 0.5 * p.dt)
         if len(p.contact_sensors):
             hit = sens[:, 1 : kmax + 1][..., p.contact_sensors].sum(axis=2) > 0
         else:
             hit = np.zeros((B, kmax), dtype=bool)
+        if sim_len is not None:
+            # members stopped early repeat their last simulated state: only the simulated
+            # rows say anything (state s = 1.. is out[s - 1], its sensors are sens[s])
+            j = np.arange(kmax)[None, :]
+            frozen &= j < sim_len[:, None] - 1
+            hit &= j < sim_len[:, None] - 1
+            diverged &= j < sim_len[:, None]
+        diverged |= frozen
+        oob = ~sp.in_bounds(out[:, :kmax]) & ~diverged
         bad = diverged | oob | hit
         idx = np.arange(1, kmax + 1)[None, :]
         within = idx <= steps[:, None]
@@ -279,7 +399,8 @@ class Propagator:
         x_end = X[rows, ex]
         s_end = S[rows, ex]
         in_goal = p.goal.contains(x_end, s_end)
-        diverged_any = (diverged & within).any(axis=1) & ~feasible
+        # why an infeasible extension is: what is wrong with its first bad state
+        fb = np.maximum(first_bad - 1, 0)
         return Extensions(
             feasible=feasible,
             steps=end,
@@ -289,9 +410,9 @@ class Propagator:
             sites=s_end,
             in_goal=in_goal,
             first_bad=first_bad,
-            collided=(hit & within).any(axis=1) & ~feasible,
-            out_of_bounds=(oob & within).any(axis=1) & ~feasible,
-            diverged=diverged_any,
+            collided=hit[rows, fb] & ~feasible,
+            out_of_bounds=oob[rows, fb] & ~feasible,
+            diverged=diverged[rows, fb] & ~feasible,
             truncated=truncated,
             path=X if record else None,
             path_cost=cum if record else None,

@@ -229,8 +229,9 @@ def test_mixed_durations_take_exactly_their_steps(name):
             one = pr.propagate(states[i:i + 1], np.zeros(1), u[i:i + 1], steps[i:i + 1], record=True)
             np.testing.assert_array_equal(one.state[0], ext.state[i])
             np.testing.assert_array_equal(one.cost[0], ext.cost[i])
-            np.testing.assert_array_equal(one.path[0], ext.path[i, :steps[i] + 1])
-            np.testing.assert_array_equal(ext.path[i, 1:steps[i] + 1], p.space.project(ref))
+            # past an infeasible one's first bad state the rollout may have stopped early
+            np.testing.assert_array_equal(one.path[0, :k + 1], ext.path[i, :k + 1])
+            np.testing.assert_array_equal(ext.path[i, 1:k + 1], p.space.project(ref[:k]))
 
 
 def test_bad_arguments(kink, kprop):
@@ -420,3 +421,60 @@ def test_shared_and_split_rollouts_are_exact():
         assert ext.feasible[i] and ext.steps[i] == steps[i]
         np.testing.assert_array_equal(ext.state[i], ref[-1])
         np.testing.assert_array_equal(ext.path[i, 1:steps[i] + 1], p.space.project(ref))
+
+
+# ---- chunked rollouts ----------------------------------------------------------------------
+def test_chunking_is_exact_only_when_obstacles_are_the_only_constraints(tmp_path):
+    from aomj.propagate import chunking_is_exact
+
+    for name in ("kink", "flappy", "pendulum", "dubins"):
+        p = aomj.load_problem(name)
+        assert chunking_is_exact(p.model, p.obstacle_geoms), name
+        assert Propagator(p, nthread=1).chunks > 1
+    # the slider's box rests on the ground: contacts that are not obstacles
+    s = slider(tmp_path)
+    assert not chunking_is_exact(s.model, s.obstacle_geoms)
+    assert Propagator(s, nthread=1).chunks == 1
+    # kink without its obstacles named as obstacles: robot-wall contacts are ordinary dynamics
+    k = aomj.load_problem("kink")
+    assert not chunking_is_exact(k.model, np.zeros(0, dtype=int))
+    # a joint limit is a constraint too
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint name="j" range="-1 1"/><geom size="0.1"/></body></worldbody></mujoco>')
+    assert m.jnt_limited.any() and not chunking_is_exact(m, np.zeros(0, dtype=int))
+
+
+@pytest.mark.parametrize("name", ["kink", "flappy", "quadrotor", "pendulum"])
+def test_chunked_rollouts_equal_one_rollout(name):
+    """Rollouts cut into chunks, with members that hit an obstacle or leave the bounds
+    stopped early, give exactly what one rollout gives, over a growing set of start states."""
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(3)
+    whole, chunked = Propagator(p, nthread=1), Propagator(p, nthread=1)
+    whole.chunks = 1
+    assert chunked.chunks > 1
+    pool_s, pool_c = p.start_state[None], np.zeros(1)
+    infeasible = 0
+    for _ in range(5):
+        B = 96
+        i = rng.integers(len(pool_s), size=B)
+        u, k = p.controls.sample(rng, B), p.controls.sample_steps(rng, B)
+        for truncate, goal in [(False, False), (True, True)]:
+            a = whole.propagate(pool_s[i], pool_c[i], u, k, record=True, stop_at_goal=goal, truncate=truncate)
+            b = chunked.propagate(pool_s[i], pool_c[i], u, k, record=True, stop_at_goal=goal, truncate=truncate)
+            for f in ("feasible", "collided", "out_of_bounds", "diverged", "truncated", "first_bad", "in_goal",
+                      "steps"):
+                np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+            ok = a.feasible
+            for f in ("state", "x", "cost", "sites"):
+                np.testing.assert_array_equal(getattr(a, f)[ok], getattr(b, f)[ok], err_msg=f)
+            for r in range(B):  # each path up to its end (feasible) or first bad state
+                e = a.steps[r] if ok[r] else a.first_bad[r]
+                np.testing.assert_array_equal(a.path[r, :e + 1], b.path[r, :e + 1])
+                np.testing.assert_array_equal(a.path_cost[r, :e + 1], b.path_cost[r, :e + 1])
+            infeasible += int((~ok).sum())
+        pool_s = np.concatenate([pool_s, a.state[a.feasible]])
+        pool_c = np.concatenate([pool_c, a.cost[a.feasible]])
+    assert chunked.rollout_steps < whole.rollout_steps
+    if name != "pendulum":
+        assert infeasible > 0  # the comparison covered members that were stopped early
