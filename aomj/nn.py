@@ -6,13 +6,16 @@ the points added since; the KD-tree is rebuilt when the buffer outgrows a fracti
 every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
 with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
 per insert, amortised.) Points are kept in a growable array (appends are amortised O(1)),
-periodic coordinates (SO(2) angles) wrapped into one period: the KD-tree uses its toroidal
-topology and the brute-force part the minimum image, so answers are exact under the wrapped
+periodic coordinates (SO(2) angles) wrapped into one period: the brute-force part uses the
+minimum image and the KD-tree is searched again from shifted images of the queries that lie
+within their best distance of a period's edge, so answers are exact under the wrapped
 weighted Euclidean metric. The buffer is scanned first and its distances bound the KD-tree
 search.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -33,6 +36,8 @@ class NearestNeighbors:
         self.dim = dim
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
         self._periodic = bool((self.period > 0).any())
+        self._axes = np.flatnonzero(self.period > 0).tolist()
+        self._shifts = [sh for sh in itertools.product((-1, 0, 1), repeat=len(self._axes)) if any(sh)]
         self.rebuild_ratio = rebuild_ratio
         self.min_buffer = min_buffer
         self.buffer_scale = buffer_scale
@@ -93,21 +98,26 @@ class NearestNeighbors:
         # queried 1.5-2.8x faster than scipy's defaults on planner trees (pendulum, 20k nodes:
         # 281 -> 102 us per 16 queries), because RRT's targets often lie far outside the
         # reachable set, where a balanced tree's thin boxes all look equally close.
-        # Periodic axes: toroidal boxsize (points are stored wrapped into [0, period)); a zero
-        # boxsize leaves an axis non-periodic, so queries anywhere get exact answers.
-        box = np.where(self.period > 0, self.period, 0.0) if self._periodic else None
-        self._kd = cKDTree(self.points, boxsize=box, compact_nodes=False, balanced_tree=False)
+        # Periodic axes are handled at query time by shifted images (see `nearest`): scipy's
+        # toroidal boxsize makes every query about 1.6x slower (dubins: 8.1 vs 4.9 us).
+        self._kd = cKDTree(self.points, compact_nodes=False, balanced_tree=False)
 
     def _sqdist(self, q: np.ndarray, buf: np.ndarray) -> np.ndarray:
         """Squared distances (m, b) from wrapped queries to wrapped buffered points, column by
-        column (2-D temporaries; periodic axes by the minimum image)."""
-        d2 = np.zeros((len(q), len(buf)))
+        column into two preallocated 2-D arrays (periodic axes by the minimum image)."""
+        cols = np.ascontiguousarray(buf.T)
+        d2 = np.empty((len(q), len(buf)))
+        dj = np.empty_like(d2)
         for j in range(self.dim):
-            dj = np.abs(q[:, j, None] - buf[None, :, j])
+            out = d2 if j == 0 else dj
+            np.subtract(q[:, j, None], cols[j][None, :], out=out)
             p = self.period[j]
             if p > 0:  # both in [0, p): |difference| < p
-                np.minimum(dj, p - dj, out=dj)
-            d2 += dj * dj
+                np.abs(out, out=out)
+                np.minimum(out, p - out, out=out)
+            np.multiply(out, out, out=out)
+            if j:
+                d2 += dj
         return d2
 
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -129,4 +139,31 @@ class NearestNeighbors:
             better = d <= best_d  # ties go to the KD-tree, as before the bound existed
             best_d = np.where(better, d, best_d)
             best_i = np.where(better, i, best_i)
+            if self._periodic:
+                self._images(q, best_d, best_i)
         return best_i, best_d
+
+    def _images(self, q: np.ndarray, best_d: np.ndarray, best_i: np.ndarray) -> None:
+        """Finish a search of the (non-periodic) KD-tree under the minimum-image metric, in
+        place. Stored points and queries lie in [0, period), so a point's nearest image is the
+        query shifted by -1, 0 or +1 period per periodic axis; a shift by +period on axis a
+        brings no point closer than q_a (-period: than period - q_a), so only queries whose
+        best distance exceeds that are searched again, bounded by their best distance."""
+        axes = self._axes
+        for shift in self._shifts:
+            rows = np.ones(len(q), dtype=bool)
+            for a, sgn in zip(axes, shift):
+                if sgn > 0:
+                    rows &= q[:, a] < best_d
+                elif sgn < 0:
+                    rows &= q[:, a] > self.period[a] - best_d
+            if not rows.any():
+                continue
+            r = np.flatnonzero(rows)
+            qs = q[r].copy()
+            for a, sgn in zip(axes, shift):
+                qs[:, a] += sgn * self.period[a]
+            d, i = self._kd.query(qs, distance_upper_bound=float(best_d[r].max()) * (1 + 1e-9))
+            better = d < best_d[r]
+            best_d[r[better]] = d[better]
+            best_i[r[better]] = i[better]

@@ -350,8 +350,8 @@ class Propagator:
         # with that step; the rollout then stops and repeats the reset state. So the time jumps
         # back (caught by the clock, except for a reset in the very first step from time 0, where
         # the reset state has the expected time dt), and the next state is an exact copy (caught
-        # by comparing it with its successor: an ordinary step always advances the time).
-        frozen = (out[:, 1 : kmax + 1] == out[:, :kmax]).all(axis=2)
+        # by comparing its time with its successor's: an ordinary step always advances it).
+        frozen = out[:, 1 : kmax + 1, 0] == out[:, :kmax, 0]  # the time stood still: a repeat
         diverged = ~finite | (np.abs(out[:, :kmax, 0] - expected_t) > 0.5 * p.dt)
         if len(p.contact_sensors):
             hit = sens[:, 1 : kmax + 1][..., p.contact_sensors].sum(axis=2) > 0
