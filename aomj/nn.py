@@ -44,6 +44,10 @@ class NearestNeighbors:
         self._pts = np.empty((64, dim))
         self._n = 0
         self._kd: cKDTree | None = None
+        self._work: list[np.ndarray] | None = None
+        # rounding bound of the buffer scan's matrix product (see `_scan`)
+        self._eps = 8 * (dim + 4) * float(np.finfo(float).eps)
+        self._p2 = float((self.period**2).sum())
         self._nkd = 0
         self.rebuilds = 0
 
@@ -120,6 +124,68 @@ class NearestNeighbors:
                 d2 += dj
         return d2
 
+    def _scan(self, q: np.ndarray, buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest buffered point to each query (index into ``buf``, distance), by brute force.
+
+        The non-periodic axes go through one matrix product, |q|^2 + |p|^2 - 2 q.p, whose
+        rounding error is bounded by ``tol``; a row whose runner-up lies within 2 tol of its
+        smallest value has its close points measured again column by column
+        (:meth:`_sqdist`), so the answer is the one the direct computation gives.
+        """
+        lin = self.period <= 0
+        ql, bl = q[:, lin], buf[:, lin]
+        qq = np.einsum("ij,ij->i", ql, ql)
+        bb = np.einsum("ij,ij->i", bl, bl)
+        d2, dj, dk = self._scratch(len(q), len(buf))
+        np.matmul(ql, bl.T, out=d2)
+        d2 *= -2.0
+        d2 += bb[None, :]
+        d2 += qq[:, None]
+        if self._axes:
+            ones_q, ones_b = np.ones(len(q)), np.ones(len(buf))
+            for a in self._axes:
+                # q_a - p_a for every pair as a rank-2 product [q_a, 1] [1, -p_a]^T: the same
+                # single rounding as the subtraction, at a fraction of a broadcast's cost
+                np.matmul(np.column_stack([q[:, a], ones_q]), np.vstack([ones_b, -buf[:, a]]), out=dj)
+                np.abs(dj, out=dj)
+                np.subtract(self.period[a], dj, out=dk)
+                np.minimum(dj, dk, out=dj)
+                np.multiply(dj, dj, out=dj)
+                d2 += dj
+        m = len(q)
+        rows = np.arange(m)
+        j = np.argmin(d2, axis=1)
+        limit = d2[rows, j] + self._eps * (qq + (float(bb.max()) + self._p2))
+        exact = self._sqdist_pairs(q, buf[j])
+        if len(buf) > 1:
+            d2[rows, j] = np.inf
+            for r in np.flatnonzero(d2.min(axis=1) <= limit):  # near ties: measure directly
+                cand = np.concatenate([[j[r]], np.flatnonzero(d2[r] <= limit[r])])
+                cand.sort()
+                dc = self._sqdist(q[r : r + 1], buf[cand])[0]
+                k = int(np.argmin(dc))
+                j[r], exact[r] = cand[k], dc[k]
+        return j, np.sqrt(exact)
+
+    def _scratch(self, m: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Three (m, b) work arrays, reused across calls: fresh arrays this large come from
+        the OS page by page, and touching them cost more than the arithmetic."""
+        if self._work is None or len(self._work[0]) < m * b:
+            self._work = [np.empty(2 * m * b) for _ in range(3)]
+        return tuple(w[: m * b].reshape(m, b) for w in self._work)  # type: ignore[return-value]
+
+    def _sqdist_pairs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Squared distances between rows a[i] and b[i], as :meth:`_sqdist` computes them
+        (the same operations in the same order)."""
+        d = np.abs(a - b)
+        for k in self._axes:
+            np.minimum(d[:, k], self.period[k] - d[:, k], out=d[:, k])
+        d *= d
+        d2 = d[:, 0].copy()
+        for k in range(1, self.dim):
+            d2 += d[:, k]
+        return d2
+
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances of the nearest point to each query row ``(m, dim)``."""
         q = self._wrap(np.asarray(q, float).reshape(-1, self.dim))
@@ -127,9 +193,7 @@ class NearestNeighbors:
         best_d = np.full(m, np.inf)
         best_i = np.zeros(m, dtype=np.int64)
         if self._n > self._nkd:
-            d2 = self._sqdist(q, self._pts[self._nkd: self._n])
-            j = np.argmin(d2, axis=1)
-            best_d = np.sqrt(d2[np.arange(m), j])
+            j, best_d = self._scan(q, self._pts[self._nkd: self._n])
             best_i = self._nkd + j
         if self._kd is not None and self._nkd:
             # the buffer's answers bound the search (exact: a query whose KD-tree neighbour is

@@ -205,6 +205,22 @@ def test_nearest_neighbors_match_brute_force(script):
     assert len(nn) == len(pts)
 
 
+@pytest.mark.parametrize("period", [[0.0, 0.0, 2.5, 0.0], [0.0] * 4, [2 * np.pi, 0.0, 0.0, 1.5]])
+def test_buffer_scan_equals_direct_distances(period):
+    """The buffer scan's matrix-product shortcut returns exactly the direct computation's
+    nearest point and distance, near-duplicates and exact ties (first index) included."""
+    rng = np.random.default_rng(4)
+    nn = NearestNeighbors(4, np.array(period))
+    buf = nn._wrap(rng.uniform(0, 3, size=(700, 4)))
+    buf = np.concatenate([buf, buf[:40] + 1e-15, buf[:40]])
+    q = np.concatenate([nn._wrap(rng.uniform(-1, 4, size=(64, 4))), buf[:30], buf[:5] + 1e-16])
+    d2 = nn._sqdist(q, buf)
+    j0 = np.argmin(d2, axis=1)
+    j, d = nn._scan(q, buf)
+    np.testing.assert_array_equal(j, j0)
+    np.testing.assert_array_equal(d, np.sqrt(d2[np.arange(len(q)), j0]))
+
+
 def test_nearest_neighbors_tiny_negative_angle():
     """np.mod(-1e-17, 2 pi) == 2 pi: such an angle used to crash the KD-tree rebuild."""
     nn = NearestNeighbors(2, np.array([2 * np.pi, 0.0]))
