@@ -11,6 +11,10 @@ instability warning, after which MuJoCo resets the state and the simulated time 
 advancing). ``sensordata[t]`` describes the state *before* step t, so aomj rolls one step past
 the longest extension to see the last state's sensors.
 
+Where it is exact (:func:`chunking_is_exact`: the model's only constraints are obstacle
+contacts), a batch runs in a few consecutive rollouts, and the members that touched an obstacle
+or left the bounds in one are not rolled further: fewer MuJoCo steps, the same numbers.
+
 The state-cost wrapper of the paper's Theorem 1 lives here: z = (x, c) with c' = L(x, u),
 accumulated over exactly the steps MuJoCo took.
 """
