@@ -159,3 +159,39 @@ def test_truncated_extensions_replay_exactly(problems, planner):
     assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
     assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
     assert aomj.plan(p, planner, iterations=300, seed=1, nthread=1).truncated == 0  # off by default
+
+
+def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
+    """tournament=k: each candidate's source is the draw with the lowest c + h(x) of its k
+    draws over occupied cells; the plan still replays exactly."""
+    from aomj.planners import base
+    from aomj.planners.est import EST
+
+    p = problems["kink"]
+    drawn: list[np.ndarray] = []
+    used: list[tuple[np.ndarray, np.ndarray]] = []
+    draw, extend = EST._draw_sources, base.SearchContext.extend
+
+    def spy_draw(self, k):
+        drawn.append(draw(self, k))
+        return drawn[-1]
+
+    def spy_extend(self, parents, bound, *a, **kw):
+        f = self.tree.cost[: self.tree.n] + self.heuristic(self.tree.x[: self.tree.n], self.tree.sites[: self.tree.n])
+        used.append((np.asarray(parents).copy(), f))
+        return extend(self, parents, bound, *a, **kw)
+
+    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3})
+    assert len(drawn) == len(used) > 0
+    for d, (src, f) in zip(drawn, used):
+        groups = d.reshape(len(src), 3)
+        assert np.isin(src, groups).all()
+        np.testing.assert_array_equal(f[src], f[groups].min(axis=1))
+    assert r.solved
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    with pytest.raises(SettingsError, match="tournament"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"tournament": 0})

@@ -6,6 +6,9 @@ randomly rotated grids estimate density much better; measured on kink, box, dubi
 pendulum); each iteration draws sources uniformly
 over occupied cells, one random control each, and keeps one feasible extension with
 probability proportional to 1 / (N(x_t) + 1)^2, N counting the nodes that share x_t's cells.
+
+Opt-in ``tournament = k`` (one of the paper's "other sampling heuristics [that] bias the search
+toward low-cost paths"): each candidate's source is the lowest-c + h(x) of k such draws.
 """
 
 from __future__ import annotations
@@ -36,6 +39,10 @@ class ESTSettings:
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
+    tournament: int = field(default=1, metadata={
+        "help": "sources drawn per candidate (each over occupied cells), the one with the lowest "
+                "c + h(x) kept; 1 = the paper's draw. 2 finds kink's corridor far sooner but starves "
+                "exploration where the heuristic misleads (flappy, pendulum)"})
     truncate: bool = field(default=False, metadata={
         "help": "a candidate that collides or leaves the bounds ends at its last valid state "
                 "instead of being discarded"})
@@ -43,7 +50,8 @@ class ESTSettings:
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 
     def validate(self) -> None:
-        positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch")
+        positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
+                 "tournament")
         in_unit(self, "goal_bias")
 
 
@@ -126,6 +134,21 @@ class EST(FeasiblePlanner):
         t = self.ctx.tree
         self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
 
+    def _draw_sources(self, k: int) -> np.ndarray:
+        """``k`` source rows, each from a random grid's occupied cell drawn uniformly, and a
+        node drawn uniformly within that cell."""
+        rng = self.ctx.rng
+        grids = rng.integers(len(self.proj), size=k)
+        cell_pick = rng.random(k)
+        node_pick = rng.random(k)
+        src = np.empty(k, dtype=np.int64)
+        occupied, members = self.occupied, self.members
+        for i, g in enumerate(grids.tolist()):
+            occ = occupied[g]
+            mem = members[occ[int(cell_pick[i] * len(occ))]]
+            src[i] = mem[int(node_pick[i] * len(mem))]
+        return src
+
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
         those of the tree before the batch (nodes added by the batch count from the next)."""
@@ -139,15 +162,10 @@ class EST(FeasiblePlanner):
             self._rebuild()
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
         total = m * n
-        grids = rng.integers(len(self.proj), size=total)
-        cell_pick = rng.random(total)
-        node_pick = rng.random(total)
-        src = np.empty(total, dtype=np.int64)
-        occupied, members = self.occupied, self.members
-        for i, g in enumerate(grids.tolist()):
-            occ = occupied[g]
-            mem = members[occ[int(cell_pick[i] * len(occ))]]
-            src[i] = mem[int(node_pick[i] * len(mem))]
+        src = self._draw_sources(total * s.tournament)
+        if s.tournament > 1:  # keep the most promising of each candidate's draws
+            f = (t.cost[src] + ctx.heuristic(t.x[src], t.sites[src])).reshape(total, s.tournament)
+            src = src.reshape(total, s.tournament)[np.arange(total), np.argmin(f, axis=1)]
         if s.goal_bias > 0:
             near_goal = rng.uniform(size=total) < s.goal_bias
             if near_goal.any():
