@@ -106,31 +106,26 @@ class NearestNeighbors:
         # toroidal boxsize makes every query about 1.6x slower (dubins: 8.1 vs 4.9 us).
         self._kd = cKDTree(self.points, compact_nodes=False, balanced_tree=False)
 
-    def _sqdist(self, q: np.ndarray, buf: np.ndarray) -> np.ndarray:
-        """Squared distances (m, b) from wrapped queries to wrapped buffered points, column by
-        column into two preallocated 2-D arrays (periodic axes by the minimum image)."""
-        cols = np.ascontiguousarray(buf.T)
-        d2 = np.empty((len(q), len(buf)))
-        dj = np.empty_like(d2)
-        for j in range(self.dim):
-            out = d2 if j == 0 else dj
-            np.subtract(q[:, j, None], cols[j][None, :], out=out)
-            p = self.period[j]
-            if p > 0:  # both in [0, p): |difference| < p
-                np.abs(out, out=out)
-                np.minimum(out, p - out, out=out)
-            np.multiply(out, out, out=out)
-            if j:
-                d2 += dj
+    def _sqdist(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Squared distances between wrapped points ``a`` and ``b`` (broadcast, ``(..., dim)``
+        -> ``(...)``), axis by axis in order (periodic axes by the minimum image): the direct
+        computation the buffer scan's shortcut must agree with."""
+        d = np.abs(a - b)
+        for k in self._axes:  # both in [0, p): |difference| < p
+            np.minimum(d[..., k], self.period[k] - d[..., k], out=d[..., k])
+        d *= d
+        d2 = d[..., 0].copy()
+        for k in range(1, self.dim):
+            d2 += d[..., k]
         return d2
 
     def _scan(self, q: np.ndarray, buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest buffered point to each query (index into ``buf``, distance), by brute force.
 
         The non-periodic axes go through one matrix product, |q|^2 + |p|^2 - 2 q.p, whose
-        rounding error is bounded by ``tol``; a row whose runner-up lies within 2 tol of its
-        smallest value has its close points measured again column by column
-        (:meth:`_sqdist`), so the answer is the one the direct computation gives.
+        rounding error is below ``self._eps * (|q|^2 + max |p|^2 + sum period^2)``; a row whose
+        runner-up lies within that of its smallest value has its close points measured again
+        directly (:meth:`_sqdist`), so the answer is the one the direct computation gives.
         """
         lin = self.period <= 0
         ql, bl = q[:, lin], buf[:, lin]
@@ -156,13 +151,13 @@ class NearestNeighbors:
         rows = np.arange(m)
         j = np.argmin(d2, axis=1)
         limit = d2[rows, j] + self._eps * (qq + (float(bb.max()) + self._p2))
-        exact = self._sqdist_pairs(q, buf[j])
+        exact = self._sqdist(q, buf[j])
         if len(buf) > 1:
             d2[rows, j] = np.inf
             for r in np.flatnonzero(d2.min(axis=1) <= limit):  # near ties: measure directly
                 cand = np.concatenate([[j[r]], np.flatnonzero(d2[r] <= limit[r])])
                 cand.sort()
-                dc = self._sqdist(q[r : r + 1], buf[cand])[0]
+                dc = self._sqdist(q[r], buf[cand])
                 k = int(np.argmin(dc))
                 j[r], exact[r] = cand[k], dc[k]
         return j, np.sqrt(exact)
@@ -173,18 +168,6 @@ class NearestNeighbors:
         if self._work is None or len(self._work[0]) < m * b:
             self._work = [np.empty(2 * m * b) for _ in range(3)]
         return tuple(w[: m * b].reshape(m, b) for w in self._work)  # type: ignore[return-value]
-
-    def _sqdist_pairs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Squared distances between rows a[i] and b[i], as :meth:`_sqdist` computes them
-        (the same operations in the same order)."""
-        d = np.abs(a - b)
-        for k in self._axes:
-            np.minimum(d[:, k], self.period[k] - d[:, k], out=d[:, k])
-        d *= d
-        d2 = d[:, 0].copy()
-        for k in range(1, self.dim):
-            d2 += d[:, k]
-        return d2
 
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances of the nearest point to each query row ``(m, dim)``."""

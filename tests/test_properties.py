@@ -214,7 +214,7 @@ def test_buffer_scan_equals_direct_distances(period):
     buf = nn._wrap(rng.uniform(0, 3, size=(700, 4)))
     buf = np.concatenate([buf, buf[:40] + 1e-15, buf[:40]])
     q = np.concatenate([nn._wrap(rng.uniform(-1, 4, size=(64, 4))), buf[:30], buf[:5] + 1e-16])
-    d2 = nn._sqdist(q, buf)
+    d2 = nn._sqdist(q[:, None, :], buf[None, :, :])
     j0 = np.argmin(d2, axis=1)
     j, d = nn._scan(q, buf)
     np.testing.assert_array_equal(j, j0)
