@@ -263,14 +263,13 @@ class Propagator:
             split = int(j[np.argmin(c)])
         if split == U:
             o, se = self._rollout(states, controls, T)
-            return o, se.reshape(U, T, -1), U * T
+            return o, se, U * T
         out = np.empty((U, T, self.problem.nstate))
         sens = np.empty((U, T, self.model.nsensordata))
         simulated = 0
         for grp in (order[:split], order[split:]):
             g_T = int(need[grp].max())
             o, se = self._rollout(states[grp], controls[grp], g_T)
-            se = se.reshape(len(grp), g_T, -1)
             simulated += len(grp) * g_T
             out[grp, :g_T] = o
             sens[grp, :g_T] = se
