@@ -28,8 +28,9 @@ def problems():
 
 def _case(name: str) -> tuple[str, int]:
     """(problem, iterations) within which seed 0 solves, and seeds 1-5 too except for plain SST
-    (RRT-based planners at their default batch of 32 need 288-2032 iterations on the double
-    integrator; SST solves seeds 0, 2, 3 in 2000, SST* all six)."""
+    (on the double integrator, seeds 0-5: RRT-based planners at their default batch of 64 first
+    solve after 158-684 iterations, EST-based ones after 104-524; SST solves seeds 0, 2, 3 in
+    2000, SST* all six)."""
     if name == "rrt*":
         return "box", 300
     return "double_integrator", 2000 if name.startswith("sst") else 3000
