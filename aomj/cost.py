@@ -212,6 +212,29 @@ class Cost:
             return np.zeros(x.shape[:-1])
         return _call_user(self.terminal_path or "terminal", self.terminal, x.shape[:-1], x)
 
+    @property
+    def monotone(self) -> bool:
+        """Whether c + h(x) provably never decreases along a rollout (h is *consistent* for the
+        step cost: h(x) <= L(x -> x') + h(x') for every step), so an extension whose c + h
+        reaches the cost bound can never come back under it.
+
+        Proved here for the one case that needs no knowledge of the dynamics: path length over
+        a set of coordinates (or a site) with a straight-line heuristic over some of them (the
+        same site), scale <= 1 and no terminal cost. A distance to a region is 1-Lipschitz in
+        the Euclidean norm, so h drops by at most the step's length. Time costs with a
+        speed-scaled heuristic depend on a speed limit of the model and are left out.
+        """
+        h, step = self.heuristic, self.step
+        if self.terminal is not None or not isinstance(h, StraightLineHeuristic) or h.scale > 1:
+            return False
+        if not isinstance(step, PathLengthCost) or step.use_sites != h.use_sites:
+            return False
+        goal = h.goal
+        if h.use_sites:  # the same site (the parser requires a site goal on the heuristic's site)
+            return bool(np.array_equal(step.columns, goal.columns))  # type: ignore[attr-defined]
+        cols = np.asarray(goal.columns)[h.sub]  # type: ignore[attr-defined]
+        return bool(np.isin(cols, step.columns).all())
+
     def h(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Heuristic cost-to-go (zeros when there is none)."""
         if self.heuristic is None:

@@ -13,7 +13,10 @@ the longest extension to see the last state's sensors.
 
 Where it is exact (:func:`chunking_is_exact`: the model's only constraints are obstacle
 contacts), a batch runs in a few consecutive rollouts, and the members that touched an obstacle
-or left the bounds in one are not rolled further: fewer MuJoCo steps, the same numbers.
+or left the bounds in one are not rolled further: fewer MuJoCo steps, the same numbers. Where
+the problem's c + h(x) cannot decrease along a rollout (:attr:`aomj.cost.Cost.monotone`), the
+members whose c + h has passed the cost bound stop there too (``stop_over_bound``): they could
+never end under it, so the useful extensions are exactly the same.
 
 The state-cost wrapper of the paper's Theorem 1 lives here: z = (x, c) with c' = L(x, u),
 accumulated over exactly the steps MuJoCo took.
@@ -50,6 +53,9 @@ class Extensions:
         collided, out_of_bounds, diverged: (B,) why an extension is infeasible: what is wrong
             with its first bad state (more than one can hold).
         truncated: (B,) cut at its last valid state (``truncate=True``), so feasible.
+        over_bound: (B,) stopped once c + h(x) passed the cost bound (``stop_over_bound``), so
+            not feasible: such an extension can never come back under the bound. Its end
+            fields (steps, state, x, cost, sites) mean nothing.
         path: (B, T + 1, n) planning states from the start (index 0) on, when recorded. Past
             an infeasible extension's first bad state its rollout may have stopped: the rows
             there repeat a later state and mean nothing.
@@ -69,6 +75,7 @@ class Extensions:
     out_of_bounds: np.ndarray
     diverged: np.ndarray
     truncated: np.ndarray
+    over_bound: np.ndarray
     path: np.ndarray | None
     path_cost: np.ndarray | None
     rollout_steps: int
@@ -105,6 +112,20 @@ def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> bool
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 
 
+@dataclass
+class _Rolled:
+    """Raw rollout output of a batch: states and sensors (B, T, ...) padded by repeating a
+    member's last row, MuJoCo steps simulated, and when some member stopped early, per member
+    the rows simulated (``sim_len``) and the state index where c + h passed the bound
+    (``over_at``, 0: never)."""
+
+    out: np.ndarray
+    sens: np.ndarray
+    simulated: int
+    sim_len: np.ndarray | None
+    over_at: np.ndarray | None
+
+
 class Propagator:
     """Rolls batches of constant-control extensions forward through MuJoCo.
 
@@ -125,6 +146,7 @@ class Propagator:
         # rollouts are cut into chunks so that members which collide or leave the bounds stop
         # early, where that gives exactly the same numbers (see `chunking_is_exact`)
         self.chunks = 4 if chunking_is_exact(self.model, problem.obstacle_geoms) else 1
+        self._monotone = problem.cost.monotone
         self.rollout_steps = 0
         self.rollout_time = 0.0  # seconds inside mujoco.rollout
 
@@ -167,11 +189,14 @@ class Propagator:
         self.rollout_time += time.perf_counter() - t0
         return state, sens
 
-    def _rollout_batch(self, states: np.ndarray, controls: np.ndarray,
-                       need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
+    def _rollout_batch(self, states: np.ndarray, controls: np.ndarray, need: np.ndarray,
+                       f_bound: tuple[np.ndarray, float] | None = None) -> _Rolled:
         """Roll member i for ``need[i]`` steps; return (state, sensordata) padded to max(need)
         by repeating each member's last row, the number of steps simulated, and (None, or per
         member) how many rows of the state were simulated when some member stopped early.
+        With ``f_bound = (start costs, bound)``, a member is also stopped once its c + h(x)
+        exceeds the bound (only valid where that is monotone, see :attr:`Cost.monotone`); the
+        state index where that was seen is returned per member (0: never).
 
         Exact shortcuts, since a rollout of a constant control is a prefix of any longer one:
         members with the same start state and control share one rollout (the longest). Where
@@ -188,30 +213,40 @@ class Propagator:
             inv = np.fromiter((index.setdefault(raw[i * width:(i + 1) * width], len(index)) for i in range(B)),
                               dtype=np.int64, count=B)
         if B == 1 or len(index) == B:
-            out, sens, simulated, sim_len = self._rollout_chunked(states, controls, need)
-            return out, sens, simulated, sim_len
+            return self._rollout_chunked(states, controls, need, f_bound)
         # ids are numbered in order of first appearance
         first = np.flatnonzero(np.concatenate([[True], inv[1:] > np.maximum.accumulate(inv)[:-1]]))
         order = np.argsort(inv, kind="stable")
         starts = np.flatnonzero(np.concatenate([[True], np.diff(inv[order]) != 0]))
         u_need = np.maximum.reduceat(need[order], starts)
-        out, sens, simulated, sim_len = self._rollout_chunked(states[first], controls[first], u_need)
-        return out[inv], sens[inv], simulated, None if sim_len is None else sim_len[inv]
+        u_bound = None
+        if f_bound is not None:  # same state, same h: the cheapest member decides for its group
+            u_bound = (np.minimum.reduceat(f_bound[0][order], starts), f_bound[1])
+        r = self._rollout_chunked(states[first], controls[first], u_need, u_bound)
+        return _Rolled(r.out[inv], r.sens[inv], r.simulated, None if r.sim_len is None else r.sim_len[inv],
+                       None if r.over_at is None else r.over_at[inv])
 
-    def _rollout_chunked(self, states: np.ndarray, controls: np.ndarray,
-                         need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
+    def _rollout_chunked(self, states: np.ndarray, controls: np.ndarray, need: np.ndarray,
+                         f_bound: tuple[np.ndarray, float] | None = None) -> _Rolled:
         """:meth:`_rollout_batch` for distinct members, in up to ``self.chunks`` parts."""
         B, T = len(states), int(need.max())
         if self.chunks <= 1 or T < 2 * self.chunks:
             out, sens, simulated = self._rollout_split(states, controls, need)
-            return out, sens, simulated, None
+            return _Rolled(out, sens, simulated, None, None)
         p = self.problem
         out = np.empty((B, T, p.nstate))
         sens = np.empty((B, T, self.model.nsensordata))
         sim_len: np.ndarray | None = None
+        over_at: np.ndarray | None = None
         cur = states
         live = np.arange(B)
         simulated = t = 0
+        if f_bound is not None:
+            c_run = f_bound[0].copy()  # cost and planning state at state s_prev (0: the start)
+            x_run = p.space.project(states)
+            s_prev = 0
+            # past rounding: c + h is summed in pieces here and in one run by propagate
+            margin = f_bound[1] + 1e-9 * max(1.0, abs(f_bound[1]))
         for k in range(1, self.chunks + 1):
             stop = T * k // self.chunks
             n = np.minimum(need[live], stop) - t
@@ -232,6 +267,26 @@ class Propagator:
             if len(p.contact_sensors):
                 dead |= (se[go][:, :, p.contact_sensors] > 0).any(axis=(1, 2))
             cont = live[go]
+            if f_bound is not None and not dead.all():
+                # c + h(x) at state stop - 1, the last one whose sensors (sites) are known;
+                # the cost runs on from the state checked after the previous chunk
+                keep = np.flatnonzero(~dead)
+                mem = cont[keep]
+                xs = np.concatenate([x_run[mem, None], p.space.project(out[mem, s_prev : stop - 1])], axis=1)
+                if len(p.site_sensors):
+                    ss = sens[mem, s_prev:stop][..., p.site_sensors]
+                else:
+                    ss = np.zeros(xs.shape[:2] + (0,))
+                run = p.cost.step.cumulative(Steps(xs[:, :-1], xs[:, 1:], ss[:, :-1], ss[:, 1:], controls[mem], p.dt))
+                c_run[mem] += run[:, -1]
+                x_run[mem] = xs[:, -1]
+                s_prev = stop - 1
+                over = c_run[mem] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
+                if over.any():
+                    if over_at is None:
+                        over_at = np.zeros(B, dtype=np.int64)
+                    over_at[mem[over]] = s_prev
+                    dead[keep[over]] = True
             if dead.any():
                 gone = cont[dead]
                 out[gone, stop:] = out[gone, stop - 1 : stop]
@@ -245,7 +300,7 @@ class Propagator:
             live = cont
             cur = out[live, stop - 1]
             t = stop
-        return out, sens, simulated, sim_len
+        return _Rolled(out, sens, simulated, sim_len, over_at)
 
     def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
                        need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -284,7 +339,7 @@ class Propagator:
         return Extensions(
             feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
             cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
-            collided=z, out_of_bounds=z, diverged=z, truncated=z, path=np.zeros((0, 1, n)) if record else None,
+            collided=z, out_of_bounds=z, diverged=z, truncated=z, over_bound=z, path=np.zeros((0, 1, n)) if record else None,
             path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0)
 
     def propagate(
@@ -298,6 +353,7 @@ class Propagator:
         stop_at_goal: bool = False,
         cost_bound: float = np.inf,
         truncate: bool = False,
+        stop_over_bound: bool = False,
     ) -> Extensions:
         """Roll out B extensions.
 
@@ -313,6 +369,11 @@ class Propagator:
             truncate: an extension that collides or leaves the bounds ends at its last valid
                 state instead (the same control for fewer steps), feasible if at least the
                 problem's shortest duration remains. Extensions that diverge are never truncated.
+            stop_over_bound: where the problem's c + h(x) cannot decrease along a rollout
+                (:attr:`aomj.cost.Cost.monotone`) and rollouts run in chunks, stop an extension
+                once c + h passes ``cost_bound`` at a chunk's end, unless it ended (at the goal,
+                or infeasible) before: it is reported ``over_bound``, not feasible. Elsewhere
+                this has no effect, so ``over_bound`` is then all False.
         """
         p = self.problem
         sp = p.space
@@ -336,7 +397,11 @@ class Propagator:
         # step that triggered MuJoCo's instability reset (the rollout stops and repeats that
         # state) from an ordinary one.
         T = kmax + 1
-        out, sens, simulated, sim_len = self._rollout_batch(states, controls, steps + 1)
+        f_bound = None
+        if stop_over_bound and np.isfinite(cost_bound) and self._monotone:
+            f_bound = (costs, float(cost_bound))
+        r = self._rollout_batch(states, controls, steps + 1, f_bound)
+        out, sens, simulated, sim_len = r.out, r.sens, r.simulated, r.sim_len
         self.rollout_steps += simulated
         # planning states, index s = 0 (start) .. kmax
         X = np.empty((B, kmax + 1, sp.dim))
@@ -389,13 +454,19 @@ class Propagator:
         b_any = bad.any(axis=1)
         first_bad = np.where(b_any, np.argmax(bad, axis=1) + 1, 0)
         feasible = ~b_any | (first_bad > end)
+        over_bound = np.zeros(B, dtype=bool)
+        if r.over_at is not None:
+            # stopped past the bound at state over_at, unless it had already ended there
+            over_bound = feasible & (r.over_at > 0) & (end > r.over_at)
+            feasible &= ~over_bound
         rows = np.arange(B)
         truncated = np.zeros(B, dtype=bool)
         if truncate:
             # the state before the first bad one is valid, and a prefix of a constant-control
             # rollout is exactly a shorter rollout: replay reproduces it bit for bit
             last_ok = first_bad - 1
-            truncated = ~feasible & (last_ok >= max(1, p.controls.min_steps)) & ~diverged[rows, np.maximum(last_ok, 0)]
+            truncated = ~feasible & ~over_bound & (last_ok >= max(1, p.controls.min_steps)) \
+                & ~diverged[rows, np.maximum(last_ok, 0)]
             end = np.where(truncated, last_ok, end)
             feasible = feasible | truncated
         ex = np.where(feasible, end, np.maximum(first_bad, 1))
@@ -417,6 +488,7 @@ class Propagator:
             out_of_bounds=oob[rows, fb] & ~feasible,
             diverged=diverged[rows, fb] & ~feasible,
             truncated=truncated,
+            over_bound=over_bound,
             path=X if record else None,
             path_cost=cum if record else None,
             rollout_steps=simulated,

@@ -478,3 +478,57 @@ def test_chunked_rollouts_equal_one_rollout(name):
     assert chunked.rollout_steps < whole.rollout_steps
     if name != "pendulum":
         assert infeasible > 0  # the comparison covered members that were stopped early
+
+
+@pytest.mark.parametrize("name", ["kink", "box", "flappy"])
+def test_stopping_over_the_bound_keeps_every_useful_extension(name):
+    """With a consistent heuristic, members stopped once c + h passes the bound are exactly
+    the ones that would have ended over it: the useful extensions (feasible, under the bound)
+    and the goal hits are the same, bit for bit, and fewer steps are simulated."""
+    p = aomj.load_problem(name)
+    assert p.cost.monotone
+    rng = np.random.default_rng(5)
+    plain, stopping = Propagator(p, nthread=1), Propagator(p, nthread=1)
+    pool_s, pool_c = p.start_state[None], np.zeros(1)
+    stopped = 0
+    for rnd in range(5):
+        B = 96
+        i = rng.integers(len(pool_s), size=B)
+        u, k = p.controls.sample(rng, B), p.controls.sample_steps(rng, B)
+        probe = plain.propagate(pool_s[i], pool_c[i], u, k)
+        f = probe.cost + p.cost.h(probe.x, probe.sites)
+        bound = float(np.quantile(f[probe.feasible], 0.5)) if probe.feasible.any() else np.inf
+        for truncate in (False, True):
+            a = plain.propagate(pool_s[i], pool_c[i], u, k, stop_at_goal=True, cost_bound=bound, truncate=truncate)
+            b = stopping.propagate(pool_s[i], pool_c[i], u, k, stop_at_goal=True, cost_bound=bound,
+                                   truncate=truncate, stop_over_bound=True)
+            assert not a.over_bound.any()
+            fa = a.cost + p.cost.h(a.x, a.sites)
+            useful = a.feasible & (fa < bound)
+            np.testing.assert_array_equal(useful, b.feasible & (b.cost + p.cost.h(b.x, b.sites) < bound))
+            for fld in ("state", "x", "cost", "sites", "steps", "in_goal", "truncated"):
+                np.testing.assert_array_equal(getattr(a, fld)[useful], getattr(b, fld)[useful], err_msg=fld)
+            # every stopped member would have ended infeasible or at or over the bound
+            assert not useful[b.over_bound].any()
+            assert (a.feasible & (fa >= bound))[b.over_bound].any()
+            assert not (b.over_bound & (b.feasible | b.collided | b.out_of_bounds | b.truncated)).any()
+            stopped += int(b.over_bound.sum())
+        pool_s = np.concatenate([pool_s, a.state[useful]])
+        pool_c = np.concatenate([pool_c, a.cost[useful]])
+    assert stopped > 0
+    assert stopping.rollout_steps < plain.rollout_steps
+
+
+def test_only_consistent_heuristics_stop_rollouts_at_the_bound():
+    """Path length with a straight-line heuristic over the same coordinates is consistent;
+    time costs with speed-scaled heuristics, and user heuristics, are not assumed to be."""
+    monotone = {name: aomj.load_problem(name).cost.monotone
+                for name in ("kink", "box", "bugtrap", "flappy", "dubins", "double_integrator", "pendulum")}
+    assert monotone == {"kink": True, "box": True, "bugtrap": True, "flappy": True, "dubins": False,
+                        "double_integrator": False, "pendulum": False}
+    p = aomj.load_problem("dubins")
+    prop = Propagator(p, nthread=1)
+    u, k = p.controls.sample(np.random.default_rng(0), 32), np.full(32, 20)
+    e = prop.propagate(np.repeat(p.start_state[None], 32, axis=0), np.zeros(32), u, k, stop_at_goal=True,
+                       cost_bound=0.01, stop_over_bound=True)
+    assert not e.over_bound.any()

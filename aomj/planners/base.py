@@ -123,7 +123,7 @@ class SearchContext:
         t_start = time.perf_counter()
         ext = self.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
                                         record=self.record_paths, stop_at_goal=True, cost_bound=bound,
-                                        truncate=truncate)
+                                        truncate=truncate, stop_over_bound=True)
         c = self.counters
         c.physics_time += time.perf_counter() - t_start
         c.rollout_steps += ext.rollout_steps
@@ -134,6 +134,7 @@ class SearchContext:
         c.truncated += int(ext.truncated.sum())
         ok = ext.feasible.copy()
         c.feasible += int(ok.sum())
+        c.over_bound += int(ext.over_bound.sum())
         if np.isfinite(bound) and ok.any():
             under = ext.cost + self.heuristic(ext.x, ext.sites) < bound
             c.over_bound += int((ok & ~under).sum())
