@@ -122,16 +122,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
         recording = Recording(args.rrd, spawn=args.spawn, name=f"aomj plan {problem.name}")
         recorder = PlanRecorder(problem, recording.rec)
     progress = _ProgressLine(not args.quiet and not args.json)
+    failure: aomj.ListenerError | None = None
     with _Signals() as sig:
-        result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
-                           seed=args.seed, settings=settings, listeners=[progress], recorder=recorder)
+        try:
+            result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
+                               seed=args.seed, settings=settings, listeners=[progress], recorder=recorder)
+        except aomj.ListenerError as e:  # e.g. the recording failed: keep what was planned
+            if not isinstance(e.result, aomj.PlanResult):
+                raise
+            result, failure = e.result, e
     progress.close()
     # outputs are written whatever stopped the run; a Ctrl-C/SIGTERM meanwhile waits for them
     with _HoldSignals() as held:
         if result.trajectory is not None and args.out:
             result.trajectory.save(args.out)
         if recorder is not None and recording is not None:
-            recorder.finish(result)
+            if failure is None:
+                recorder.finish(result)
             recording.close()
     if args.json:
         print(json.dumps(result.to_json()))
@@ -145,6 +152,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
                   + (f"; nothing written to {args.out}" if args.out else ""))
         if args.rrd:
             print(f"recording: {args.rrd}")
+    if failure is not None:
+        print(f"error: {failure}; outputs written", file=sys.stderr)
+        return EXIT_USAGE
     code = sig.exit_code(result.stop_reason == "interrupted")
     if held.received is not None and code is None:
         code = EXIT_SIGTERM if held.received == signal.SIGTERM else EXIT_SIGINT

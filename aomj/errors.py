@@ -57,5 +57,15 @@ class SettingsError(PlannerError):
     """An unknown, mistyped or out-of-range planner setting; lists the valid ones."""
 
 
+class ListenerError(AomjError):
+    """A listener or ``on_improve`` callback raised: planning stopped there (stop reason
+    "listener failed"), and the exception is chained as ``__cause__``. ``result`` holds the run
+    up to that point, best path and history included, so nothing planned is lost."""
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.result: object | None = None  # the PlanResult, attached by the planner
+
+
 class TrajectoryError(AomjError):
     """A trajectory file is corrupted, truncated, or belongs to another problem or model version."""

@@ -6,7 +6,7 @@ Node identities in events are the tree's stable uids, not array rows.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,3 +74,35 @@ class Progress:
 
 Event = ExtensionsAdded | NodesPruned | NewBest | BoundChanged | Progress
 Listener = Callable[[Event], None]
+
+
+class Dispatch:
+    """Sends each event to every listener, in order. A listener that raises stops the run:
+    the planner turns the exception into :class:`aomj.errors.ListenerError`, with its result so
+    far attached, instead of losing the run."""
+
+    def __init__(self, listeners: Iterable[Listener]):
+        self.listeners = list(listeners)
+
+    def __call__(self, ev: Event) -> None:
+        for fn in self.listeners:
+            try:
+                fn(ev)
+            except Exception as e:
+                raise _failed(fn, e, f"on {type(ev).__name__} at {ev.time:.2f} s") from e
+
+
+def notify_improve(fn: Callable[[float, int, float], None], t: float, it: int, cost: float) -> None:
+    """Call an ``on_improve(time, iteration, cost)`` callback; its exception becomes a
+    :class:`aomj.errors.ListenerError`."""
+    try:
+        fn(t, it, cost)
+    except Exception as e:
+        raise _failed(fn, e, f"at {t:.2f} s, cost {cost:.6g}") from e
+
+
+def _failed(fn: object, e: Exception, when: str) -> Exception:
+    from aomj.errors import ListenerError
+
+    name = getattr(fn, "__qualname__", None) or type(fn).__qualname__
+    return ListenerError(f"listener {name} raised {type(e).__name__}: {e} ({when}); planning stopped there")

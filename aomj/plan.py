@@ -46,7 +46,9 @@ def plan(
             recorder); it is added to ``listeners``.
         nthread: rollout threads (default: cores).
 
-    Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far.
+    Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far. A listener
+    or ``on_improve`` that raises stops planning too: :class:`aomj.ListenerError` is raised
+    from it, with the result so far as its ``result``.
     """
     if isinstance(problem, str):
         problem = load_problem(problem)

@@ -356,3 +356,27 @@ def test_closed_pipe_is_not_an_error(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stdout", ClosedPipe())
     assert main(["problems", "--json"]) == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.skipif(not HAVE_RECORDER, reason="rerun-sdk not installed")
+def test_a_failing_recording_still_writes_the_trajectory(capsys, tmp_path, monkeypatch):
+    """The rerun recorder failing mid-run stops planning with a one-line error (exit 2) and
+    still writes the best trajectory found, which replays."""
+    from aomj.viz.recorder import PlanRecorder
+
+    real = PlanRecorder.__call__
+
+    def flaky(self, ev):
+        if isinstance(ev, aomj.events.NewBest):
+            raise OSError("No space left on device")
+        return real(self, ev)
+
+    monkeypatch.setattr(PlanRecorder, "__call__", flaky)
+    out, rrd = tmp_path / "T.json", tmp_path / "R.rrd"
+    code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "5000", "--out", str(out), "--rrd",
+                                 str(rrd), "--quiet")
+    assert code == 2, (stdout, err)
+    assert "No space left on device" in err and "outputs written" in err and "Traceback" not in err
+    assert "wrote" in stdout
+    traj = aomj.Trajectory.load(out)
+    assert aomj.replay(traj.resolve_problem(), traj).reached_goal

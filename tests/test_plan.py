@@ -166,3 +166,33 @@ def test_on_improve_and_progress_agree_with_history():
     consistent(res)
     assert res.solved and calls == res.history
     assert all(p.best >= res.cost for p in progress)
+
+
+@pytest.mark.parametrize("planner", ["ao-rrt", "sst"])
+def test_a_failing_listener_stops_planning_and_keeps_the_result(planner):
+    """A listener that raises ends the run at once; the error says which listener and why,
+    chains the original exception, and carries the result so far (the best path included)."""
+    seen = []
+
+    def fragile(ev):
+        seen.append(ev)
+        if isinstance(ev, aomj.events.NewBest):
+            raise OSError("disk full")
+
+    with pytest.raises(aomj.ListenerError, match="fragile raised OSError: disk full") as info:
+        aomj.plan("pendulum", planner=planner, iterations=20000, seed=0, listeners=[fragile])
+    r = info.value.result
+    assert isinstance(r, aomj.PlanResult) and isinstance(info.value.__cause__, OSError)
+    assert r.stop_reason == "listener failed" and r.iterations < 20000
+    assert r.solved and r.trajectory is not None and r.history[-1][2] == r.cost
+    best = [ev for ev in seen if isinstance(ev, aomj.events.NewBest)]
+    assert len(best) == 1 and best[0].cost == r.cost
+
+
+def test_a_failing_on_improve_is_a_listener_error():
+    def boom(t, it, cost):
+        raise ValueError("bad")
+
+    with pytest.raises(aomj.ListenerError, match="boom raised ValueError: bad") as info:
+        aomj.plan("kink", planner="ao-est", iterations=5000, seed=0, on_improve=boom)
+    assert info.value.result.stop_reason == "listener failed" and info.value.result.solved

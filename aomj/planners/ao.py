@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from aomj.events import BoundChanged, Event, NewBest, NodesPruned, Progress
+from aomj.errors import ListenerError
+from aomj.events import BoundChanged, Dispatch, NewBest, NodesPruned, Progress, notify_improve
 from aomj.planners.base import FeasiblePlanner, SearchContext
 from aomj.problem import Problem
 from aomj.propagate import Propagator
@@ -84,11 +85,8 @@ class MetaPlanner:
             record_paths: bool = False, seed: int | None = None) -> PlanResult:
         p = self.problem
         s = self.settings
-        emit = None
-        if listeners:
-            def emit(ev: Event) -> None:
-                for fn in listeners:
-                    fn(ev)
+        emit = Dispatch(listeners) if listeners else None
+        failure: ListenerError | None = None
         prop = Propagator(p, self.nthread)
         tree = self._new_tree()
         ctx = SearchContext(problem=p, propagator=prop, tree=tree, rng=self.rng, emit=emit,
@@ -148,7 +146,7 @@ class MetaPlanner:
                 if emit is not None:
                     emit(NewBest(it, tnow, best, best_uids.copy(), tree.x[path].copy(), tree.cost[path].copy()))
                 if on_improve is not None:
-                    on_improve(tnow, it, best)
+                    notify_improve(on_improve, tnow, it, best)
                 bound = best - s.epsilon
                 if emit is not None:
                     emit(BoundChanged(it, tnow, bound))
@@ -166,12 +164,14 @@ class MetaPlanner:
                     self._prune(ctx, sub, bound, path, it, t0)
         except KeyboardInterrupt:
             stop = "interrupted"
+        except ListenerError as e:
+            stop, failure = "listener failed", e
         finally:
             prop.close()
         best, best_traj, history = incumbent
         wall = time.perf_counter() - t0
         c = ctx.counters
-        return PlanResult(
+        result = PlanResult(
             problem=p.name, planner=self.name, seed=seed, solved=best_traj is not None, cost=best,
             trajectory=best_traj, history=history,
             time_to_first=history[0][0] if history else None, iterations=it, nodes=ctx.tree.n,
@@ -181,6 +181,10 @@ class MetaPlanner:
             stop_reason=stop,
             settings=dict(vars(s)),
         )
+        if failure is not None:
+            failure.result = result
+            raise failure
+        return result
 
     def _new_tree(self) -> Tree:
         p = self.problem

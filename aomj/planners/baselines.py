@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from aomj.errors import PlannerError, SettingsError
-from aomj.events import Event, ExtensionsAdded, NewBest, NodesPruned, Progress
+from aomj.errors import ListenerError, PlannerError, SettingsError
+from aomj.events import Dispatch, ExtensionsAdded, NewBest, NodesPruned, Progress, notify_improve
 from aomj.nn import NearestNeighbors
 from aomj.planners.ao import Budget
 from aomj.planners.base import Candidates, SearchContext
@@ -168,7 +168,7 @@ class BaselinePlanner:
             self.ctx.emit(NewBest(self.it, tnow, self.best, t.uid[path].copy(), t.x[path].copy(),
                                   t.cost[path].copy()))
         if self.on_improve is not None:
-            self.on_improve(tnow, self.it, self.best)
+            notify_improve(self.on_improve, tnow, self.it, self.best)
         self.improved()
         return True
 
@@ -182,13 +182,8 @@ class BaselinePlanner:
     def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
             seed: int | None = None) -> PlanResult:
         p = self.problem
-        emit = None
-        if listeners:
-            lst = list(listeners)
-
-            def emit(ev: Event) -> None:
-                for fn in lst:
-                    fn(ev)
+        emit = Dispatch(listeners) if listeners else None
+        failure: ListenerError | None = None
         prop = Propagator(p, self.nthread)
         self.ctx = ctx = SearchContext(problem=p, propagator=prop, tree=self.new_tree(), rng=self.rng,
                                        emit=emit, record_paths=record_paths)
@@ -219,6 +214,8 @@ class BaselinePlanner:
                 self.offer(rows)
         except KeyboardInterrupt:
             stop = "interrupted"
+        except ListenerError as e:
+            stop, failure = "listener failed", e
         try:
             traj, cost = self.final_trajectory()
         finally:
@@ -228,7 +225,7 @@ class BaselinePlanner:
             self.history[-1] = (t_, i_, cost)
         wall = time.perf_counter() - t0
         c = ctx.counters
-        return PlanResult(
+        result = PlanResult(
             problem=p.name, planner=self.name, seed=seed, solved=traj is not None,
             cost=cost if traj is not None else math.inf, trajectory=traj, history=self.history,
             time_to_first=self.history[0][0] if self.history else None, iterations=self.it,
@@ -237,6 +234,10 @@ class BaselinePlanner:
             wall_time=wall, physics_time=prop.rollout_time, propagate_time=c.physics_time, stop_reason=stop,
             settings=dict(vars(self.settings)),
         )
+        if failure is not None:
+            failure.result = result
+            raise failure
+        return result
 
     def current_bound(self) -> float:
         return self.best
