@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.resources
+import json
 import math
 import sys
 from collections.abc import Callable
@@ -56,6 +57,8 @@ class Problem:
     The model is the user's MJCF with sensors appended by aomj: one contact sensor per obstacle
     geom (any contact with it is infeasible) and a frame-position sensor per site the problem
     uses. ``sensordata[contact_sensors]`` and ``sensordata[site_sensors]`` index them.
+    ``digest`` identifies the spec and the compiled model (:func:`problem_digest`); saved
+    trajectories carry it, and replay refuses one made on another version.
     """
 
     name: str
@@ -179,6 +182,17 @@ def _resolve(name_or_path: str | Path) -> Path:
     return Path(str(cand))
 
 
+def problem_digest(spec: dict[str, Any], model: mujoco.MjModel) -> str:
+    """A hash of what a trajectory depends on: the parsed spec and the compiled model (so
+    included MJCF files, meshes and other assets count; comments and whitespace do not)."""
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    h = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode())
+    h.update(b"\0")
+    h.update(buf.tobytes())
+    return h.hexdigest()[:16]
+
+
 def load_problem(name_or_path: str | Path) -> Problem:
     """Load and validate a bundled problem by name, or a problem spec by path."""
     path = _resolve(name_or_path)
@@ -189,17 +203,16 @@ def load_problem(name_or_path: str | Path) -> Problem:
         raise ProblemError(f"cannot read: {e}", file=str(path)) from None
     except tomllib.TOMLDecodeError as e:
         raise ProblemError(f"malformed TOML: {e}", file=str(path)) from None
-    return _Loader(path, spec, raw).build()
+    return _Loader(path, spec).build()
 
 
 class _Loader:
     """Reads one spec, field by field, with errors that name the file and field."""
 
-    def __init__(self, path: Path, spec: dict[str, Any], raw: bytes):
+    def __init__(self, path: Path, spec: dict[str, Any]):
         self.path = path
         self.file = str(path)
         self.spec = spec
-        self.raw = raw
 
     # ---- small typed accessors -------------------------------------------------------------
     def err(self, msg: str, fld: str) -> ProblemError:
@@ -327,7 +340,7 @@ class _Loader:
         desc = self.spec.get("description", "")
         if not isinstance(desc, str):
             raise self.err(f"expected a string, got {desc!r}", "description")
-        digest = hashlib.sha256(self.raw + b"\0" + model_path.read_bytes()).hexdigest()[:16]
+        digest = problem_digest(self.spec, model)
         problem = Problem(
             name=self.string(name, "name"), description=str(desc), spec_path=self.path,
             model_path=model_path, model=model, space=space, controls=controls, goal=goal, cost=cost,

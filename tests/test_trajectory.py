@@ -156,11 +156,33 @@ def test_other_problem_or_version(tmp_path, kink, kink_traj):
     with pytest.raises(TrajectoryError) as ei:
         Trajectory.load(path).resolve_problem(path)
     assert str(path) in str(ei.value)
-    # the model file counts too
-    spec.write_text((MODELS / "kink.toml").read_text())
-    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace('damping="2e8"', 'damping="2e8" '))
+    # the model counts too, but not its layout or comments
+    spec.write_text((MODELS / "kink.toml").read_text() + "\n# a comment\n")
+    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace('damping="2e8"', ' damping="2e8" '))
+    assert isinstance(replay(aomj.load_problem(spec), t), aomj.Replay)  # accepted: the same version
+    (tmp_path / "kink.xml").write_text((MODELS / "kink.xml").read_text().replace('damping="2e8"', 'damping="3e8"'))
     with pytest.raises(TrajectoryError, match="another version"):
         replay(aomj.load_problem(spec), t)
+
+
+def test_included_model_files_count_for_the_version(tmp_path, kink):
+    """An obstacle moved in an MJCF file the model includes makes saved trajectories stale."""
+    xml = (MODELS / "kink.xml").read_text()
+    walls = "\n".join(line for line in xml.splitlines() if 'class="obstacle"' in line and "<geom" in line)
+    assert walls.count("<geom") == 4
+    main = xml.replace(walls, '    <include file="walls.xml"/>')
+    (tmp_path / "kink.xml").write_text(main)
+    (tmp_path / "walls.xml").write_text(f"<mujoco>{walls}</mujoco>")  # inserted in place of the include
+    (tmp_path / "kink.toml").write_text((MODELS / "kink.toml").read_text())
+    mine = aomj.load_problem(tmp_path / "kink.toml")
+    assert mine.digest == kink.digest  # the same compiled model as the bundled kink
+    t = chain(mine, kink_path(mine.dt)[:2])
+    (tmp_path / "walls.xml").write_text(f"<mujoco>{walls.replace('0.405 0.095', '0.41 0.095')}"
+                                         "</mujoco>")
+    moved = aomj.load_problem(tmp_path / "kink.toml")
+    assert moved.digest != mine.digest
+    with pytest.raises(TrajectoryError, match="another version"):
+        replay(moved, t)
 
 
 # ---- replay --------------------------------------------------------------------------------
