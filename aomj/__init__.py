@@ -22,7 +22,8 @@ from aomj.planners.base import FeasiblePlanner, SearchContext
 __version__ = "0.1.0"
 
 __all__ = [
-    "AomjError", "ListenerError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError", "UnknownNameError",
+    "AomjError", "ListenerError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError",
+    "UnknownNameError",
     "Problem", "bundled_problems", "load_problem", "Extensions", "Propagator", "Replay", "Trajectory",
     "replay", "__version__", "PlanResult", "plan", "get_planner", "planners", "register",
     "register_feasible", "FeasiblePlanner", "SearchContext",

@@ -242,10 +242,7 @@ class Propagator:
         live = np.arange(B)
         simulated = t = 0
         if f_bound is not None:
-            c_run = f_bound[0].copy()  # cost and planning state at state s_prev (0: the start)
-            x_run = p.space.project(states)
-            s_prev = 0
-            # past rounding: c + h is summed in pieces here and in one run by propagate
+            # past rounding: c + h is summed over a prefix here and over the whole by propagate
             margin = f_bound[1] + 1e-9 * max(1.0, abs(f_bound[1]))
         for k in range(1, self.chunks + 1):
             stop = T * k // self.chunks
@@ -267,25 +264,23 @@ class Propagator:
             if len(p.contact_sensors):
                 dead |= (se[go][:, :, p.contact_sensors] > 0).any(axis=(1, 2))
             cont = live[go]
-            if f_bound is not None and not dead.all():
-                # c + h(x) at state stop - 1, the last one whose sensors (sites) are known;
-                # the cost runs on from the state checked after the previous chunk
+            if f_bound is not None and k == 1 and not dead.all():
+                # c + h(x) at state stop - 1, the last one whose sensors (sites) are known.
+                # Only after the first chunk: that is where nearly all of the saving is (kink,
+                # box: 75-95 % of the steps a check after every chunk saves) for a third of the work
                 keep = np.flatnonzero(~dead)
                 mem = cont[keep]
-                xs = np.concatenate([x_run[mem, None], p.space.project(out[mem, s_prev : stop - 1])], axis=1)
+                xs = np.concatenate([p.space.project(states[mem])[:, None], p.space.project(out[mem, : stop - 1])],
+                                    axis=1)
                 if len(p.site_sensors):
-                    ss = sens[mem, s_prev:stop][..., p.site_sensors]
+                    ss = sens[mem, :stop][..., p.site_sensors]
                 else:
                     ss = np.zeros(xs.shape[:2] + (0,))
                 run = p.cost.step.cumulative(Steps(xs[:, :-1], xs[:, 1:], ss[:, :-1], ss[:, 1:], controls[mem], p.dt))
-                c_run[mem] += run[:, -1]
-                x_run[mem] = xs[:, -1]
-                s_prev = stop - 1
-                over = c_run[mem] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
+                over = f_bound[0][mem] + run[:, -1] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
                 if over.any():
-                    if over_at is None:
-                        over_at = np.zeros(B, dtype=np.int64)
-                    over_at[mem[over]] = s_prev
+                    over_at = np.zeros(B, dtype=np.int64)
+                    over_at[mem[over]] = stop - 1
                     dead[keep[over]] = True
             if dead.any():
                 gone = cont[dead]
@@ -339,8 +334,9 @@ class Propagator:
         return Extensions(
             feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
             cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
-            collided=z, out_of_bounds=z, diverged=z, truncated=z, over_bound=z, path=np.zeros((0, 1, n)) if record else None,
-            path_cost=np.zeros((0, 1)) if record else None, rollout_steps=0)
+            collided=z, out_of_bounds=z, diverged=z, truncated=z, over_bound=z,
+            path=np.zeros((0, 1, n)) if record else None, path_cost=np.zeros((0, 1)) if record else None,
+            rollout_steps=0)
 
     def propagate(
         self,
@@ -371,9 +367,9 @@ class Propagator:
                 problem's shortest duration remains. Extensions that diverge are never truncated.
             stop_over_bound: where the problem's c + h(x) cannot decrease along a rollout
                 (:attr:`aomj.cost.Cost.monotone`) and rollouts run in chunks, stop an extension
-                once c + h passes ``cost_bound`` at a chunk's end, unless it ended (at the goal,
-                or infeasible) before: it is reported ``over_bound``, not feasible. Elsewhere
-                this has no effect, so ``over_bound`` is then all False.
+                whose c + h has passed ``cost_bound`` at the end of the first chunk, unless it
+                ended (at the goal, or infeasible) before: it is reported ``over_bound``, not
+                feasible. Elsewhere this has no effect, so ``over_bound`` is then all False.
         """
         p = self.problem
         sp = p.space

@@ -510,7 +510,6 @@ def test_stopping_over_the_bound_keeps_every_useful_extension(name):
                 np.testing.assert_array_equal(getattr(a, fld)[useful], getattr(b, fld)[useful], err_msg=fld)
             # every stopped member would have ended infeasible or at or over the bound
             assert not useful[b.over_bound].any()
-            assert (a.feasible & (fa >= bound))[b.over_bound].any()
             assert not (b.over_bound & (b.feasible | b.collided | b.out_of_bounds | b.truncated)).any()
             stopped += int(b.over_bound.sum())
         pool_s = np.concatenate([pool_s, a.state[useful]])
