@@ -79,8 +79,9 @@ class EST(FeasiblePlanner):
                 mats.append(q[:k])
             self.proj = np.stack(mats)  # (G, k, d)
             self.k = k
-        self.cscale = self._cost_scale(np.inf)
-        self._rebuild()
+        # recounted at the next iterate, at that call's cost scale: after a new best path the
+        # tree is pruned and the bound drops together, so one recount serves both
+        self._stale = True
 
     def _cost_scale(self, bound: float) -> float:
         t = self.ctx.tree
@@ -157,9 +158,11 @@ class EST(FeasiblePlanner):
         t = ctx.tree
         s = self.settings
         scale = self._cost_scale(bound)
-        if (not np.isfinite(bound) and scale > 4 * self.cscale) or (np.isfinite(bound) and scale != self.cscale):
+        if self._stale or (not np.isfinite(bound) and scale > 4 * self.cscale) \
+                or (np.isfinite(bound) and scale != self.cscale):
             self.cscale = scale
             self._rebuild()
+            self._stale = False
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
         total = m * n
         src = self._draw_sources(total * s.tournament)
