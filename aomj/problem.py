@@ -182,6 +182,16 @@ def _resolve(name_or_path: str | Path) -> Path:
     return Path(str(cand))
 
 
+def geoms_can_collide(model: mujoco.MjModel) -> np.ndarray:
+    """(ngeom, ngeom) whether MuJoCo's contype/conaffinity filter lets two geoms of different
+    bodies collide: a superset of the pairs it tests (it also skips parent-child and welded
+    bodies), so where none are set no contact can ever happen."""
+    ct, ca = model.geom_contype, model.geom_conaffinity
+    can = ((ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])) != 0
+    can &= model.geom_bodyid[:, None] != model.geom_bodyid[None, :]
+    return can
+
+
 def problem_digest(spec: dict[str, Any], model: mujoco.MjModel) -> str:
     """A hash of what a trajectory depends on: the parsed spec and the compiled model (so
     included MJCF files, meshes and other assets count; comments and whitespace do not)."""
@@ -331,6 +341,10 @@ class _Loader:
             mspec.add_sensor(name=f"aomj_site_{s}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
                              objtype=mujoco.mjtObj.mjOBJ_SITE, objname=s)
         model = mspec.compile()
+        if not model.npair and not model.nflex and not geoms_can_collide(model).any():
+            # no two geoms can ever touch: MuJoCo's collision stage only costs time (12-19 % of
+            # a step on dubins, pendulum, double integrator), and skipping it changes no number
+            model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         nbase = base.nsensordata
         contact_sensors = np.arange(nbase, nbase + len(obstacles))
         site_sensors = np.arange(nbase + len(obstacles), nbase + len(obstacles) + 3 * len(sites))

@@ -33,7 +33,7 @@ import numpy as np
 from mujoco import rollout
 
 from aomj.cost import Steps
-from aomj.problem import STATE_SPEC, Problem
+from aomj.problem import STATE_SPEC, Problem, geoms_can_collide
 
 
 @dataclass
@@ -102,10 +102,7 @@ def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> bool
     obstacle[np.asarray(obstacle_geoms, dtype=int)] = True
     if m.npair and not (obstacle[m.pair_geom1] | obstacle[m.pair_geom2]).all():
         return False
-    ct, ca = m.geom_contype, m.geom_conaffinity
-    can = ((ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])) != 0
-    can &= m.geom_bodyid[:, None] != m.geom_bodyid[None, :]
-    can &= ~(obstacle[:, None] | obstacle[None, :])
+    can = geoms_can_collide(m) & ~(obstacle[:, None] | obstacle[None, :])
     return not can.any()
 
 

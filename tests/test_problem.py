@@ -456,3 +456,26 @@ def test_unit_norm_controls(tmp_path):
     spec["controls"]["min_norm"] = 2.0
     err = load_err(tmp_path, spec)
     assert "min_norm" in str(err)
+
+
+def test_collision_stage_is_skipped_only_where_no_geoms_can_touch():
+    """Models in which no two geoms can collide get MuJoCo's contact stage disabled, which
+    changes no number: rollouts equal those with it enabled, bit for bit."""
+    from mujoco import rollout
+
+    off = mujoco.mjtDisableBit.mjDSBL_CONTACT
+    for name, skipped in [("dubins", True), ("pendulum", True), ("double_integrator", True), ("kink", False),
+                          ("quadrotor", False), ("arm", False)]:
+        assert bool(aomj.load_problem(name).model.opt.disableflags & off) == skipped, name
+    for name in ("dubins", "double_integrator"):
+        p = aomj.load_problem(name)
+        with_contacts = copy.deepcopy(p.model)
+        with_contacts.opt.disableflags &= ~int(off)
+        rng = np.random.default_rng(0)
+        x0 = np.tile(p.start_state, (16, 1))
+        ctrl = np.repeat(p.controls.sample(rng, 16)[:, None], 40, axis=1)
+        spec = mujoco.mjtState.mjSTATE_CTRL.value
+        a = rollout.rollout(p.model, mujoco.MjData(p.model), x0, ctrl, control_spec=spec)
+        b = rollout.rollout(with_contacts, mujoco.MjData(with_contacts), x0, ctrl, control_spec=spec)
+        for u, v in zip(a, b):
+            np.testing.assert_array_equal(u, v)
