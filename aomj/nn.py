@@ -104,7 +104,10 @@ class NearestNeighbors:
         # reachable set, where a balanced tree's thin boxes all look equally close.
         # Periodic axes are handled at query time by shifted images (see `nearest`): scipy's
         # toroidal boxsize makes every query about 1.6x slower (dubins: 8.1 vs 4.9 us).
-        self._kd = cKDTree(self.points, compact_nodes=False, balanced_tree=False)
+        # Leaves of 64 points (scipy: 16): in these 3-5 dimensions scanning a leaf is cheaper
+        # than descending further; on the trees of six bundled problems queries took 8-30 %
+        # less time (dubins, 28k nodes: 5.9 -> 4.6 us) and builds 10-20 % less.
+        self._kd = cKDTree(self.points, leafsize=64, compact_nodes=False, balanced_tree=False)
 
     def _sqdist(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Squared distances between wrapped points ``a`` and ``b`` (broadcast, ``(..., dim)``
