@@ -444,6 +444,25 @@ def test_chunking_is_exact_only_when_obstacles_are_the_only_constraints(tmp_path
     assert m.jnt_limited.any() and not chunking_is_exact(m, np.zeros(0, dtype=int))
 
 
+class _Starts:
+    """Start states for batches of extensions: the problem's start, grown by the ends of
+    earlier batches, so later batches start all over the reachable set."""
+
+    def __init__(self, p):
+        self.p = p
+        self.states, self.costs = p.start_state[None], np.zeros(1)
+
+    def batch(self, rng, B=96):
+        """(states, costs, controls, steps) of B extensions from random pool members."""
+        i = rng.integers(len(self.states), size=B)
+        u, k = self.p.controls.sample(rng, B), self.p.controls.sample_steps(rng, B)
+        return self.states[i], self.costs[i], u, k
+
+    def grow(self, ext, keep):
+        self.states = np.concatenate([self.states, ext.state[keep]])
+        self.costs = np.concatenate([self.costs, ext.cost[keep]])
+
+
 @pytest.mark.parametrize("name", ["kink", "flappy", "quadrotor", "pendulum"])
 def test_chunked_rollouts_equal_one_rollout(name):
     """Rollouts cut into chunks, with members that hit an obstacle or leave the bounds
@@ -453,28 +472,25 @@ def test_chunked_rollouts_equal_one_rollout(name):
     whole, chunked = Propagator(p, nthread=1), Propagator(p, nthread=1)
     whole.chunks = 1
     assert chunked.chunks > 1
-    pool_s, pool_c = p.start_state[None], np.zeros(1)
+    starts = _Starts(p)
     infeasible = 0
     for _ in range(5):
-        B = 96
-        i = rng.integers(len(pool_s), size=B)
-        u, k = p.controls.sample(rng, B), p.controls.sample_steps(rng, B)
+        s0, c0, u, k = starts.batch(rng)
         for truncate, goal in [(False, False), (True, True)]:
-            a = whole.propagate(pool_s[i], pool_c[i], u, k, record=True, stop_at_goal=goal, truncate=truncate)
-            b = chunked.propagate(pool_s[i], pool_c[i], u, k, record=True, stop_at_goal=goal, truncate=truncate)
+            a = whole.propagate(s0, c0, u, k, record=True, stop_at_goal=goal, truncate=truncate)
+            b = chunked.propagate(s0, c0, u, k, record=True, stop_at_goal=goal, truncate=truncate)
             for f in ("feasible", "collided", "out_of_bounds", "diverged", "truncated", "first_bad", "in_goal",
                       "steps"):
                 np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
             ok = a.feasible
             for f in ("state", "x", "cost", "sites"):
                 np.testing.assert_array_equal(getattr(a, f)[ok], getattr(b, f)[ok], err_msg=f)
-            for r in range(B):  # each path up to its end (feasible) or first bad state
+            for r in range(len(u)):  # each path up to its end (feasible) or first bad state
                 e = a.steps[r] if ok[r] else a.first_bad[r]
                 np.testing.assert_array_equal(a.path[r, :e + 1], b.path[r, :e + 1])
                 np.testing.assert_array_equal(a.path_cost[r, :e + 1], b.path_cost[r, :e + 1])
             infeasible += int((~ok).sum())
-        pool_s = np.concatenate([pool_s, a.state[a.feasible]])
-        pool_c = np.concatenate([pool_c, a.cost[a.feasible]])
+        starts.grow(a, a.feasible)
     assert chunked.rollout_steps < whole.rollout_steps
     if name != "pendulum":
         assert infeasible > 0  # the comparison covered members that were stopped early
@@ -489,19 +505,17 @@ def test_stopping_over_the_bound_keeps_every_useful_extension(name):
     assert p.cost.monotone
     rng = np.random.default_rng(5)
     plain, stopping = Propagator(p, nthread=1), Propagator(p, nthread=1)
-    pool_s, pool_c = p.start_state[None], np.zeros(1)
+    starts = _Starts(p)
     stopped = 0
-    for rnd in range(5):
-        B = 96
-        i = rng.integers(len(pool_s), size=B)
-        u, k = p.controls.sample(rng, B), p.controls.sample_steps(rng, B)
-        probe = plain.propagate(pool_s[i], pool_c[i], u, k)
+    for _ in range(5):
+        s0, c0, u, k = starts.batch(rng)
+        probe = plain.propagate(s0, c0, u, k)
         f = probe.cost + p.cost.h(probe.x, probe.sites)
         bound = float(np.quantile(f[probe.feasible], 0.5)) if probe.feasible.any() else np.inf
         for truncate in (False, True):
-            a = plain.propagate(pool_s[i], pool_c[i], u, k, stop_at_goal=True, cost_bound=bound, truncate=truncate)
-            b = stopping.propagate(pool_s[i], pool_c[i], u, k, stop_at_goal=True, cost_bound=bound,
-                                   truncate=truncate, stop_over_bound=True)
+            a = plain.propagate(s0, c0, u, k, stop_at_goal=True, cost_bound=bound, truncate=truncate)
+            b = stopping.propagate(s0, c0, u, k, stop_at_goal=True, cost_bound=bound, truncate=truncate,
+                                   stop_over_bound=True)
             assert not a.over_bound.any()
             fa = a.cost + p.cost.h(a.x, a.sites)
             useful = a.feasible & (fa < bound)
@@ -512,8 +526,7 @@ def test_stopping_over_the_bound_keeps_every_useful_extension(name):
             assert not useful[b.over_bound].any()
             assert not (b.over_bound & (b.feasible | b.collided | b.out_of_bounds | b.truncated)).any()
             stopped += int(b.over_bound.sum())
-        pool_s = np.concatenate([pool_s, a.state[useful]])
-        pool_c = np.concatenate([pool_c, a.cost[useful]])
+        starts.grow(a, useful)
     assert stopped > 0
     assert stopping.rollout_steps < plain.rollout_steps
 
