@@ -29,13 +29,10 @@ class NearestNeighbors:
         period: per axis, the period of a periodic axis (already scaled) or 0.
         rebuild_ratio: rebuild the KD-tree when the buffer exceeds this fraction of it.
         min_buffer: never rebuild for fewer buffered points than this.
-        buffer_scale: rebuild when the buffer exceeds ``buffer_scale * sqrt(n)`` points. 4 (was
-            8 with scipy's 16-point leaves, whose builds cost more): dubins AO-RRT, 100k
-            iterations, 5.93 -> 5.42 s; pendulum, double integrator, box, flappy unchanged.
     """
 
     def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
-                 min_buffer: int = 64, buffer_scale: float = 4.0):
+                 min_buffer: int = 64, buffer_scale: float = 8.0):
         self.dim = dim
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
         self._periodic = bool((self.period > 0).any())
