@@ -198,6 +198,8 @@ class Cost:
     terminal: Callable[[np.ndarray], np.ndarray] | None = None
     terminal_path: str | None = None
     heuristic: Heuristic | None = None
+    #: the spec declares h consistent for this cost and model (``heuristic.consistent``)
+    declared_consistent: bool = False
 
     @property
     def description(self) -> str:
@@ -221,11 +223,18 @@ class Cost:
         Proved here for the one case that needs no knowledge of the dynamics: path length over
         a set of coordinates (or a site) with a straight-line heuristic over some of them (the
         same site), scale <= 1 and no terminal cost. A distance to a region is 1-Lipschitz in
-        the Euclidean norm, so h drops by at most the step's length. Time costs with a
-        speed-scaled heuristic depend on a speed limit of the model and are left out.
+        the Euclidean norm, so h drops by at most the step's length. Anything else (a time
+        cost with a speed-scaled heuristic holds only under the model's speed limit) counts
+        only where the spec declares it (``heuristic.consistent = true``). A wrong declaration
+        cannot make a plan infeasible or misreport its cost; it can only discard extensions
+        that would have come back under the bound.
         """
         h, step = self.heuristic, self.step
-        if self.terminal is not None or not isinstance(h, StraightLineHeuristic) or h.scale > 1:
+        if h is None or self.terminal is not None:
+            return False
+        if self.declared_consistent:
+            return True
+        if not isinstance(h, StraightLineHeuristic) or h.scale > 1:
             return False
         if not isinstance(step, PathLengthCost) or step.use_sites != h.use_sites:
             return False

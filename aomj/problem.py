@@ -675,14 +675,18 @@ class _Loader:
         terminal = self.callable_(c["terminal"], "cost.terminal") if "terminal" in c else None
         h = self.table("heuristic")
         heuristic: Heuristic | None = None
+        consistent = False
         if h:
             kind = self.choice(h.get("type"), "heuristic.type", ["straight_line", "callable"])
+            consistent = h.get("consistent", False)
+            if not isinstance(consistent, bool):
+                raise self.err(f"expected true or false, got {consistent!r}", "heuristic.consistent")
             if kind == "callable":
-                self.check_keys(h, "heuristic", {"type", "function"})
+                self.check_keys(h, "heuristic", {"type", "function", "consistent"})
                 heuristic = CallableHeuristic(self.callable_(h.get("function"), "heuristic.function"),
                                               str(h.get("function")))
             else:
-                self.check_keys(h, "heuristic", {"type", "coordinates", "site", "scale"})
+                self.check_keys(h, "heuristic", {"type", "coordinates", "site", "scale", "consistent"})
                 scale = self.number(h.get("scale", 1.0), "heuristic.scale")
                 if "site" in h:
                     self.site(h["site"], "heuristic.site", sites)
@@ -699,7 +703,7 @@ class _Loader:
                     self.planning_columns(coords, "heuristic.coordinates", space)
                     sub = np.array([goal_names.index(cn) for cn in coords if cn in goal_names], dtype=int)
                     heuristic = StraightLineHeuristic(goal, sub, scale, False, ", ".join(coords))
-        return Cost(step, terminal, str(c["terminal"]) if terminal else None, heuristic)
+        return Cost(step, terminal, str(c["terminal"]) if terminal else None, heuristic, consistent)
 
     def build_view(self, space: StateSpace, sites: list[str]) -> dict[str, Any]:
         v = self.table("view")

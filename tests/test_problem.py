@@ -383,8 +383,8 @@ FIELDS = ["name", "description", "model", "start", "start__qpos", "state", "stat
           "goal__center", "goal__radius", "obstacles", "obstacles__groups", "obstacles__bodies",
           "obstacles__prefixes", "controls", "controls__type", "controls__max_norm", "controls__duration",
           "controls__discrete", "controls__lower", "controls__samples", "cost", "cost__type", "cost__coordinates",
-          "heuristic", "heuristic__type", "heuristic__coordinates", "heuristic__scale", "view",
-          "view__workspace"]
+          "heuristic", "heuristic__type", "heuristic__coordinates", "heuristic__scale", "heuristic__consistent",
+          "view", "view__workspace"]
 
 
 @pytest.mark.parametrize("fld", FIELDS)
@@ -479,3 +479,8 @@ def test_collision_stage_is_skipped_only_where_no_geoms_can_touch():
         b = rollout.rollout(with_contacts, mujoco.MjData(with_contacts), x0, ctrl, control_spec=spec)
         for u, v in zip(a, b):
             np.testing.assert_array_equal(u, v)
+
+
+def test_heuristic_consistent_must_be_a_boolean(tmp_path):
+    e = load_err(tmp_path, edited(heuristic__consistent="yes"))
+    assert "heuristic.consistent" in str(e) and "true or false" in str(e), str(e)

@@ -4,6 +4,7 @@ thread-count independence, and agreement with plain ``mujoco.mj_step``.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
@@ -496,7 +497,7 @@ def test_chunked_rollouts_equal_one_rollout(name):
         assert infeasible > 0  # the comparison covered members that were stopped early
 
 
-@pytest.mark.parametrize("name", ["kink", "box", "flappy"])
+@pytest.mark.parametrize("name", ["kink", "box", "flappy", "dubins", "double_integrator", "pendulum"])
 def test_stopping_over_the_bound_keeps_every_useful_extension(name):
     """With a consistent heuristic, members stopped once c + h passes the bound are exactly
     the ones that would have ended over it: the useful extensions (feasible, under the bound)
@@ -531,16 +532,23 @@ def test_stopping_over_the_bound_keeps_every_useful_extension(name):
     assert stopping.rollout_steps < plain.rollout_steps
 
 
-def test_only_consistent_heuristics_stop_rollouts_at_the_bound():
-    """Path length with a straight-line heuristic over the same coordinates is consistent;
-    time costs with speed-scaled heuristics, and user heuristics, are not assumed to be."""
+def test_only_consistent_heuristics_stop_rollouts_at_the_bound(tmp_path):
+    """Path length with a straight-line heuristic over the same coordinates is recognised as
+    consistent; other heuristics count only where the spec declares them consistent (the
+    bundled time-cost problems do, with the argument in their spec), never by default."""
     monotone = {name: aomj.load_problem(name).cost.monotone
-                for name in ("kink", "box", "bugtrap", "flappy", "dubins", "double_integrator", "pendulum")}
-    assert monotone == {"kink": True, "box": True, "bugtrap": True, "flappy": True, "dubins": False,
-                        "double_integrator": False, "pendulum": False}
-    p = aomj.load_problem("dubins")
-    prop = Propagator(p, nthread=1)
-    u, k = p.controls.sample(np.random.default_rng(0), 32), np.full(32, 20)
-    e = prop.propagate(np.repeat(p.start_state[None], 32, axis=0), np.zeros(32), u, k, stop_at_goal=True,
-                       cost_bound=0.01, stop_over_bound=True)
-    assert not e.over_bound.any()
+                for name in ("kink", "box", "bugtrap", "flappy", "dubins", "double_integrator", "pendulum",
+                             "quadrotor")}
+    assert monotone == {"kink": True, "box": True, "bugtrap": True, "flappy": True, "dubins": True,
+                        "double_integrator": True, "pendulum": True, "quadrotor": False}
+    for name in ("dubins", "double_integrator", "pendulum"):  # the same problem, undeclared
+        shutil.copy(MODELS / f"{name}.xml", tmp_path / f"{name}.xml")
+        spec = tmp_path / f"{name}.toml"
+        spec.write_text((MODELS / f"{name}.toml").read_text().replace("consistent = true", ""))
+        p = aomj.load_problem(spec)
+        assert not p.cost.monotone
+        prop = Propagator(p, nthread=1)
+        u, k = p.controls.sample(np.random.default_rng(0), 32), np.full(32, 20)
+        e = prop.propagate(np.repeat(p.start_state[None], 32, axis=0), np.zeros(32), u, k, stop_at_goal=True,
+                           cost_bound=0.01, stop_over_bound=True)
+        assert not e.over_bound.any()
