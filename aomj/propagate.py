@@ -239,7 +239,8 @@ class Propagator:
         live = np.arange(B)
         simulated = t = 0
         if f_bound is not None:
-            # past rounding: c + h is summed over a prefix here and over the whole by propagate
+            # past rounding: where c + h stays level in exact arithmetic (a step straight toward
+            # the goal) its computed value can still dip by a few ulps later on
             margin = f_bound[1] + 1e-9 * max(1.0, abs(f_bound[1]))
         for k in range(1, self.chunks + 1):
             stop = T * k // self.chunks
@@ -267,14 +268,9 @@ class Propagator:
                 # box: 75-95 % of the steps a check after every chunk saves) for a third of the work
                 keep = np.flatnonzero(~dead)
                 mem = cont[keep]
-                xs = np.concatenate([p.space.project(states[mem])[:, None], p.space.project(out[mem, : stop - 1])],
-                                    axis=1)
-                if len(p.site_sensors):
-                    ss = sens[mem, :stop][..., p.site_sensors]
-                else:
-                    ss = np.zeros(xs.shape[:2] + (0,))
-                run = p.cost.step.cumulative(Steps(xs[:, :-1], xs[:, 1:], ss[:, :-1], ss[:, 1:], controls[mem], p.dt))
-                over = f_bound[0][mem] + run[:, -1] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
+                xs, ss, cs = self._trace(states[mem], f_bound[0][mem], controls[mem], out[mem, : stop - 1],
+                                         sens[mem, :stop], stop - 1)
+                over = cs[:, -1] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
                 if over.any():
                     over_at = np.zeros(B, dtype=np.int64)
                     over_at[mem[over]] = stop - 1
@@ -293,6 +289,21 @@ class Propagator:
             cur = out[live, stop - 1]
             t = stop
         return _Rolled(out, sens, simulated, sim_len, over_at)
+
+    def _trace(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, out: np.ndarray,
+               sens: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Planning states X, site features S and accumulated costs of states 0 (the start) to
+        ``n``: state s >= 1 is ``out[:, s - 1]`` and its sensors are ``sens[:, s]``."""
+        p = self.problem
+        X = np.empty((len(states), n + 1, p.space.dim))
+        X[:, 0] = p.space.project(states)
+        X[:, 1:] = p.space.project(out[:, :n])
+        if len(p.site_sensors):
+            S = sens[:, : n + 1][..., p.site_sensors]
+        else:
+            S = np.zeros((len(states), n + 1, 0))
+        run = p.cost.step.cumulative(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
+        return X, S, np.concatenate([costs[:, None], costs[:, None] + run], axis=1)
 
     def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
                        need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -396,14 +407,8 @@ class Propagator:
         r = self._rollout_batch(states, controls, steps + 1, f_bound)
         out, sens, simulated, sim_len = r.out, r.sens, r.simulated, r.sim_len
         self.rollout_steps += simulated
-        # planning states, index s = 0 (start) .. kmax
-        X = np.empty((B, kmax + 1, sp.dim))
-        X[:, 0] = sp.project(states)
-        X[:, 1:] = sp.project(out[:, :kmax])
-        if len(p.site_sensors):
-            S = sens[:, : kmax + 1][..., p.site_sensors]
-        else:
-            S = np.zeros((B, kmax + 1, 0))
+        # planning states, site features and accumulated costs, index s = 0 (start) .. kmax
+        X, S, cum = self._trace(states, costs, controls, out, sens, kmax)
         # infeasibility per state index s = 1..kmax
         finite = np.isfinite(out[:, :kmax]).all(axis=2)
         expected_t = states[:, :1] + p.dt * np.arange(1, kmax + 1)[None, :]
@@ -431,9 +436,6 @@ class Propagator:
         idx = np.arange(1, kmax + 1)[None, :]
         within = idx <= steps[:, None]
         bad &= within
-        # costs along each extension
-        run = p.cost.step.cumulative(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
-        cum = np.concatenate([costs[:, None], costs[:, None] + run], axis=1)
         end = steps.copy()
         if stop_at_goal:
             ing = p.goal.contains(X[:, 1:], S[:, 1:]) & within
