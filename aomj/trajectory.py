@@ -208,8 +208,13 @@ class Replay:
                 "final_error": self.final_error}
 
 
-def replay(problem: Problem, traj: Trajectory) -> Replay:
-    """Re-simulate ``traj`` from its start state through ``mujoco.mj_step``."""
+def replay(problem: Problem | str, traj: Trajectory) -> Replay:
+    """Re-simulate ``traj`` from its start state through ``mujoco.mj_step``.
+
+    ``problem``: a loaded problem, or a bundled name / spec path (as for :func:`aomj.plan`).
+    """
+    if isinstance(problem, str):
+        problem = load_problem(problem)
     traj.check_problem(problem)
     m = problem.model
     d = mujoco.MjData(m)

@@ -195,3 +195,96 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
     assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
     with pytest.raises(SettingsError, match="tournament"):
         aomj.plan(p, "ao-est", iterations=10, settings={"tournament": 0})
+
+
+def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
+    """key -> (count, sorted member rows) of an EST's density grids, after checking that each
+    cell sits at its recorded place in the level list of its count."""
+    table = {}
+    for key, cid in est.cell.items():
+        g, m = key % 64, est.cnt[cid]
+        assert m == len(est.members[cid]) >= 1
+        assert est.level[g][m][est.pos[cid]] == cid
+        table[key] = (m, sorted(est.members[cid]))
+    for g, levels in enumerate(est.level):
+        assert [len(b) for b in levels] == est.hist[g, : len(levels)].tolist()
+        assert not est.hist[g, len(levels):].any() and not levels[0]
+    assert sum(len(b) for levels in est.level for b in levels) == len(est.cell)
+    return table
+
+
+def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, monkeypatch):
+    """The incremental cell counts and count levels equal a recount from the tree after
+    every batch, across new best paths (pruning, a new cost scale)."""
+    import copy
+
+    from aomj.planners.est import EST
+
+    iterate = EST.iterate
+    checked = []
+
+    def spy(self, bound):
+        rows = iterate(self, bound)
+        if len(checked) % 25 == 0:
+            fresh = copy.copy(self)
+            fresh._rebuild()
+            assert _cell_table(self) == _cell_table(fresh)
+        checked.append(len(rows))
+        return rows
+
+    monkeypatch.setattr(EST, "iterate", spy)
+    r = aomj.plan(problems["kink"], "ao-est", iterations=3000, seed=3, nthread=1)
+    assert r.solved and len(r.history) >= 3 and r.pruned > 0 and len(checked) >= 600
+
+
+@pytest.mark.parametrize("power", [0.0, 1.0, 2.0])
+def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power):
+    """A source's cell is drawn with probability proportional to N(cell)^-cell_power, then a
+    uniform node of it: over one grid (so each node is in one cell), the cell frequencies of
+    100k draws match that distribution and not the other powers'; nodes within a cell are
+    drawn alike."""
+    from aomj.planners.est import EST
+
+    got = {}
+    tree_changed = EST.tree_changed
+
+    def grab(self):
+        got["est"] = self
+        tree_changed(self)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(EST, "tree_changed", grab)
+    try:
+        aomj.plan(problems["kink"], "ao-est", iterations=1500, seed=5, nthread=1,
+                  settings={"cell_power": power, "grids": 1})
+    finally:
+        mp.undo()
+    est = got["est"]
+    cells = [cid for levels in est.level[0] for cid in levels]
+    counts = np.array([est.cnt[c] for c in cells], dtype=float)
+    assert counts.max() >= 5  # the powers give clearly different distributions
+    of_node = np.empty(est.ctx.tree.n, dtype=np.int64)
+    for i, c in enumerate(cells):
+        of_node[est.members[c]] = i
+    draws = est._draw_sources(100_000)
+    freq = np.bincount(of_node[draws], minlength=len(cells)) / len(draws)
+
+    def tv(p):
+        w = counts ** -p
+        return 0.5 * np.abs(freq - w / w.sum()).sum()
+
+    assert tv(power) < 0.03
+    for other in {0.0, 1.0, 2.0} - {power}:
+        assert tv(other) > 3 * tv(power)
+    # within a cell, uniform over its nodes: the multi-node cell drawn most often per node
+    per_node = np.bincount(of_node[draws], minlength=len(cells)) / counts
+    i = int(np.argmax(np.where(counts >= 3, per_node, -1)))
+    obs = np.bincount(draws[of_node[draws] == i], minlength=est.ctx.tree.n)[est.members[cells[i]]]
+    assert obs.mean() >= 30
+    chi2, df = ((obs - obs.mean()) ** 2 / obs.mean()).sum(), len(obs) - 1
+    assert chi2 < df + 5 * np.sqrt(2 * df)
+
+
+def test_est_cell_power_is_validated(problems):
+    with pytest.raises(SettingsError, match="cell_power"):
+        aomj.plan(problems["kink"], "ao-est", iterations=10, settings={"cell_power": -1.0})

@@ -197,6 +197,7 @@ def test_replay_of_planner_extensions_agrees(kink, kink_traj):
     assert r.x.shape == (n + 1, 2) and r.ctrl.shape == (n + 1, 2) and r.times[-1] == pytest.approx(n * kink.dt)
     rep = r.report()
     assert json.loads(json.dumps(rep)) == rep
+    assert replay("kink", kink_traj).report() == rep  # a bundled name works as for aomj.plan
 
 
 @pytest.mark.parametrize("name", ["pendulum", "dubins", "double_integrator", "flappy_low"])

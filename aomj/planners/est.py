@@ -3,9 +3,15 @@ specifies: density from grids over random 3-D projections of the state-cost spac
 [0, 1]^(n+1), C(n+1, 3) grids of cell size h = 0.1 (but at least ``min_grids`` = 8: in the
 paper's low-dimensional problems the formula gives a single grid, 4 for n = 3, and several
 randomly rotated grids estimate density much better; measured on kink, box, dubins and the
-pendulum); each iteration draws sources uniformly
-over occupied cells, one random control each, and keeps one feasible extension with
-probability proportional to 1 / (N(x_t) + 1)^2, N counting the nodes that share x_t's cells.
+pendulum); each iteration draws sources over occupied cells, one random control each, and
+keeps one feasible extension with probability proportional to 1 / (N(x_t) + 1)^2, N counting
+the nodes that share x_t's cells.
+
+A source's cell is drawn from a random grid with probability proportional to
+N(cell)^-``cell_power``. The paper draws uniformly over occupied cells (``cell_power = 0``);
+the default 1 is OMPL's EST weighting, which draws sparse cells, where the tree is thin
+(a narrow passage, a frontier), more often: on kink it finds the corridor in about half the
+time, and it is neutral or better on the other bundled problems.
 
 Opt-in ``tournament = k`` (one of the paper's "other sampling heuristics [that] bias the search
 toward low-cost paths"): each candidate's source is the lowest-c + h(x) of k such draws.
@@ -18,6 +24,7 @@ from math import comb
 
 import numpy as np
 
+from aomj.errors import SettingsError
 from aomj.planners.base import FeasiblePlanner
 from aomj.settings import in_unit, positive
 
@@ -46,6 +53,10 @@ class ESTSettings:
     truncate: bool = field(default=False, metadata={
         "help": "a candidate that collides or leaves the bounds ends at its last valid state "
                 "instead of being discarded"})
+    cell_power: float = field(default=1.0, metadata={
+        "help": "a source's cell is drawn with probability proportional to N(cell)^-cell_power: 0 = the "
+                "paper's uniform draw over occupied cells, 1 = OMPL's EST (sparse cells first), which "
+                "finds narrow passages sooner"})
     batch: int = field(default=4, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
 
@@ -53,6 +64,8 @@ class ESTSettings:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament")
         in_unit(self, "goal_bias")
+        if not self.cell_power >= 0:
+            raise SettingsError(f"setting 'cell_power' of {type(self).__name__} must be >= 0, got {self.cell_power!r}")
 
 
 class EST(FeasiblePlanner):
@@ -99,54 +112,99 @@ class EST(FeasiblePlanner):
 
     def _rebuild(self) -> None:
         """Recount every grid from the tree (after pruning or a cost rescale), vectorised per
-        grid: Python work is per occupied cell, not per node."""
+        grid: Python work is per occupied cell, not per node.
+
+        Cells are numbered from 1 (id 0 is the empty cell, count 0). ``level[g][m]`` lists the
+        ids of grid g's cells that hold m nodes, and ``hist[g, m]`` is its length: drawing a
+        cell with probability proportional to a function of its count picks a level, then a
+        cell uniformly within it, and an insertion moves one cell per grid up one level."""
         t = self.ctx.tree
         keys = self._keys(t.x[: t.n], t.cost[: t.n])
-        self.count: dict[int, int] = {}
-        self.members: dict[int, list[int]] = {}
-        self.occupied: list[list[int]] = []
-        for g in range(keys.shape[1]):
+        ng = keys.shape[1]
+        self.cell: dict[int, int] = {}
+        self.cnt: list[int] = [0]
+        self.members: list[list[int]] = [[]]
+        self.pos: list[int] = [0]
+        self.level: list[list[list[int]]] = []
+        top = 1
+        for g in range(ng):
             order = np.argsort(keys[:, g], kind="stable")
             cells, starts, counts = np.unique(keys[order, g], return_index=True, return_counts=True)
-            cell_list = cells.tolist()
-            self.count.update(zip(cell_list, counts.tolist()))
-            self.members.update(zip(cell_list, (m.tolist() for m in np.split(order, starts[1:]))))
-            self.occupied.append(cell_list)
+            first = len(self.cnt)
+            ids = range(first, first + len(cells))
+            self.cell.update(zip(cells.tolist(), ids))
+            self.cnt.extend(counts.tolist())
+            self.members.extend(m.tolist() for m in np.split(order, starts[1:]))
+            self.pos.extend([0] * len(cells))
+            levels: list[list[int]] = [[] for _ in range(int(counts.max(initial=0)) + 2)]
+            for cid, m in zip(ids, counts.tolist()):
+                self.pos[cid] = len(levels[m])
+                levels[m].append(cid)
+            self.level.append(levels)
+            top = max(top, len(levels))
+        self.hist = np.zeros((ng, max(2 * top, 16)), dtype=np.int64)
+        for g, levels in enumerate(self.level):
+            self.hist[g, : len(levels)] = [len(b) for b in levels]
 
     def _insert(self, rows: np.ndarray, keys: np.ndarray) -> None:
-        count, members, occupied = self.count, self.members, self.occupied
+        cell, cnt, members, pos, level, hist = self.cell, self.cnt, self.members, self.pos, self.level, self.hist
         for r, row_keys in zip(rows.tolist(), keys.tolist()):
             for g, key in enumerate(row_keys):
-                n = count.get(key)
-                if n is None:
-                    count[key] = 1
-                    members[key] = [r]
-                    occupied[g].append(key)
-                else:
-                    count[key] = n + 1
-                    members[key].append(r)
+                levels = level[g]
+                cid = cell.get(key)
+                if cid is None:
+                    cid = cell[key] = len(cnt)
+                    cnt.append(1)
+                    members.append([r])
+                    pos.append(len(levels[1]))
+                    levels[1].append(cid)
+                    hist[g, 1] += 1
+                    continue
+                m = cnt[cid]
+                cnt[cid] = m + 1
+                members[cid].append(r)
+                here = levels[m]  # move the cell from level m to m + 1 (swap-remove)
+                last = here.pop()
+                if last != cid:
+                    here[pos[cid]] = last
+                    pos[last] = pos[cid]
+                if m + 1 == len(levels):
+                    levels.append([])
+                    if m + 1 >= hist.shape[1]:
+                        self.hist = hist = np.concatenate([hist, np.zeros_like(hist)], axis=1)
+                up = levels[m + 1]
+                pos[cid] = len(up)
+                up.append(cid)
+                hist[g, m] -= 1
+                hist[g, m + 1] += 1
 
     def density(self, keys: np.ndarray) -> np.ndarray:
         """N(x): nodes sharing a cell with each point, summed over grids."""
-        get = self.count.get
-        return np.array([sum(get(k, 0) for k in row) for row in keys.tolist()], dtype=float)
+        get, cnt = self.cell.get, self.cnt
+        return np.array([sum(cnt[get(k, 0)] for k in row) for row in keys.tolist()], dtype=float)
 
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
         self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
 
     def _draw_sources(self, k: int) -> np.ndarray:
-        """``k`` source rows, each from a random grid's occupied cell drawn uniformly, and a
-        node drawn uniformly within that cell."""
+        """``k`` source rows: each from a random grid's occupied cell, drawn with probability
+        proportional to N(cell)^-cell_power (uniformly for 0), and a node drawn uniformly within
+        that cell."""
         rng = self.ctx.rng
         grids = rng.integers(len(self.proj), size=k)
-        cell_pick = rng.random(k)
-        node_pick = rng.random(k)
+        hist = self.hist
+        m = np.arange(hist.shape[1], dtype=float)
+        m[0] = np.inf  # level 0 (no nodes) has weight 0
+        cum = np.cumsum(hist * m ** -self.settings.cell_power, axis=1)[grids]
+        levels = (cum <= (rng.random(k) * cum[:, -1])[:, None]).sum(axis=1).tolist()
+        cell_pick = rng.random(k).tolist()
+        node_pick = rng.random(k).tolist()
         src = np.empty(k, dtype=np.int64)
-        occupied, members = self.occupied, self.members
+        level, members = self.level, self.members
         for i, g in enumerate(grids.tolist()):
-            occ = occupied[g]
-            mem = members[occ[int(cell_pick[i] * len(occ))]]
+            here = level[g][levels[i]]
+            mem = members[here[int(cell_pick[i] * len(here))]]
             src[i] = mem[int(node_pick[i] * len(mem))]
         return src
 
