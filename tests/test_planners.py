@@ -202,7 +202,7 @@ def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
     cell sits at its recorded place in the level list of its count."""
     table = {}
     for key, cid in est.cell.items():
-        g, m = key % 64, est.cnt[cid]
+        g, m = key % len(est.proj), est.cnt[cid]
         assert m == len(est.members[cid]) >= 1
         assert est.level[g][m][est.pos[cid]] == cid
         table[key] = (m, sorted(est.members[cid]))

@@ -20,6 +20,7 @@ toward low-cost paths"): each candidate's source is the lowest-c + h(x) of k suc
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import repeat
 from math import comb
 
 import numpy as np
@@ -92,6 +93,8 @@ class EST(FeasiblePlanner):
                 mats.append(q[:k])
             self.proj = np.stack(mats)  # (G, k, d)
             self.k = k
+            # all grids' cell coordinates of z in one product: z @ _flat -> (N, G * k)
+            self._flat = np.ascontiguousarray(self.proj.reshape(g * k, d).T / s.grid_size)
         # recounted at the next iterate, at that call's cost scale: after a new best path the
         # tree is pruned and the bound drops together, so one recount serves both
         self._stale = True
@@ -103,12 +106,15 @@ class EST(FeasiblePlanner):
         return max(float(t.cost[: t.n].max()) * 2.0, 1e-9) if t.n else 1.0
 
     def _keys(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Cell keys (N, G) of state-cost points, one hashed int per grid."""
+        """Cell keys (N, G) of state-cost points: per grid, the hashed cell coordinates times G
+        plus the grid's index, so keys of different grids never coincide."""
         sp = self.ctx.problem.space
-        z = np.concatenate([sp.scale(x), (c / self.cscale)[:, None]], axis=1)
-        cells = np.floor(np.einsum("gkd,nd->ngk", self.proj, z) / self.settings.grid_size).astype(np.int64)
-        h = (cells * _PRIMES[: self.k]).sum(axis=2)
-        return h * 64 + np.arange(len(self.proj))[None, :]  # grid id in the low bits
+        z = np.empty((len(x), sp.dim + 1))
+        z[:, :-1] = sp.scale(x)
+        np.divide(c, self.cscale, out=z[:, -1])
+        G = len(self.proj)
+        cells = np.floor(z @ self._flat).astype(np.int64).reshape(len(x), G, self.k)
+        return (cells @ _PRIMES[: self.k]) * G + np.arange(G)
 
     def _rebuild(self) -> None:
         """Recount every grid from the tree (after pruning or a cost rescale), vectorised per
@@ -180,8 +186,10 @@ class EST(FeasiblePlanner):
 
     def density(self, keys: np.ndarray) -> np.ndarray:
         """N(x): nodes sharing a cell with each point, summed over grids."""
-        get, cnt = self.cell.get, self.cnt
-        return np.array([sum(cnt[get(k, 0)] for k in row) for row in keys.tolist()], dtype=float)
+        flat = keys.ravel().tolist()
+        ids = map(self.cell.get, flat, repeat(0, len(flat)))
+        per_grid = np.fromiter(map(self.cnt.__getitem__, ids), dtype=float, count=len(flat))
+        return per_grid.reshape(keys.shape).sum(axis=1)
 
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
