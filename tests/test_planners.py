@@ -288,3 +288,30 @@ def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power
 def test_est_cell_power_is_validated(problems):
     with pytest.raises(SettingsError, match="cell_power"):
         aomj.plan(problems["kink"], "ao-est", iterations=10, settings={"cell_power": -1.0})
+
+
+def test_est_keys_of_different_grids_never_coincide(problems):
+    """With more grids than the old 64-key stride, each grid still counts only its own cells."""
+    from aomj.planners.est import EST
+
+    got = {}
+    tree_changed = EST.tree_changed
+
+    def grab(self):
+        got["est"] = self
+        tree_changed(self)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(EST, "tree_changed", grab)
+    try:
+        aomj.plan(problems["kink"], "ao-est", iterations=200, seed=2, nthread=1, settings={"grids": 70})
+    finally:
+        mp.undo()
+    est = got["est"]
+    t = est.ctx.tree
+    keys = est._keys(t.x[: t.n], t.cost[: t.n])
+    assert (keys % 70 == np.arange(70)).all()
+    per_grid = [len(set(keys[:, g].tolist())) for g in range(70)]
+    assert len(set(keys.ravel().tolist())) == sum(per_grid)
+    _cell_table(est)
+    assert all(sum(len(b) for b in est.level[g]) == per_grid[g] for g in range(70))
