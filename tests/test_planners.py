@@ -162,8 +162,9 @@ def test_truncated_extensions_replay_exactly(problems, planner):
 
 
 def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
-    """tournament=k: each candidate's source is the draw with the lowest c + h(x) of its k
-    draws over occupied cells; the plan still replays exactly."""
+    """tournament=k: once a path bounds the cost, each candidate's source is the draw with the
+    lowest c + h(x) of its k draws over occupied cells (before, one draw); the plan still
+    replays exactly."""
     from aomj.planners import base
     from aomj.planners.est import EST
 
@@ -178,17 +179,23 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
 
     def spy_extend(self, parents, bound, *a, **kw):
         f = self.tree.cost[: self.tree.n] + self.heuristic(self.tree.x[: self.tree.n], self.tree.sites[: self.tree.n])
-        used.append((np.asarray(parents).copy(), f))
+        used.append((np.asarray(parents).copy(), f, bound))
         return extend(self, parents, bound, *a, **kw)
 
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
     r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3})
     assert len(drawn) == len(used) > 0
-    for d, (src, f) in zip(drawn, used):
+    bounded = 0
+    for d, (src, f, bound) in zip(drawn, used):
+        if not np.isfinite(bound):  # before the first path: the plain draw
+            np.testing.assert_array_equal(d, src)
+            continue
+        bounded += 1
         groups = d.reshape(len(src), 3)
         assert np.isin(src, groups).all()
         np.testing.assert_array_equal(f[src], f[groups].min(axis=1))
+    assert 0 < bounded < len(used)
     assert r.solved
     rep = aomj.replay(p, r.trajectory)
     assert rep.reached_goal and rep.obstacle_contacts == 0

@@ -13,8 +13,10 @@ the default 1 is OMPL's EST weighting, which draws sparse cells, where the tree 
 (a narrow passage, a frontier), more often: on kink it finds the corridor in about half the
 time, and it is neutral or better on the other bundled problems.
 
-Opt-in ``tournament = k`` (one of the paper's "other sampling heuristics [that] bias the search
-toward low-cost paths"): each candidate's source is the lowest-c + h(x) of k such draws.
+Once a first path bounds the cost, each candidate's source is the lower c + h(x) of
+``tournament`` = 2 such draws (one of the paper's "other sampling heuristics [that] bias the
+search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
+drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1`` is exactly the paper's EST.
 """
 
 from __future__ import annotations
@@ -47,10 +49,10 @@ class ESTSettings:
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
-    tournament: int = field(default=1, metadata={
-        "help": "sources drawn per candidate (each over occupied cells), the one with the lowest "
-                "c + h(x) kept; 1 = the paper's draw. 2 finds kink's corridor far sooner but starves "
-                "exploration where the heuristic misleads (flappy, pendulum)"})
+    tournament: int = field(default=2, metadata={
+        "help": "once a first path bounds the cost, sources drawn per candidate (each as above), the one "
+                "with the lowest c + h(x) kept; 1 = the paper's draw. 2 (with cell_power = 1): kink and "
+                "the pendulum converge sooner, flappy ends a little higher"})
     truncate: bool = field(default=False, metadata={
         "help": "a candidate that collides or leaves the bounds ends at its last valid state "
                 "instead of being discarded"})
@@ -231,10 +233,13 @@ class EST(FeasiblePlanner):
             self._stale = False
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
         total = m * n
-        src = self._draw_sources(total * s.tournament)
-        if s.tournament > 1:  # keep the most promising of each candidate's draws
-            f = (t.cost[src] + ctx.heuristic(t.x[src], t.sites[src])).reshape(total, s.tournament)
-            src = src.reshape(total, s.tournament)[np.arange(total), np.argmin(f, axis=1)]
+        # the tournament biases toward low-cost paths, so it starts with the first bound: P_inf
+        # is the plain feasible problem
+        tk = s.tournament if np.isfinite(bound) else 1
+        src = self._draw_sources(total * tk)
+        if tk > 1:  # keep the most promising of each candidate's draws
+            f = (t.cost[src] + ctx.heuristic(t.x[src], t.sites[src])).reshape(total, tk)
+            src = src.reshape(total, tk)[np.arange(total), np.argmin(f, axis=1)]
         if s.goal_bias > 0:
             near_goal = rng.uniform(size=total) < s.goal_bias
             if near_goal.any():
