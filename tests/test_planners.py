@@ -241,7 +241,7 @@ def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, mo
 
     monkeypatch.setattr(EST, "iterate", spy)
     r = aomj.plan(problems["kink"], "ao-est", iterations=3000, seed=3, nthread=1)
-    assert r.solved and len(r.history) >= 3 and r.pruned > 0 and len(checked) >= 600
+    assert r.solved and len(r.history) >= 3 and r.pruned > 0 and len(checked) * r.settings["batch"] >= 3000
 
 
 @pytest.mark.parametrize("power", [0.0, 1.0, 2.0])

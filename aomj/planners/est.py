@@ -60,8 +60,10 @@ class ESTSettings:
         "help": "a source's cell is drawn with probability proportional to N(cell)^-cell_power: 0 = the "
                 "paper's uniform draw over occupied cells, 1 = OMPL's EST (sparse cells first), which "
                 "finds narrow passages sooner"})
-    batch: int = field(default=4, metadata={
-        "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST)"})
+    batch: int = field(default=8, metadata={
+        "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
+                "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
+                "reach the reference cost sooner, the pendulum's cost after 3-5 s is 2-4 % higher"})
 
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
