@@ -244,12 +244,8 @@ def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, mo
     assert r.solved and len(r.history) >= 3 and r.pruned > 0 and len(checked) * r.settings["batch"] >= 3000
 
 
-@pytest.mark.parametrize("power", [0.0, 1.0, 2.0])
-def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power):
-    """A source's cell is drawn with probability proportional to N(cell)^-cell_power, then a
-    uniform node of it: over one grid (so each node is in one cell), the cell frequencies of
-    100k draws match that distribution and not the other powers'; nodes within a cell are
-    drawn alike."""
+def _est_after(problem, **plan_kwargs):
+    """The EST planner object of an AO-EST run, after the run."""
     from aomj.planners.est import EST
 
     got = {}
@@ -262,11 +258,19 @@ def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power
     mp = pytest.MonkeyPatch()
     mp.setattr(EST, "tree_changed", grab)
     try:
-        aomj.plan(problems["kink"], "ao-est", iterations=1500, seed=5, nthread=1,
-                  settings={"cell_power": power, "grids": 1})
+        aomj.plan(problem, "ao-est", nthread=1, **plan_kwargs)
     finally:
         mp.undo()
-    est = got["est"]
+    return got["est"]
+
+
+@pytest.mark.parametrize("power", [0.0, 1.0, 2.0])
+def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power):
+    """A source's cell is drawn with probability proportional to N(cell)^-cell_power, then a
+    uniform node of it: over one grid (so each node is in one cell), the cell frequencies of
+    100k draws match that distribution and not the other powers'; nodes within a cell are
+    drawn alike."""
+    est = _est_after(problems["kink"], iterations=1500, seed=5, settings={"cell_power": power, "grids": 1})
     cells = [cid for levels in est.level[0] for cid in levels]
     counts = np.array([est.cnt[c] for c in cells], dtype=float)
     assert counts.max() >= 5  # the powers give clearly different distributions
@@ -299,22 +303,7 @@ def test_est_cell_power_is_validated(problems):
 
 def test_est_keys_of_different_grids_never_coincide(problems):
     """With more grids than the old 64-key stride, each grid still counts only its own cells."""
-    from aomj.planners.est import EST
-
-    got = {}
-    tree_changed = EST.tree_changed
-
-    def grab(self):
-        got["est"] = self
-        tree_changed(self)
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(EST, "tree_changed", grab)
-    try:
-        aomj.plan(problems["kink"], "ao-est", iterations=200, seed=2, nthread=1, settings={"grids": 70})
-    finally:
-        mp.undo()
-    est = got["est"]
+    est = _est_after(problems["kink"], iterations=200, seed=2, settings={"grids": 70})
     t = est.ctx.tree
     keys = est._keys(t.x[: t.n], t.cost[: t.n])
     assert (keys % 70 == np.arange(70)).all()
