@@ -21,6 +21,7 @@ drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1`` is exactly th
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
 from itertools import repeat
 from math import comb
@@ -133,7 +134,9 @@ class EST(FeasiblePlanner):
         ng = keys.shape[1]
         self.cell: dict[int, int] = {}
         self.cnt: list[int] = [0]
-        self.members: list[list[int]] = [[]]
+        # node rows per cell as int64 arrays: 8 bytes a member, where a list holds a pointer to
+        # an int object of its own (36 bytes) for every row it got from numpy
+        self.members: list[array[int]] = [array("q")]
         self.pos: list[int] = [0]
         self.level: list[list[list[int]]] = []
         top = 1
@@ -144,7 +147,7 @@ class EST(FeasiblePlanner):
             ids = range(first, first + len(cells))
             self.cell.update(zip(cells.tolist(), ids))
             self.cnt.extend(counts.tolist())
-            self.members.extend(m.tolist() for m in np.split(order, starts[1:]))
+            self.members.extend(array("q", m.tobytes()) for m in np.split(order, starts[1:]))
             self.pos.extend([0] * len(cells))
             levels: list[list[int]] = [[] for _ in range(int(counts.max(initial=0)) + 2)]
             for cid, m in zip(ids, counts.tolist()):
@@ -165,7 +168,7 @@ class EST(FeasiblePlanner):
                 if cid is None:
                     cid = cell[key] = len(cnt)
                     cnt.append(1)
-                    members.append([r])
+                    members.append(array("q", (r,)))
                     pos.append(len(levels[1]))
                     levels[1].append(cid)
                     hist[g, 1] += 1
