@@ -299,6 +299,9 @@ def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power
 def test_est_cell_power_is_validated(problems):
     with pytest.raises(SettingsError, match="cell_power"):
         aomj.plan(problems["kink"], "ao-est", iterations=10, settings={"cell_power": -1.0})
+    # weights that underflow to 0 (2^-2000) still draw occupied cells
+    r = aomj.plan(problems["kink"], "ao-est", iterations=400, seed=0, nthread=1, settings={"cell_power": 2000.0})
+    assert r.nodes > 50
 
 
 def test_est_keys_of_different_grids_never_coincide(problems):

@@ -212,7 +212,11 @@ class EST(FeasiblePlanner):
         m = np.arange(hist.shape[1], dtype=float)
         m[0] = np.inf  # level 0 (no nodes) has weight 0
         cum = np.cumsum(hist * m ** -self.settings.cell_power, axis=1)[grids]
-        levels = (cum <= (rng.random(k) * cum[:, -1])[:, None]).sum(axis=1).tolist()
+        levels = (cum <= (rng.random(k) * cum[:, -1])[:, None]).sum(axis=1)
+        # never past a grid's highest occupied level (where the weights underflow to 0, or
+        # rounding puts the draw on the total)
+        top = hist.shape[1] - 1 - np.argmax(hist[:, ::-1] > 0, axis=1)
+        levels = np.minimum(levels, top[grids]).tolist()
         cell_pick = rng.random(k).tolist()
         node_pick = rng.random(k).tolist()
         src = np.empty(k, dtype=np.int64)
