@@ -64,7 +64,7 @@ class ESTSettings:
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
-                "reach the reference cost sooner, the pendulum's cost after 3-5 s is 2-4 % higher"})
+                "reach the reference cost sooner, the pendulum's cost after 3-5 s is 1-2 % higher"})
 
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
