@@ -16,7 +16,8 @@ time, and it is neutral or better on the other bundled problems.
 Once a first path bounds the cost, each candidate's source is the lower c + h(x) of
 ``tournament`` = 2 such draws (one of the paper's "other sampling heuristics [that] bias the
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
-drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1`` is exactly the paper's EST.
+drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1`` is exactly
+the paper's EST.
 """
 
 from __future__ import annotations
