@@ -11,10 +11,12 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.resources
+import inspect
 import json
+import marshal
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,8 +59,9 @@ class Problem:
     The model is the user's MJCF with sensors appended by aomj: one contact sensor per obstacle
     geom (any contact with it is infeasible) and a frame-position sensor per site the problem
     uses. ``sensordata[contact_sensors]`` and ``sensordata[site_sensors]`` index them.
-    ``digest`` identifies the spec and the compiled model (:func:`problem_digest`); saved
-    trajectories carry it, and replay refuses one made on another version.
+    ``digest`` identifies the spec, the compiled model and the code of the Python functions
+    the spec names (:func:`problem_digest`); saved trajectories carry it, and replay refuses
+    one made on another version.
     """
 
     name: str
@@ -192,15 +195,32 @@ def geoms_can_collide(model: mujoco.MjModel) -> np.ndarray:
     return can
 
 
-def problem_digest(spec: dict[str, Any], model: mujoco.MjModel) -> str:
-    """A hash of what a trajectory depends on: the parsed spec and the compiled model (so
-    included MJCF files, meshes and other assets count; comments and whitespace do not)."""
+def problem_digest(spec: dict[str, Any], model: mujoco.MjModel,
+                   functions: Sequence[Callable[..., Any]] = ()) -> str:
+    """A hash of what a trajectory depends on: the parsed spec, the compiled model (so included
+    MJCF files, meshes and other assets count; comments and whitespace do not) and the code of
+    the Python functions the spec names (callable costs and heuristics: the source of each
+    one's module, so its helpers count too, else its compiled code)."""
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
     h = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode())
     h.update(b"\0")
     h.update(buf.tobytes())
+    for f in functions:
+        h.update(b"\0")
+        h.update(_code_identity(f))
     return h.hexdigest()[:16]
+
+
+def _code_identity(f: Callable[..., Any]) -> bytes:
+    module = inspect.getmodule(f)
+    try:
+        if module is not None:
+            return inspect.getsource(module).encode()
+    except (OSError, TypeError):  # no source file (a built-in, an interactive session)
+        pass
+    code = getattr(f, "__code__", None)
+    return marshal.dumps(code) if code is not None else repr(f).encode()
 
 
 def load_problem(name_or_path: str | Path) -> Problem:
@@ -223,6 +243,7 @@ class _Loader:
         self.path = path
         self.file = str(path)
         self.spec = spec
+        self.functions: list[Callable[..., Any]] = []  # the Python functions the spec names
 
     # ---- small typed accessors -------------------------------------------------------------
     def err(self, msg: str, fld: str) -> ProblemError:
@@ -290,6 +311,7 @@ class _Loader:
         if not callable(f):
             valid = [a for a in dir(m) if not a.startswith("_") and callable(getattr(m, a))]
             raise UnknownNameError("function", attr, valid, file=self.file, field=fld)
+        self.functions.append(f)
         return f
 
     def check_keys(self, tbl: dict[str, Any], fld: str, valid: set[str]) -> None:
@@ -354,7 +376,7 @@ class _Loader:
         desc = self.spec.get("description", "")
         if not isinstance(desc, str):
             raise self.err(f"expected a string, got {desc!r}", "description")
-        digest = problem_digest(self.spec, model)
+        digest = problem_digest(self.spec, model, self.functions)
         problem = Problem(
             name=self.string(name, "name"), description=str(desc), spec_path=self.path,
             model_path=model_path, model=model, space=space, controls=controls, goal=goal, cost=cost,

@@ -274,3 +274,33 @@ def test_replay_with_ground_contacts_is_bit_exact(tmp_path, solver):
     assert r.final_error == 0.0
     assert r.cost == t.cost
     assert r.obstacle_contacts == 0 and r.reached_goal
+
+
+def test_the_code_of_a_callable_cost_counts_for_the_version(tmp_path, monkeypatch):
+    """Editing the Python module that a spec's callable cost lives in makes saved trajectories
+    stale; the same source is the same version."""
+    import sys
+
+    mod = tmp_path / "edited_costs.py"
+    body = ("import numpy as np\n"
+            "def length(x0, x1, u, dt):\n"
+            "    return {k} * np.linalg.norm(x1 - x0, axis=-1) + 0.0 * u[:, None, 0]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    shutil.copy(MODELS / "kink.xml", tmp_path / "kink.xml")
+    spec = tmp_path / "kink.toml"
+    text = (MODELS / "kink.toml").read_text()
+    i, j = text.index("[cost]"), text.index("[heuristic]")
+    spec.write_text(text[:i] + '[cost]\ntype = "callable"\nfunction = "edited_costs:length"\n\n' + text[j:])
+
+    def load(k: str) -> aomj.Problem:
+        mod.write_text(body.format(k=k))
+        sys.modules.pop("edited_costs", None)
+        return aomj.load_problem(spec)
+
+    first = load("1.0")
+    assert load("1.0").digest == first.digest
+    assert load("2.0").digest != first.digest
+    t = chain(first, kink_path(first.dt)[:2])
+    with pytest.raises(TrajectoryError, match="another version"):
+        replay(load("2.0"), t)
+    assert replay(load("1.0"), t).cost == pytest.approx(t.cost)
