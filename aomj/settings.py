@@ -111,6 +111,14 @@ def positive(obj: Any, *names: str) -> None:
             raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be > 0, got {v!r}")
 
 
+def nonnegative(obj: Any, *names: str) -> None:
+    """Raise SettingsError unless each named setting is >= 0 (None allowed)."""
+    for n in names:
+        v = getattr(obj, n)
+        if v is not None and not v >= 0:
+            raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be >= 0, got {v!r}")
+
+
 def in_unit(obj: Any, *names: str) -> None:
     """Raise SettingsError unless each named setting is within [0, 1]."""
     for n in names:

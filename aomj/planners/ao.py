@@ -25,6 +25,7 @@ from aomj.planners.base import FeasiblePlanner, SearchContext
 from aomj.problem import Problem
 from aomj.propagate import Propagator
 from aomj.result import PlanResult
+from aomj.settings import nonnegative
 from aomj.trajectory import Trajectory
 from aomj.tree import Tree
 
@@ -47,8 +48,7 @@ class MetaSettings:
     def validate(self) -> None:
         from aomj.errors import SettingsError
 
-        if not self.epsilon >= 0:
-            raise SettingsError(f"setting 'epsilon' must be >= 0, got {self.epsilon!r}")
+        nonnegative(self, "epsilon")
         if self.max_nodes is not None and self.max_nodes < 16:
             raise SettingsError(f"setting 'max_nodes' must be >= 16 or None, got {self.max_nodes!r}")
 

@@ -29,9 +29,8 @@ from math import comb
 
 import numpy as np
 
-from aomj.errors import SettingsError
 from aomj.planners.base import FeasiblePlanner
-from aomj.settings import in_unit, positive
+from aomj.settings import in_unit, nonnegative, positive
 
 _PRIMES = np.array([73856093, 19349663, 83492791, 2654435761, 97531], dtype=np.int64)
 
@@ -71,8 +70,7 @@ class ESTSettings:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament")
         in_unit(self, "goal_bias")
-        if not self.cell_power >= 0:
-            raise SettingsError(f"setting 'cell_power' of {type(self).__name__} must be >= 0, got {self.cell_power!r}")
+        nonnegative(self, "cell_power")
 
 
 class EST(FeasiblePlanner):

@@ -13,7 +13,7 @@ import numpy as np
 
 from aomj.nn import NearestNeighbors
 from aomj.planners.base import FeasiblePlanner
-from aomj.settings import in_unit, positive
+from aomj.settings import in_unit, nonnegative, positive
 
 
 @dataclass
@@ -38,10 +38,7 @@ class RRTSettings:
     def validate(self) -> None:
         in_unit(self, "goal_bias")
         positive(self, "control_samples", "rebuild_ratio", "batch")
-        if self.cost_weight is not None and self.cost_weight < 0:
-            from aomj.errors import SettingsError
-
-            raise SettingsError(f"setting 'cost_weight' must be >= 0, got {self.cost_weight!r}")
+        nonnegative(self, "cost_weight")
 
 
 class RRT(FeasiblePlanner):
