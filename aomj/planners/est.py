@@ -155,6 +155,7 @@ class EST(FeasiblePlanner):
             self.level.append(levels)
             top = max(top, len(levels))
         self.hist = np.zeros((ng, max(2 * top, 16)), dtype=np.int64)
+        self._level_w = np.zeros(0)  # weight of each level (count m): m^-cell_power, grown on demand
         for g, levels in enumerate(self.level):
             self.hist[g, : len(levels)] = [len(b) for b in levels]
 
@@ -206,20 +207,28 @@ class EST(FeasiblePlanner):
         proportional to N(cell)^-cell_power (uniformly for 0), and a node drawn uniformly within
         that cell."""
         rng = self.ctx.rng
-        grids = rng.integers(len(self.proj), size=k)
-        hist = self.hist
-        m = np.arange(hist.shape[1], dtype=float)
-        m[0] = np.inf  # level 0 (no nodes) has weight 0
-        cum = np.cumsum(hist * m ** -self.settings.cell_power, axis=1)[grids]
-        levels = (cum <= (rng.random(k) * cum[:, -1])[:, None]).sum(axis=1)
-        # never past a grid's highest occupied level (where the weights underflow to 0, or
-        # rounding puts the draw on the total)
-        top = hist.shape[1] - 1 - np.argmax(hist[:, ::-1] > 0, axis=1)
-        levels = np.minimum(levels, top[grids]).tolist()
+        G = len(self.proj)
+        grids = rng.integers(G, size=k)
+        level = self.level
+        # each grid's highest occupied level: counts only grow between rebuilds, so it is the
+        # last level list or the one before it (see _insert)
+        top = np.array([len(lv) - 1 if lv[-1] else len(lv) - 2 for lv in level])
+        W = int(top.max()) + 1
+        if len(self._level_w) < W:
+            m = np.arange(1, max(W, 2 * len(self._level_w)), dtype=float)
+            self._level_w = np.concatenate([[0.0], m ** -self.settings.cell_power])  # level 0: no nodes
+        # one running sum over all grids' weighted levels; grid g's draw is a point in its own
+        # stretch of it, found by bisection (O(log) per draw, not O(levels))
+        cum = np.cumsum(self.hist[:, :W] * self._level_w[:W]).reshape(G, W)
+        before = np.concatenate([[0.0], cum[:-1, -1]])
+        target = before[grids] + rng.random(k) * (cum[:, -1] - before)[grids]
+        at = np.searchsorted(cum.ravel(), target, side="right") - grids * W
+        # never past the grid's highest occupied level (rounding can put a draw on its total)
+        levels = np.minimum(at, top[grids]).tolist()
         cell_pick = rng.random(k).tolist()
         node_pick = rng.random(k).tolist()
         src = np.empty(k, dtype=np.int64)
-        level, members = self.level, self.members
+        members = self.members
         for i, g in enumerate(grids.tolist()):
             here = level[g][levels[i]]
             mem = members[here[int(cell_pick[i] * len(here))]]
