@@ -209,26 +209,28 @@ class EST(FeasiblePlanner):
         rng = self.ctx.rng
         G = len(self.proj)
         grids = rng.integers(G, size=k)
-        level = self.level
-        # each grid's highest occupied level: counts only grow between rebuilds, so it is the
-        # last level list or the one before it (see _insert)
-        top = np.array([len(lv) - 1 if lv[-1] else len(lv) - 2 for lv in level])
-        W = int(top.max()) + 1
+        hist = self.hist
+        W = hist.shape[1]
         if len(self._level_w) < W:
-            m = np.arange(1, max(W, 2 * len(self._level_w)), dtype=float)
+            m = np.arange(1, W, dtype=float)
             self._level_w = np.concatenate([[0.0], m ** -self.settings.cell_power])  # level 0: no nodes
-        # one running sum over all grids' weighted levels; grid g's draw is a point in its own
-        # stretch of it, found by bisection (O(log) per draw, not O(levels))
-        cum = np.cumsum(self.hist[:, :W] * self._level_w[:W]).reshape(G, W)
-        before = np.concatenate([[0.0], cum[:-1, -1]])
-        target = before[grids] + rng.random(k) * (cum[:, -1] - before)[grids]
-        at = np.searchsorted(cum.ravel(), target, side="right") - grids * W
-        # never past the grid's highest occupied level (rounding can put a draw on its total)
-        levels = np.minimum(at, top[grids]).tolist()
+        # one running sum over all grids' occupied levels (hist is sparse: a few dozen distinct
+        # counts in thousands of levels), grid after grid; each draw is a point in its grid's
+        # stretch of it, found by bisection
+        nz = np.flatnonzero(hist != 0)
+        at = nz % W
+        cum = np.cumsum(hist.ravel()[nz] * self._level_w[at])
+        end = np.searchsorted(nz, np.arange(1, G + 1) * W)  # one past each grid's last entry
+        total = cum[end - 1]
+        before = np.concatenate([[0.0], total[:-1]])
+        target = before[grids] + rng.random(k) * (total - before)[grids]
+        # never past the grid's last occupied level (rounding can put a draw on its total)
+        j = np.minimum(np.searchsorted(cum, target, side="right"), end[grids] - 1)
+        levels = at[j].tolist()
         cell_pick = rng.random(k).tolist()
         node_pick = rng.random(k).tolist()
         src = np.empty(k, dtype=np.int64)
-        members = self.members
+        level, members = self.level, self.members
         for i, g in enumerate(grids.tolist()):
             here = level[g][levels[i]]
             mem = members[here[int(cell_pick[i] * len(here))]]
