@@ -13,8 +13,8 @@ the default 1 is OMPL's EST weighting, which draws sparse cells, where the tree 
 (a narrow passage, a frontier), more often: on kink it finds the corridor in about half the
 time, and it is neutral or better on the other bundled problems.
 
-Once a first path bounds the cost, each candidate's source is the lower c + h(x) of
-``tournament`` = 2 such draws (one of the paper's "other sampling heuristics [that] bias the
+Once a first path bounds the cost, each candidate's source is the lowest c + h(x) of
+``tournament`` = 4 such draws (one of the paper's "other sampling heuristics [that] bias the
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
 drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1`` is exactly
 the paper's EST.
@@ -50,10 +50,11 @@ class ESTSettings:
     goal_bias: float = field(default=0.0, metadata={
         "help": "probability that a candidate's source is the node nearest the goal"})
     max_grids: int = field(default=64, metadata={"help": "cap on the number of grids in high dimension"})
-    tournament: int = field(default=2, metadata={
+    tournament: int = field(default=4, metadata={
         "help": "once a first path bounds the cost, sources drawn per candidate (each as above), the one "
-                "with the lowest c + h(x) kept; 1 = the paper's draw. 2 (with cell_power = 1): kink and "
-                "the pendulum converge sooner, flappy ends a little higher"})
+                "with the lowest c + h(x) kept; 1 = the paper's draw. 4 against 2 (with cell_power = 1): "
+                "kink, dubins and the double integrator converge sooner, the pendulum is unchanged, bugtrap "
+                "ends 1-2 % higher"})
     truncate: bool = field(default=False, metadata={
         "help": "a candidate that collides or leaves the bounds ends at its last valid state "
                 "instead of being discarded"})
