@@ -296,6 +296,36 @@ def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power
     assert chi2 < df + 5 * np.sqrt(2 * df)
 
 
+def test_est_draws_over_several_grids_follow_the_mixture_of_their_distributions(problems):
+    """With several grids, a source is a uniformly chosen grid's draw: node i's probability is
+    the mean over grids g of N_g(cell)^-p / sum_cells N_g^-p / N_g(cell). 200k draws fit it
+    (chi-square over nodes); grids' own distributions differ, so a draw that lands in the
+    wrong grid's stretch of the running sum would not."""
+    est = _est_after(problems["kink"], iterations=1500, seed=4, settings={"grids": 4, "cell_power": 1.0})
+    n = est.ctx.tree.n
+    expect = np.zeros(n)
+    per_grid = []
+    for g in range(4):
+        p_g = np.zeros(n)
+        cells = [cid for levels in est.level[g] for cid in levels]
+        w = np.array([est.cnt[c] for c in cells], dtype=float) ** -1.0
+        for c, wc in zip(cells, w / w.sum()):
+            p_g[np.asarray(est.members[c])] = wc / est.cnt[c]
+        assert abs(p_g.sum() - 1) < 1e-9
+        per_grid.append(p_g)
+        expect += p_g / 4
+    draws = est._draw_sources(200_000)
+    obs = np.bincount(draws, minlength=n)
+
+    def chi2(p):
+        e = p * len(draws)
+        return ((obs - e) ** 2 / e).sum()
+
+    df = n - 1
+    assert chi2(expect) < df + 5 * np.sqrt(2 * df)
+    assert all(chi2(0.5 * p_g + 0.5 * expect) > df + 20 * np.sqrt(2 * df) for p_g in per_grid)
+
+
 def test_est_cell_power_is_validated(problems):
     with pytest.raises(SettingsError, match="cell_power"):
         aomj.plan(problems["kink"], "ao-est", iterations=10, settings={"cell_power": -1.0})
