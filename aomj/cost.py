@@ -174,6 +174,28 @@ class StraightLineHeuristic(Heuristic):
         v = sites if self.use_sites else x
         return self.scale * self.goal.distance(v, self.sub)  # type: ignore[attr-defined]
 
+    def from_start(self, x0: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
+        """g(x): scale * the Euclidean distance from planning state ``x0`` to each ``x`` over
+        the heuristic's coordinates (angles by the shorter way round): a lower bound on the cost
+        of reaching x from x0 by the argument that makes h admissible (no path moves those
+        coordinates a distance d for less than scale * d). None for a site heuristic, whose
+        value needs the site's position, which a sampled planning state does not give."""
+        if self.use_sites:
+            return None
+        goal = self.goal
+        cols = np.asarray(goal.columns)[self.sub]  # type: ignore[attr-defined]
+        wrap = np.zeros(len(cols), dtype=bool) if goal.wrap is None else np.asarray(goal.wrap)[self.sub]  # type: ignore[attr-defined]
+        start = np.asarray(x0, dtype=float)[cols]
+        scale = self.scale
+
+        def g(x: np.ndarray) -> np.ndarray:
+            d = x[..., cols] - start
+            if wrap.any():
+                d[..., wrap] = wrap_angle(d[..., wrap])
+            return scale * np.sqrt(np.einsum("...i,...i->...", d, d))
+
+        return g
+
 
 @dataclass
 class CallableHeuristic(Heuristic):
@@ -243,6 +265,15 @@ class Cost:
             return bool(np.array_equal(step.columns, goal.columns))  # type: ignore[attr-defined]
         cols = np.asarray(goal.columns)[h.sub]  # type: ignore[attr-defined]
         return bool(np.isin(cols, step.columns).all())
+
+    def from_start(self, x0: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
+        """A lower bound g(x) on the cost of reaching planning state x from ``x0``, where the
+        heuristic gives one (a straight-line heuristic over coordinates, see
+        :meth:`StraightLineHeuristic.from_start`); None otherwise. Planners use it to shape
+        sampling (never to prune), so a problem whose heuristic is admissible for some other
+        reason than a bound on cost per distance still plans correctly."""
+        h = self.heuristic
+        return h.from_start(x0) if isinstance(h, StraightLineHeuristic) else None
 
     def h(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Heuristic cost-to-go (zeros when there is none)."""

@@ -165,3 +165,34 @@ def test_control_sampling_respects_the_control_set():
     assert set(pend.sample(rng, 300)[:, 0]) == {-2.0, 0.0, 2.0}
     k = pend.sample_steps(rng, 1000)
     assert k.min() == pend.min_steps and k.max() == pend.max_steps
+
+
+def test_from_start_is_the_straight_line_bound_from_the_start():
+    kink = aomj.load_problem("kink")
+    g = kink.cost.from_start(np.array([0.06, 0.25]))
+    x = np.array([[0.06, 0.25], [0.36, 0.65], [0.94, 0.25]])
+    np.testing.assert_allclose(g(x), [0.0, 0.5, 0.88], atol=1e-12)
+    di = aomj.load_problem("double_integrator")  # scale 1/sqrt(2) over the positions only
+    gd = di.cost.from_start(np.array([0.0, 0.0, 0.3, -0.2]))
+    np.testing.assert_allclose(gd(np.array([[0.3, 0.4, 1.0, 1.0]])), [0.5 / math.sqrt(2)], atol=1e-12)
+    assert aomj.load_problem("pendulum").cost.from_start(np.zeros(2)) is None  # a callable heuristic
+    # over an angle, the shorter way round
+    from aomj.cost import StraightLineHeuristic
+    goal = Goal("box", np.array([0]), np.array([math.pi]), half=np.array([0.1]), wrap=np.array([True]))
+    ga = StraightLineHeuristic(goal, np.array([0]), 2.0, False, "a").from_start(np.array([3.0]))
+    np.testing.assert_allclose(ga(np.array([[-3.0], [2.0]])), [2.0 * (2 * math.pi - 6.0), 2.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["kink", "dubins", "double_integrator"])
+def test_from_start_never_exceeds_the_cost_of_reaching_a_state(name):
+    """g(x) <= the accumulated cost at the end of every segment of a plan (whose cost replay
+    through plain MuJoCo confirms)."""
+    p = aomj.load_problem(name)
+    r = aomj.plan(p, "ao-rrt", iterations=3000, seed=2, nthread=1)
+    assert r.solved
+    tr = r.trajectory
+    assert aomj.replay(p, tr).cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    g = p.cost.from_start(p.space.project(tr.start_state[None])[0])
+    x = p.space.project(tr.states)
+    assert (g(x) <= tr.costs + 1e-9).all()
+    assert g(x[-1:])[0] > 0.2 * tr.costs[-1]  # not vacuous: a real share of the cost (dubins: 0.26)

@@ -344,3 +344,60 @@ def test_est_keys_of_different_grids_never_coincide(problems):
     assert len(set(keys.ravel().tolist())) == sum(per_grid)
     _cell_table(est)
     assert all(sum(len(b) for b in est.level[g]) == per_grid[g] for g in range(70))
+
+
+def test_rrt_shapes_its_targets_by_the_cost_bound(problems, monkeypatch):
+    """Once a path bounds the cost: informed targets lie where g(x) + h(x) < cbar (g: the
+    straight-line bound on the cost from the start), far more often than uniform ones; with
+    low_cost_targets = 1 every target's cost is at most g of its state. The plans replay."""
+    from aomj.nn import NearestNeighbors
+    from aomj.planners.rrt import RRT
+
+    p = problems["kink"]
+    g = p.cost.from_start(np.array([0.06, 0.25]))
+    seen: list[tuple[np.ndarray, float]] = []
+    informed = RRT._informed
+    queries: list[tuple[np.ndarray, bool]] = []
+    nearest = NearestNeighbors.nearest
+
+    def spy_informed(self, m, bound):
+        x = informed(self, m, bound)
+        seen.append((x, bound))
+        return x
+
+    def spy_nearest(self, q):
+        queries.append((np.array(q, copy=True), self.dim))
+        return nearest(self, q)
+
+    def inside(x, bound):
+        return g(x) + p.cost.h(x, np.zeros((len(x), 0))) < bound
+
+    monkeypatch.setattr(RRT, "_informed", spy_informed)
+    r = aomj.plan(p, "ao-rrt", iterations=6000, seed=3, nthread=1)
+    assert r.solved
+    # under the bounds where uniform targets would mostly fall outside the informed set
+    rng = np.random.default_rng(0)
+    tight = [(x, b) for x, b in seen if inside(p.space.sample(rng, 400), b).mean() < 0.6]
+    assert len(tight) > 20
+    assert np.mean(np.concatenate([inside(x, b) for x, b in tight])) > 0.9
+    seen.clear()
+    r0 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"informed": False})
+    assert r0.solved and not seen
+
+    monkeypatch.setattr(NearestNeighbors, "nearest", spy_nearest)
+    r1 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"low_cost_targets": 1.0})
+    assert r1.solved
+    low = 0
+    for q, dim in queries:
+        if dim != 3 or q[:, -1].max() == 0:  # state space only: before the first path
+            continue
+        low += len(q)
+        # kink's metric weights are 1 and w_c = 1: the query is (x, y, c) itself
+        assert (q[:, -1] <= g(q[:, :2]) + 1e-12).all()
+    assert low > 1000
+    for res in (r, r0, r1):
+        rep = aomj.replay(p, res.trajectory)
+        assert rep.reached_goal and rep.obstacle_contacts == 0
+        assert rep.cost == pytest.approx(res.cost, rel=1e-9, abs=1e-12)
+    with pytest.raises(SettingsError, match="low_cost_targets"):
+        aomj.plan(p, "ao-rrt", iterations=10, settings={"low_cost_targets": 1.5})

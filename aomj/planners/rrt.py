@@ -3,6 +3,13 @@
 Each iteration samples a target z = (x, c), finds the nearest node under
 d = sqrt(d_state^2 + w_c (c1 - c2)^2), rolls out k sampled controls/durations from it in one
 batch, and keeps the feasible extension whose end lands nearest the target.
+
+Once a first path bounds the cost by cbar, two sampling heuristics bias the search toward
+low-cost paths (the paper's "other sampling heuristics"), where the problem gives a lower
+bound g(x) on the cost of reaching x from the start (:meth:`aomj.cost.Cost.from_start`):
+target states are drawn from the informed set g(x) + h(x) < cbar (``informed``), and a share
+of targets (``low_cost_targets``) get a cost in [0, g(x)], so that their nearest node is the
+cheapest way to get near x rather than one at a random cost level.
 """
 
 from __future__ import annotations
@@ -34,9 +41,17 @@ class RRTSettings:
                 "instead of being discarded"})
     batch: int = field(default=64, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
+    informed: bool = field(default=True, metadata={
+        "help": "once a path bounds the cost, draw target states only where g(x) + h(x) < cbar, g being "
+                "the problem's lower bound on the cost from the start (from a straight-line heuristic; "
+                "without one this does nothing)"})
+    low_cost_targets: float = field(default=0.5, metadata={
+        "help": "once a path bounds the cost, the probability that a target's cost is drawn from "
+                "[0, g(x)], below every cost that reaches x, instead of [0, cbar]: its nearest node is "
+                "then a cheap way to get near x (0 = the paper's draw; needs g as above)"})
 
     def validate(self) -> None:
-        in_unit(self, "goal_bias")
+        in_unit(self, "goal_bias", "low_cost_targets")
         positive(self, "control_samples", "rebuild_ratio", "batch")
         nonnegative(self, "cost_weight")
 
@@ -63,10 +78,28 @@ class RRT(FeasiblePlanner):
         # the plain feasible problem, solved in state space. The state-cost metric applies
         # from the first bound on (the meta-planner calls tree_changed when the bound drops).
         self.sqwc = np.sqrt(self.wc) if self.bounded else 0.0
+        # g(x): a lower bound on the cost of reaching x from the start (None: the problem has none)
+        self.g = p.cost.from_start(self.ctx.tree.x[0])
         if not hasattr(self, "nn"):
             self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
+
+    def _informed(self, m: int, bound: float) -> np.ndarray:
+        """``m`` target states drawn uniformly from the informed set {x : g(x) + h(x) < bound}
+        (where a path through x could beat the bound), by rejection from the sampling box in
+        up to 8 rounds; a target still outside after them is kept (a tiny informed set
+        costs no more than 8 draws a target)."""
+        sp, h, rng = self.ctx.problem.space, self.ctx.problem.cost.h, self.ctx.rng
+        x = sp.sample(rng, m)
+        nosite = np.zeros((m, 0))
+        redo = np.arange(m)
+        for _ in range(8):
+            redo = redo[self.g(x[redo]) + h(x[redo], nosite[redo]) >= bound]
+            if not len(redo):
+                break
+            x[redo] = sp.sample(rng, len(redo))
+        return x
 
     def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
         return np.concatenate([x * self.sqw, (self.sqwc * c)[:, None]], axis=1)
@@ -88,12 +121,16 @@ class RRT(FeasiblePlanner):
         if np.isfinite(bound) != self.bounded:
             self.bounded = bool(np.isfinite(bound))
             self.tree_changed()
-        targets = sp.sample(rng, m)
+        shaped = self.g is not None and self.bounded
+        targets = self._informed(m, bound) if shaped and self.settings.informed else sp.sample(rng, m)
         biased = rng.uniform(size=m) < self.settings.goal_bias
         if biased.any():
             targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
         cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
         tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
+        if shaped and self.settings.low_cost_targets > 0:
+            low = rng.uniform(size=m) < self.settings.low_cost_targets
+            tc[low] = rng.uniform(size=int(low.sum())) * self.g(targets[low])
         near, _ = self.nn.nearest(self._embed(targets, tc))
         parents = np.repeat(near, k)
         controls = p.controls.sample(rng, m * k)
