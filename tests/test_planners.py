@@ -383,6 +383,9 @@ def test_rrt_shapes_its_targets_by_the_cost_bound(problems, monkeypatch):
     seen.clear()
     r0 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"informed": False})
     assert r0.solved and not seen
+    # the paper's baseline draws its targets uniformly
+    rb = aomj.plan(p, "m-rrt-prune", iterations=3000, seed=3, nthread=1)
+    assert rb.solved and not seen and rb.settings["low_cost_targets"] == 0
 
     monkeypatch.setattr(NearestNeighbors, "nearest", spy_nearest)
     r1 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"low_cost_targets": 1.0})

@@ -747,9 +747,11 @@ class SSTStar(SST):
 # registration
 
 register_feasible("m-rrt", RRT, "M-RRT: rerun kinodynamic RRT (state-space metric) from scratch after each "
-                  "solution, keep the best path", restart=True, bounded=False, prune=False, cost_weight=0.0)
+                  "solution, keep the best path", restart=True, bounded=False, prune=False, cost_weight=0.0,
+                  informed=False, low_cost_targets=0.0)
+# the paper's baselines draw targets uniformly: no informed set, no costs below g(x)
 register_feasible("m-rrt-prune", RRT, "M-RRT-Prune: M-RRT that rejects extensions costlier than the best path",
-                  restart=True, bounded=True, prune=True, cost_weight=0.0)
+                  restart=True, bounded=True, prune=True, cost_weight=0.0, informed=False, low_cost_targets=0.0)
 register_feasible("m-est", EST, "M-EST: rerun kinodynamic EST from scratch after each solution, keep the best path",
                   restart=True, bounded=False, prune=False)
 register_feasible("m-est-prune", EST, "M-EST-Prune: M-EST that rejects extensions costlier than the best path",

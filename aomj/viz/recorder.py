@@ -86,6 +86,7 @@ __all__ = ["PlanRecorder", "Recording", "ViewMap", "record_replay", "view_map"]
 
 #: Sequence timeline of the search.
 ITERATION = "iteration"
+
 #: Duration timeline of the search (planner seconds).
 PLAN_TIME = "plan_time"
 
@@ -97,6 +98,16 @@ GOAL_RGBA = (40, 220, 90, 255)
 BOUNDS_RGBA = (160, 160, 160, 255)
 EDGE_RADIUS = -0.6   # negative radii are UI points: the same width at any zoom and scale
 BEST_RADIUS = -2.5
+
+
+def _time_panel(timeline: str, play_state: str) -> rrb.TimePanel:
+    """The blueprint's time panel on ``timeline``. rerun 0.41 also takes the play state
+    (``"following"`` while planning, ``"playing"`` for a replay); 0.46 moved the play state out of
+    the blueprint (it is the live viewer's to set), so it is passed only where accepted."""
+    try:
+        return rrb.TimePanel(timeline=timeline, play_state=play_state)
+    except TypeError:
+        return rrb.TimePanel(timeline=timeline)
 
 
 # --------------------------------------------------------------------------------------------
@@ -573,7 +584,7 @@ class PlanRecorder:
         right = rrb.Vertical(v["best_cost"], v["bound"], v["nodes"], v["controls"], v["summary"])
         return rrb.Blueprint(
             rrb.Horizontal(left, v["state_cost"], right, column_shares=[3, 3, 2]),
-            rrb.TimePanel(timeline=ITERATION, play_state="following"),
+            _time_panel(ITERATION, "following"),
             collapse_panels=True,
         )
 
@@ -805,5 +816,5 @@ def record_replay(problem: Problem, rep: Any, rec: rr.RecordingStream, *, scene:
         rec.send_blueprint(rrb.Blueprint(
             rrb.Horizontal(rrb.Spatial3DView(name="Replay", origin="/world"),
                            rrb.TimeSeriesView(name="Controls", origin="/plots/ctrl"), column_shares=[3, 2]),
-            rrb.TimePanel(timeline=SIM_TIMELINE, play_state="playing"),
+            _time_panel(SIM_TIMELINE, "playing"),
             collapse_panels=True), make_active=True, make_default=True)
