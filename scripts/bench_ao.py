@@ -46,6 +46,44 @@ REFERENCE_30S = {
 BUDGET = {"kink": 30.0, "box": 30.0}  # others: --time
 
 
+# ---------------------------------------------------------------------------- machine speed
+
+
+def machine_speed() -> dict[str, float]:
+    """How fast this machine is right now, so numbers from different days can be compared: a
+    pure-Python loop (ns per iteration, the planners' bookkeeping) and ``mj_step`` on the bundled
+    pendulum called from Python (us per step, the physics), each the best of 5. The reference
+    implementation's 30-s costs above are fixed numbers from one day; ../shared/api-notes.md measured
+    the step at about 2 us on 2026-12-12 (on 2026-12-16 it took 4.7 us, the loop 112 ns, and the
+    planners ran about 3x fewer iterations per second): a slower machine reaches every cost later.
+    """
+    import mujoco
+
+    def loop(n: int) -> int:
+        s = 0
+        for i in range(n):
+            s += i
+        return s
+
+    m = aomj.load_problem("pendulum").model
+    d = mujoco.MjData(m)
+
+    def steps(n: int) -> None:
+        step = mujoco.mj_step
+        for _ in range(n):
+            step(m, d)
+
+    def best(f, n: int) -> float:
+        out = math.inf
+        for _ in range(5):
+            t = time.perf_counter()
+            f(n)
+            out = min(out, (time.perf_counter() - t) / n)
+        return out
+
+    return {"python_loop_ns": best(loop, 1_000_000) * 1e9, "mj_step_us": best(steps, 50_000) * 1e6}
+
+
 # ---------------------------------------------------------------------------- visibility graph
 
 def _boxes(problem: aomj.Problem) -> list[tuple[float, float, float, float]]:
@@ -257,6 +295,8 @@ def main() -> int:
         from pendulum_optimum import search
 
         optimum["pendulum"] = search(4000, "mujoco")[0]
+    speed_before = machine_speed()
+    print(f"machine before: {speed_before}", file=sys.stderr)
     t0 = time.time()
     records = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
@@ -265,6 +305,8 @@ def main() -> int:
             r = rec["result"]
             print(f"  {rec['problem']:<18} {rec['planner']:<7} seed {rec['seed']}  cost {r['cost']}  "
                   f"first {r['time_to_first']}  it {r['iterations']}", file=sys.stderr)
+    speed = {"before": speed_before, "after": machine_speed()}
+    (out / "machine.json").write_text(json.dumps(speed, indent=1))
     (out / "runs.json").write_text(json.dumps(records))
     rows = summarize(records, optimum)
     (out / "summary.json").write_text(json.dumps(rows, indent=1))
@@ -276,6 +318,8 @@ def main() -> int:
     for row in rows:
         print("| " + " | ".join(_fmt(row.get(k)) for k in keys) + " |")
     print(f"\n{len(jobs)} runs in {time.time() - t0:.0f} s with {args.workers} workers; optimum: {optimum}")
+    print("machine speed (python loop ns/it, mj_step us): " + ", ".join(
+        f"{k} {v['python_loop_ns']:.0f} / {v['mj_step_us']:.2f}" for k, v in speed.items()))
     return 0
 
 
