@@ -202,15 +202,18 @@ class Propagator:
         finite stop, and the rest continue from their last state.
         """
         B = len(states)
-        if B > 1:
-            key = np.ascontiguousarray(np.concatenate([states, controls], axis=1))
-            width = key.shape[1] * key.itemsize
-            raw = key.tobytes()
-            index: dict[bytes, int] = {}
-            inv = np.fromiter((index.setdefault(raw[i * width:(i + 1) * width], len(index)) for i in range(B)),
-                              dtype=np.int64, count=B)
-        if B == 1 or len(index) == B:
+        if B == 1:
             return self._rollout_chunked(states, controls, need, f_bound)
+        key = np.ascontiguousarray(np.concatenate([states, controls], axis=1))
+        width = key.shape[1] * key.itemsize
+        # the usual case, all distinct, told by one sort of the rows as bytes (a void view
+        # compares bytes, as the dictionary below does): 2-3x cheaper than building the dictionary
+        if len(np.unique(key.view(np.dtype((np.void, width))).ravel())) == B:
+            return self._rollout_chunked(states, controls, need, f_bound)
+        raw = key.tobytes()
+        index: dict[bytes, int] = {}
+        inv = np.fromiter((index.setdefault(raw[i * width:(i + 1) * width], len(index)) for i in range(B)),
+                          dtype=np.int64, count=B)
         # ids are numbered in order of first appearance
         first = np.flatnonzero(np.concatenate([[True], inv[1:] > np.maximum.accumulate(inv)[:-1]]))
         order = np.argsort(inv, kind="stable")

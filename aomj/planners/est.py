@@ -227,16 +227,15 @@ class EST(FeasiblePlanner):
         target = before[grids] + rng.random(k) * (total - before)[grids]
         # never past the grid's last occupied level (rounding can put a draw on its total)
         j = np.minimum(np.searchsorted(cum, target, side="right"), end[grids] - 1)
-        levels = at[j].tolist()
-        cell_pick = rng.random(k).tolist()
-        node_pick = rng.random(k).tolist()
-        src = np.empty(k, dtype=np.int64)
+        lv = at[j]
+        # a cell uniformly among the hist[g, m] cells of level m, then one of its m nodes (a
+        # cell's level is its count); the same draws as picking by len() inside the loop
+        cell_pick = (rng.random(k) * hist[grids, lv]).astype(np.int64)
+        node_pick = (rng.random(k) * lv).astype(np.int64)
         level, members = self.level, self.members
-        for i, g in enumerate(grids.tolist()):
-            here = level[g][levels[i]]
-            mem = members[here[int(cell_pick[i] * len(here))]]
-            src[i] = mem[int(node_pick[i] * len(mem))]
-        return src
+        return np.fromiter((members[level[g][m][c]][i] for g, m, c, i in
+                            zip(grids.tolist(), lv.tolist(), cell_pick.tolist(), node_pick.tolist())),
+                           dtype=np.int64, count=k)
 
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
