@@ -191,9 +191,12 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
         res = [r["result"] for r in recs]
         ref = REFERENCE_30S.get((name, planner))
         budget = recs[0]["budget"]
-        verified = all(r["replay"] and r["replay"]["reached_goal"] and r["replay"]["obstacle_contacts"] == 0
-                       and abs(r["replay"]["cost"] - r["replay"]["planner_cost"]) <= 1e-6 * max(1, r["replay"]["cost"])
-                       for r in recs)
+        # solved runs whose trajectory, replayed through plain MuJoCo, reaches the goal, touches no
+        # obstacle and costs what the planner said (equal to "solved" when every one checks out)
+        verified = sum(bool(r["replay"]["reached_goal"] and r["replay"]["obstacle_contacts"] == 0
+                            and abs(r["replay"]["cost"] - r["replay"]["planner_cost"])
+                            <= 1e-6 * max(1, r["replay"]["cost"]))
+                       for r in recs if r["replay"])
         it_s = [x["iterations"] / x["wall_time"] for x in res]
         mj = [x["physics_time"] / x["wall_time"] for x in res]
         # per iteration: physics (inside mujoco.rollout) vs everything else
