@@ -306,3 +306,27 @@ def test_cli_plan_and_replay(tmp_path: Path) -> None:
     ents2 = _entities(rrd2)
     assert "/world/bodies/robot" in ents2 and "/world/trace/robot" in ents2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.rrd", "replay.rrd", "t.json"]
+
+
+def test_time_panel_follows_the_installed_rerun(monkeypatch):
+    """The blueprint's time panel sets the play state where rerun takes it (0.41) and is still
+    built where it does not (0.46 moved it out of the blueprint), on the requested timeline."""
+    import rerun.blueprint as rrb
+
+    from aomj.viz import recorder
+
+    calls: list[dict[str, Any]] = []
+
+    class Old:  # rerun 0.41's signature
+        def __init__(self, *, timeline: str | None = None, play_state: str | None = None) -> None:
+            calls.append({"timeline": timeline, "play_state": play_state})
+
+    class New:  # rerun 0.46's signature
+        def __init__(self, *, timeline: str | None = None) -> None:
+            calls.append({"timeline": timeline})
+
+    monkeypatch.setattr(rrb, "TimePanel", Old)
+    assert isinstance(recorder._time_panel("iteration", "following"), Old)
+    monkeypatch.setattr(rrb, "TimePanel", New)
+    assert isinstance(recorder._time_panel("sim_time", "playing"), New)
+    assert calls == [{"timeline": "iteration", "play_state": "following"}, {"timeline": "sim_time"}]
