@@ -87,18 +87,23 @@ class RRT(FeasiblePlanner):
 
     def _informed(self, m: int, bound: float) -> np.ndarray:
         """``m`` target states drawn uniformly from the informed set {x : g(x) + h(x) < bound}
-        (where a path through x could beat the bound), by rejection from the sampling box in
-        up to 8 rounds; a target still outside after them is kept (a tiny informed set
-        costs no more than 8 draws a target)."""
+        (where a path through x could beat the bound), by rejection from the sampling box: each
+        target takes the first of up to 8 draws that lands in the set, or its 8th draw (a tiny
+        informed set costs no more than 8 draws a target). The draws after a target's first
+        are made at once for every rejected target, so it is two vectorised rounds, not eight."""
         sp, h, rng = self.ctx.problem.space, self.ctx.problem.cost.h, self.ctx.rng
+
+        def inside(x: np.ndarray) -> np.ndarray:
+            return self.g(x) + h(x, np.zeros((len(x), 0))) < bound
+
         x = sp.sample(rng, m)
-        nosite = np.zeros((m, 0))
-        redo = np.arange(m)
-        for _ in range(8):
-            redo = redo[self.g(x[redo]) + h(x[redo], nosite[redo]) >= bound]
-            if not len(redo):
-                break
-            x[redo] = sp.sample(rng, len(redo))
+        redo = np.flatnonzero(~inside(x))
+        if len(redo):
+            more = sp.sample(rng, 7 * len(redo)).reshape(7, len(redo), sp.dim)
+            ok = inside(more.reshape(-1, sp.dim)).reshape(7, len(redo))
+            # the first accepted of the 7 further draws, else the last one
+            pick = np.where(ok.any(axis=0), np.argmax(ok, axis=0), 6)
+            x[redo] = more[pick, np.arange(len(redo))]
         return x
 
     def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
