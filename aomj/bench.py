@@ -548,11 +548,10 @@ def summarize(records: Iterable[Record]) -> list[dict[str, Any]]:
 def _verified(r: Record) -> bool:
     """A solved run's replay through plain mj_step reached the goal, touched no obstacle and
     cost what the planner said (1e-6 relative)."""
+    from aomj.trajectory import report_verified
+
     rep = r.get("replay")
-    if not rep:
-        return False
-    return bool(rep["reached_goal"] and rep["obstacle_contacts"] == 0
-                and abs(rep["cost"] - rep["planner_cost"]) <= 1e-6 * max(1.0, abs(rep["cost"])))
+    return bool(rep) and report_verified(rep)
 
 
 def _csv_value(v: Any) -> Any:

@@ -208,6 +208,14 @@ class Replay:
                 "final_error": self.final_error}
 
 
+def report_verified(report: dict[str, Any]) -> bool:
+    """Whether a replay report (:meth:`Replay.report`) verifies the planner's answer: the
+    replay reached the goal, touched no obstacle and cost what the planner said (1e-6 relative).
+    The check every benchmark applies to a solved run."""
+    return bool(report["reached_goal"] and report["obstacle_contacts"] == 0
+                and abs(report["cost"] - report["planner_cost"]) <= 1e-6 * max(1.0, abs(report["cost"])))
+
+
 def replay(problem: Problem | str, traj: Trajectory) -> Replay:
     """Re-simulate ``traj`` from its start state through ``mujoco.mj_step``.
 

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import aomj
+from aomj.trajectory import report_verified
 
 # The paper's reference implementation (pure Python, analytic dynamics): median best cost
 # after 30 s on this machine (issue 3).
@@ -193,10 +194,7 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
         budget = recs[0]["budget"]
         # solved runs whose trajectory, replayed through plain MuJoCo, reaches the goal, touches no
         # obstacle and costs what the planner said (equal to "solved" when every one checks out)
-        verified = sum(bool(r["replay"]["reached_goal"] and r["replay"]["obstacle_contacts"] == 0
-                            and abs(r["replay"]["cost"] - r["replay"]["planner_cost"])
-                            <= 1e-6 * max(1, r["replay"]["cost"]))
-                       for r in recs if r["replay"])
+        verified = sum(report_verified(r["replay"]) for r in recs if r["replay"])
         it_s = [x["iterations"] / x["wall_time"] for x in res]
         mj = [x["physics_time"] / x["wall_time"] for x in res]
         # per iteration: physics (inside mujoco.rollout) vs everything else

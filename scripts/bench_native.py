@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import aomj
+from aomj.trajectory import report_verified
 
 PROBLEMS = ["cartpole", "acrobot", "quadrotor", "car", "pusher", "arm"]
 PLANNERS = ["ao-rrt", "ao-est"]
@@ -42,8 +43,7 @@ def run_one(problem_name: str, planner: str, seed: int, budget: float) -> dict:
     verified = None
     if r.solved:
         rep = aomj.replay(problem, r.trajectory).report()
-        verified = bool(rep["reached_goal"] and rep["obstacle_contacts"] == 0
-                        and abs(rep["cost"] - r.cost) <= 1e-6 * max(1.0, abs(r.cost)))
+        verified = report_verified(rep)
     return {"problem": problem_name, "planner": planner, "seed": seed, "budget_s": budget,
             "solved": r.solved, "cost": r.cost if r.solved else None, "time_to_first_s": r.time_to_first,
             "iterations": r.iterations, "nodes": r.nodes, "wall_s": r.wall_time,

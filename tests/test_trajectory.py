@@ -304,3 +304,18 @@ def test_the_code_of_a_callable_cost_counts_for_the_version(tmp_path, monkeypatc
     with pytest.raises(TrajectoryError, match="another version"):
         replay(load("2.0"), t)
     assert replay(load("1.0"), t).cost == pytest.approx(t.cost)
+
+
+def test_report_verified_checks_goal_contacts_and_cost():
+    """A real replay's report verifies; a missed goal, one obstacle contact or a planner cost
+    1e-5 off do not."""
+    from aomj.trajectory import report_verified
+
+    r = aomj.plan("kink", "ao-rrt", iterations=3000, seed=0, nthread=1)
+    assert r.solved
+    rep = aomj.replay("kink", r.trajectory).report()
+    assert report_verified(rep)
+    assert not report_verified({**rep, "reached_goal": False})
+    assert not report_verified({**rep, "obstacle_contacts": 1})
+    assert not report_verified({**rep, "planner_cost": rep["cost"] * (1 + 1e-5)})
+    assert report_verified({**rep, "planner_cost": rep["cost"] * (1 + 1e-7)})
