@@ -39,7 +39,9 @@ def plan(
         time_limit, iterations: the budget (at least one; both: whichever comes first).
         seed: seeds a fresh ``numpy.random.Generator`` (ignored when ``rng`` is given).
         rng: the generator to draw from; the same seed gives the same tree.
-        settings: planner settings overrides by name (strings are parsed).
+        settings: planner settings by name (strings are parsed); they override the problem's
+            own defaults for this planner (its spec's ``[planners.NAME]``), which override the
+            planner's.
         on_improve: called as ``on_improve(wall_seconds, iteration, best_cost)``.
         listeners: event callbacks (see :mod:`aomj.events`).
         recorder: an event listener that wants the rolled-out edge paths (e.g. the rerun
@@ -78,7 +80,7 @@ def plan(
             raise PlannerError(f"listeners must be callables taking an event, got {fn!r}")
     if on_improve is not None and not callable(on_improve):
         raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
-    s = make_settings(info.settings, settings)
+    s = make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **(settings or {})})
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)

@@ -37,7 +37,7 @@ from aomj.cost import (
     SumCost,
     TimeCost,
 )
-from aomj.errors import ProblemError, UnknownNameError
+from aomj.errors import PlannerError, ProblemError, SettingsError, UnknownNameError
 from aomj.goal import Goal
 from aomj.space import StateSpace, coordinate_names
 
@@ -49,7 +49,7 @@ else:  # pragma: no cover
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 _TOP_KEYS = {"sst", "steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
-             "controls", "cost", "heuristic", "view"}
+             "controls", "cost", "heuristic", "view", "planners"}
 
 
 @dataclass(eq=False)
@@ -82,6 +82,9 @@ class Problem:
     digest: str
     spec: dict[str, Any] = field(repr=False)
     steering: "Steering | None" = None
+    #: [planners.NAME]: this problem's own defaults for planner NAME's settings, validated at
+    #: load; :func:`aomj.plan` applies them under the caller's ``settings``
+    planner_defaults: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def nstate(self) -> int:
@@ -132,6 +135,7 @@ class Problem:
             "heuristic": self.cost.heuristic.description if self.cost.heuristic else None,
             "goal": self.goal.kind,
             "obstacles": int(len(self.obstacle_geoms)),
+            "planner_defaults": self.planner_defaults,
             "spec": str(self.spec_path),
         }
 
@@ -349,6 +353,7 @@ class _Loader:
         view = self.build_view(space, sites)
         steering = self.build_steering(space, controls)
         self.check_sst()
+        planner_defaults = self.build_planner_defaults()
 
         # append sensors: contact per obstacle geom, framepos per site
         for g in obstacles:
@@ -382,7 +387,7 @@ class _Loader:
             model_path=model_path, model=model, space=space, controls=controls, goal=goal, cost=cost,
             obstacle_geoms=np.asarray(obstacles, dtype=int), contact_sensors=contact_sensors,
             site_sensors=site_sensors, sites=tuple(sites), start_state=start, view=view,
-            digest=digest, spec=self.spec, steering=steering,
+            digest=digest, spec=self.spec, steering=steering, planner_defaults=planner_defaults,
         )
         self.check_start(problem)
         self.check_goal_in_bounds(problem)
@@ -746,6 +751,30 @@ class _Loader:
         for k, v in st.items():
             if self.number(v, f"sst.{k}") <= 0:
                 raise self.err("must be > 0", f"sst.{k}")
+
+    def build_planner_defaults(self) -> dict[str, dict[str, Any]]:
+        """[planners.NAME]: defaults for planner NAME's settings on this problem (a problem's
+        author knows what suits it), each checked against the planner's settings now."""
+        # the registry imports the planners, which import this module: look it up on use
+        from aomj.planners.registry import get_planner, planners
+        from aomj.settings import make_settings
+
+        out: dict[str, dict[str, Any]] = {}
+        for name, tbl in self.table("planners").items():
+            fld = f"planners.{name}"
+            try:
+                info = get_planner(name)
+            except PlannerError:
+                raise UnknownNameError("planner", name, [i.name for i in planners()], file=self.file,
+                                       field="planners") from None
+            if not isinstance(tbl, dict):
+                raise self.err(f"expected a table of setting = value, got {type(tbl).__name__}", fld)
+            try:
+                make_settings(info.settings, tbl)
+            except SettingsError as e:
+                raise self.err(str(e), fld) from None
+            out[name] = dict(tbl)
+        return out
 
     def build_steering(self, space: StateSpace, controls: ControlSpace) -> "Steering | None":
         st = self.table("steering")

@@ -484,3 +484,44 @@ def test_collision_stage_is_skipped_only_where_no_geoms_can_touch():
 def test_heuristic_consistent_must_be_a_boolean(tmp_path):
     e = load_err(tmp_path, edited(heuristic__consistent="yes"))
     assert "heuristic.consistent" in str(e) and "true or false" in str(e), str(e)
+
+
+# ---- [planners]: the problem's own planner defaults ------------------------------------------
+def test_planner_defaults_apply_under_the_callers_settings(tmp_path):
+    path = write_spec(tmp_path, edited(planners={"ao-est": {"goal_bias": 0.05, "candidates": "6"}}))
+    p = aomj.load_problem(path)
+    assert p.planner_defaults == {"ao-est": {"goal_bias": 0.05, "candidates": "6"}}
+    assert p.summary()["planner_defaults"] == p.planner_defaults
+    r = aomj.plan(p, "ao-est", iterations=40, seed=0, nthread=1)
+    assert r.settings["goal_bias"] == 0.05 and r.settings["candidates"] == 6
+    r = aomj.plan(p, "ao-est", iterations=40, seed=0, nthread=1, settings={"goal_bias": 0.2})
+    assert r.settings["goal_bias"] == 0.2 and r.settings["candidates"] == 6
+    # only the named planner: ao-rrt and the EST baseline keep their own defaults
+    assert aomj.plan(p, "ao-rrt", iterations=40, seed=0, nthread=1).settings["goal_bias"] == 0.1
+    assert aomj.plan(p, "m-est", iterations=40, seed=0, nthread=1).settings["goal_bias"] == 0.0
+
+
+def test_planner_defaults_unknown_planner_lists_registered(tmp_path):
+    e = load_err(tmp_path, edited(planners={"ao-esst": {"goal_bias": 0.05}}), kind=UnknownNameError)
+    assert e.field == "planners" and e.file.endswith("problem.toml")
+    assert "ao-esst" in str(e) and "ao-est" in e.valid and "ao-rrt" in e.valid
+
+
+@pytest.mark.parametrize("tbl, words", [
+    ({"goal_bais": 0.05}, ["unknown setting 'goal_bais'", "goal_bias (float"]),
+    ({"goal_bias": "high"}, ["'goal_bias'", "expects float", "'high'"]),
+    ({"goal_bias": 1.5}, ["'goal_bias'", "[0, 1]"]),
+    ({"candidates": 2.5}, ["'candidates'", "expects int"]),
+])
+def test_planner_defaults_bad_setting_names_the_field(tmp_path, tbl, words):
+    e = load_err(tmp_path, edited(planners={"ao-est": tbl}))
+    assert e.field == "planners.ao-est" and e.file.endswith("problem.toml")
+    for w in words:
+        assert w in str(e), str(e)
+
+
+def test_planner_defaults_must_be_tables(tmp_path):
+    e = load_err(tmp_path, edited(planners={"ao-est": 0.05}))
+    assert e.field == "planners.ao-est" and "expected a table" in str(e)
+    e = load_err(tmp_path, edited(planners=3))
+    assert e.field == "planners" and "expected a table" in str(e)
