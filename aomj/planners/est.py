@@ -161,7 +161,12 @@ class EST(FeasiblePlanner):
             self.hist[g, : len(levels)] = [len(b) for b in levels]
 
     def _insert(self, rows: np.ndarray, keys: np.ndarray) -> None:
-        cell, cnt, members, pos, level, hist = self.cell, self.cnt, self.members, self.pos, self.level, self.hist
+        cell, cnt, members, pos, level = self.cell, self.cnt, self.members, self.pos, self.level
+        # hist's updates are collected and applied at the end in two array operations: one
+        # numpy scalar update costs as much as the rest of a cell's move
+        new_g: list[int] = []  # grid of each new cell (level 1)
+        up_g: list[int] = []  # grid and old level of each cell moved up one level
+        up_m: list[int] = []
         for r, row_keys in zip(rows.tolist(), keys.tolist()):
             for g, key in enumerate(row_keys):
                 levels = level[g]
@@ -172,7 +177,7 @@ class EST(FeasiblePlanner):
                     members.append(array("q", (r,)))
                     pos.append(len(levels[1]))
                     levels[1].append(cid)
-                    hist[g, 1] += 1
+                    new_g.append(g)
                     continue
                 m = cnt[cid]
                 cnt[cid] = m + 1
@@ -184,13 +189,23 @@ class EST(FeasiblePlanner):
                     pos[last] = pos[cid]
                 if m + 1 == len(levels):
                     levels.append([])
-                    if m + 1 >= hist.shape[1]:
-                        self.hist = hist = np.concatenate([hist, np.zeros_like(hist)], axis=1)
                 up = levels[m + 1]
                 pos[cid] = len(up)
                 up.append(cid)
-                hist[g, m] -= 1
-                hist[g, m + 1] += 1
+                up_g.append(g)
+                up_m.append(m)
+        hist = self.hist
+        if up_m and max(up_m) + 1 >= hist.shape[1]:
+            width = hist.shape[1]
+            while max(up_m) + 1 >= width:
+                width *= 2
+            self.hist = hist = np.concatenate([hist, np.zeros((len(hist), width - hist.shape[1]), hist.dtype)], axis=1)
+        if new_g:
+            np.add.at(hist[:, 1], new_g, 1)
+        if up_m:
+            g_up, m_up = np.array(up_g), np.array(up_m)
+            np.add.at(hist, (g_up, m_up), -1)
+            np.add.at(hist, (g_up, m_up + 1), 1)
 
     def density(self, keys: np.ndarray) -> np.ndarray:
         """N(x): nodes sharing a cell with each point, summed over grids."""
