@@ -80,6 +80,9 @@ class RunSpec:
     iterations: int | None
     overrides: tuple[tuple[str, str], ...] = ()
     trace: bool = False
+    #: the loaded problem's digest (spec, model, named functions): a resumed bench refuses to mix
+    #: runs of an edited problem with the earlier ones
+    digest: str = ""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -153,12 +156,14 @@ def validate(config: BenchConfig) -> tuple[list[RunSpec], dict[str, ProblemInfo]
         raise PlannerError(f"iterations must be a positive integer, got {config.iterations!r}")
     infos: dict[str, ProblemInfo] = {}
     names: dict[str, str] = {}
+    digests: dict[str, str] = {}
     for arg in problems:
         p = aomj.load_problem(arg)  # UnknownNameError lists the bundled problems
         if p.name in infos:
             raise AomjError(f"two problems named {p.name!r} ({names[p.name]!r} and {arg!r})")
         infos[p.name] = ProblemInfo(p.name, p.cost.description)
         names[p.name] = arg
+        digests[p.name] = p.digest
     from aomj.settings import make_settings
 
     unknown = sorted(set(config.settings) - set(planners) - {"*"})
@@ -176,7 +181,7 @@ def validate(config: BenchConfig) -> tuple[list[RunSpec], dict[str, ProblemInfo]
         overrides[pl] = tuple(sorted((k, str(v)) for k, v in ov.items()))
     tl = None if config.time_limit is None else float(config.time_limit)
     specs = [RunSpec(names[pn], pn, pl, config.seed_base + t, t, tl, config.iterations, overrides[pl],
-                     config.trace)
+                     config.trace, digests[pn])
              for pn in infos for pl in planners for t in range(config.trials)]
     return specs, infos
 
@@ -216,7 +221,7 @@ def versions() -> dict[str, str]:
 
 def _base_record(spec: RunSpec) -> Record:
     return {"format": RECORD_FORMAT, "problem": spec.name, "planner": spec.planner, "seed": spec.seed,
-            "trial": spec.trial, "problem_arg": spec.problem, "budget": spec.budget,
+            "trial": spec.trial, "problem_arg": spec.problem, "problem_digest": spec.digest, "budget": spec.budget,
             "overrides": dict(spec.overrides), "settings": dict(spec.overrides), "solved": False,
             "cost": None, "time_to_first": None, "history": [], "counters": None, "stop_reason": None,
             "replay": None, "error": None, "hostname": socket.gethostname(), "pid": os.getpid()}
@@ -826,6 +831,10 @@ def _check_compatible(existing: Iterable[Record], specs: Sequence[RunSpec], path
         s = want.get((r["problem"], r["planner"]))
         if s is None:
             continue
+        if r.get("problem_digest") and s.digest and r["problem_digest"] != s.digest:
+            raise AomjError(
+                f"{path} already has {r['problem']}/{r['planner']} runs of another version of that problem (its "
+                f"spec, model or the functions it names changed since): use a new --out")
         if r.get("budget") != s.budget or r.get("overrides", {}) != dict(s.overrides):
             raise AomjError(
                 f"{path} already has {r['problem']}/{r['planner']} runs with budget {r.get('budget')} and "

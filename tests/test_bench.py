@@ -183,6 +183,26 @@ def test_resume_skips_finished_runs(tmp_path):
     assert [r["seed"] for r in lines(out / "runs.jsonl")] == [0, 1, 2]
 
 
+def test_resume_refuses_runs_of_an_edited_problem(tmp_path):
+    models = Path(__file__).resolve().parent.parent / "models"
+    spec = tmp_path / "p" / "kink.toml"
+    spec.parent.mkdir()
+    (tmp_path / "p" / "kink.xml").write_bytes((models / "kink.xml").read_bytes())
+    spec.write_text((models / "kink.toml").read_text())
+    cfg = BenchConfig([str(spec)], ["ao-est"], trials=1, iterations=40)
+    out = tmp_path / "b"
+    run_bench(cfg, out, workers=0, plot=False, progress=None)
+    rec = lines(out / "runs.jsonl")[0]
+    assert rec["problem_digest"] == aomj.load_problem(spec).digest
+    # the same problem: resumed, nothing rerun
+    assert run_bench(cfg, out, workers=0, runner=Counting(), plot=False, progress=None).skipped == 1
+    spec.write_text(spec.read_text() + "\n[planners.ao-est]\ngoal_bias = 0.2\n")
+    redo = Counting()
+    with pytest.raises(AomjError, match="another version of that problem"):
+        run_bench(cfg, out, workers=0, runner=redo, plot=False, progress=None)
+    assert redo.calls == []
+
+
 def test_resume_with_a_cut_off_last_line(tmp_path):
     out = tmp_path / "b"
     run_bench(small(trials=3), out, workers=0, plot=False, progress=None)
