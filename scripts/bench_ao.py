@@ -270,7 +270,7 @@ def main() -> int:
     ap.add_argument("--problems", default="kink,box,dubins,double_integrator,pendulum,flappy")
     ap.add_argument("--planners", default="ao-rrt,ao-est")
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--time", type=float, default=10.0, help="budget for problems other than kink/box")
+    ap.add_argument("--time", type=float, default=30.0, help="budget for problems other than kink/box")
     ap.add_argument("--kinematic-time", type=float, default=30.0, help="budget for kink and box")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default="out/bench_ao")
