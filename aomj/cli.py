@@ -198,7 +198,9 @@ def cmd_problems(args: argparse.Namespace) -> int:
     else:
         w = max(len(r["name"]) for r in rows)
         for r in rows:
-            print(f"{r['name']:<{w}}  n={r['state_dim']:<2} {r['controls']}; cost: {r['cost']}")
+            own = "".join(f"; {pl} defaults: " + ", ".join(f"{k}={v}" for k, v in kv.items())
+                          for pl, kv in r["planner_defaults"].items())
+            print(f"{r['name']:<{w}}  n={r['state_dim']:<2} {r['controls']}; cost: {r['cost']}{own}")
     return EXIT_OK
 
 
