@@ -195,11 +195,12 @@ class EST(FeasiblePlanner):
                 up_g.append(g)
                 up_m.append(m)
         hist = self.hist
-        if up_m and max(up_m) + 1 >= hist.shape[1]:
+        top = max(up_m, default=0) + 1  # the highest level written below
+        if top >= hist.shape[1]:
             width = hist.shape[1]
-            while max(up_m) + 1 >= width:
+            while top >= width:
                 width *= 2
-            self.hist = hist = np.concatenate([hist, np.zeros((len(hist), width - hist.shape[1]), hist.dtype)], axis=1)
+            self.hist = hist = np.pad(hist, ((0, 0), (0, width - hist.shape[1])))
         if new_g:
             np.add.at(hist[:, 1], new_g, 1)
         if up_m:
