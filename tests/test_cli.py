@@ -264,8 +264,11 @@ def plan_then_signal(tmp_path: Path, sig: int, extra: list[str]) -> tuple[int, s
     """Start `aomj plan kink --time 60`, wait until its progress line shows a best cost (stderr
     on a pseudo-terminal, so the CLI draws it), then send ``sig``."""
     master, slave = pty.openpty()
+    # the child starts with SIGINT's default action even when this run inherited it ignored (a
+    # background job of a non-interactive shell), where Python would keep ignoring it
     proc = subprocess.Popen([sys.executable, "-m", "aomj.cli", "plan", "kink", "--time", "60", *extra],
-                            stdout=subprocess.PIPE, stderr=slave, cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+                            stdout=subprocess.PIPE, stderr=slave, cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     os.close(slave)
     buf = b""
     deadline = time.monotonic() + 40
@@ -329,6 +332,7 @@ def test_signal_while_writing_outputs_waits_for_them(capsys, tmp_path, monkeypat
         return real_save(self, path)
 
     monkeypatch.setattr(aomj.Trajectory, "save", save_interrupted)
+    before = signal.getsignal(signal.SIGINT)  # Python's default, or SIG_IGN in a background job
     out = tmp_path / "T.json"
     code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "300", "--out", str(out), "--quiet")
     assert code == 130, (stdout, err)
@@ -336,7 +340,7 @@ def test_signal_while_writing_outputs_waits_for_them(capsys, tmp_path, monkeypat
     traj = aomj.Trajectory.load(out)
     assert aomj.replay(traj.resolve_problem(), traj).reached_goal
     assert sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_closed_pipe_is_not_an_error(monkeypatch, capsys):
