@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aomj.space import uniform
+
 
 @dataclass(frozen=True)
 class ControlSpace:
@@ -68,12 +70,12 @@ class ControlSpace:
         if self.min_norm is not None and self.max_norm is not None:
             u = self._shell(rng, n)
         else:
-            u = rng.uniform(self.lower, self.upper, size=(n, self.dim))
+            u = uniform(rng, self.lower, self.upper, (n, self.dim))
         if self.max_norm is not None and self.min_norm is None:
             # rejection sampling keeps the distribution uniform over the ball-box intersection
             bad = np.linalg.norm(u, axis=1) > self.max_norm
             while bad.any():
-                u[bad] = rng.uniform(self.lower, self.upper, size=(int(bad.sum()), self.dim))
+                u[bad] = uniform(rng, self.lower, self.upper, (int(bad.sum()), self.dim))
                 bad = np.linalg.norm(u, axis=1) > self.max_norm
         for i, vals in enumerate(self.discrete):
             if vals is not None:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aomj.space import wrap_angle
+from aomj.space import uniform, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -70,12 +70,12 @@ class Goal:
     def sample(self, rng: np.random.Generator, n: int, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """``n`` planning states biased into the goal: uniform in the sampling box, then the goal
         coordinates drawn inside the region (box: uniform; ball: uniform in the weighted ball)."""
-        x = rng.uniform(lower, upper, size=(n, len(lower)))
+        x = uniform(rng, lower, upper, (n, len(lower)))
         if self.kind == "site":
             return x
         k = len(self.columns)
         if self.kind == "box":
-            off = rng.uniform(-self.half, self.half, size=(n, k))
+            off = uniform(rng, -self.half, self.half, (n, k))
         else:
             g = rng.standard_normal((n, k))
             g /= np.linalg.norm(g, axis=1, keepdims=True)

@@ -120,3 +120,16 @@ def test_explicit_rng_equals_seed():
 def test_different_seeds_different_trees(name, planner):
     digests = {run(name, planner, 200, seed)[1].hexdigest() for seed in (0, 1, 2)}
     assert len(digests) == 3
+
+
+@pytest.mark.parametrize("size", [(64, 4), (7, 3), (1, 1), (0, 2)])
+def test_fast_uniform_draws_numpys_numbers(size):
+    """aomj.space.uniform replaces Generator.uniform with array bounds in every sampler, so a
+    seed must keep giving the trees it gave: the same numbers, bit for bit, and the same state."""
+    from aomj.space import uniform
+
+    lo = np.array([-1.0, 0.3, -np.pi, 5.0])[: size[1]]
+    hi = np.array([1.0, 0.7, np.pi, 1e3])[: size[1]]
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    assert np.array_equal(uniform(a, lo, hi, size), b.uniform(lo, hi, size=size))
+    assert a.random() == b.random()
