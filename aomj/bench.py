@@ -154,16 +154,13 @@ def validate(config: BenchConfig) -> tuple[list[RunSpec], dict[str, ProblemInfo]
     if config.iterations is not None and (isinstance(config.iterations, bool)
                                           or not isinstance(config.iterations, int) or config.iterations <= 0):
         raise PlannerError(f"iterations must be a positive integer, got {config.iterations!r}")
-    infos: dict[str, ProblemInfo] = {}
-    names: dict[str, str] = {}
-    digests: dict[str, str] = {}
+    loaded: dict[str, tuple[str, aomj.Problem]] = {}  # by problem name: (the argument, the problem)
     for arg in problems:
         p = aomj.load_problem(arg)  # UnknownNameError lists the bundled problems
-        if p.name in infos:
-            raise AomjError(f"two problems named {p.name!r} ({names[p.name]!r} and {arg!r})")
-        infos[p.name] = ProblemInfo(p.name, p.cost.description)
-        names[p.name] = arg
-        digests[p.name] = p.digest
+        if p.name in loaded:
+            raise AomjError(f"two problems named {p.name!r} ({loaded[p.name][0]!r} and {arg!r})")
+        loaded[p.name] = (arg, p)
+    infos = {pn: ProblemInfo(pn, p.cost.description) for pn, (_, p) in loaded.items()}
     from aomj.settings import make_settings
 
     unknown = sorted(set(config.settings) - set(planners) - {"*"})
@@ -180,9 +177,9 @@ def validate(config: BenchConfig) -> tuple[list[RunSpec], dict[str, ProblemInfo]
             raise SettingsError(f"planner {pl!r}: {e}") from None
         overrides[pl] = tuple(sorted((k, str(v)) for k, v in ov.items()))
     tl = None if config.time_limit is None else float(config.time_limit)
-    specs = [RunSpec(names[pn], pn, pl, config.seed_base + t, t, tl, config.iterations, overrides[pl],
-                     config.trace, digests[pn])
-             for pn in infos for pl in planners for t in range(config.trials)]
+    specs = [RunSpec(arg, pn, pl, config.seed_base + t, t, tl, config.iterations, overrides[pl],
+                     config.trace, p.digest)
+             for pn, (arg, p) in loaded.items() for pl in planners for t in range(config.trials)]
     return specs, infos
 
 

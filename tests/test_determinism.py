@@ -17,6 +17,7 @@ import pytest
 
 import aomj
 from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+from aomj.space import uniform
 
 # (problem, planner, iteration budget, seed): seeds that find a first solution early
 CASES = [
@@ -126,8 +127,6 @@ def test_different_seeds_different_trees(name, planner):
 def test_fast_uniform_draws_numpys_numbers(size):
     """aomj.space.uniform replaces Generator.uniform with array bounds in every sampler, so a
     seed must keep giving the trees it gave: the same numbers, bit for bit, and the same state."""
-    from aomj.space import uniform
-
     lo = np.array([-1.0, 0.3, -np.pi, 5.0])[: size[1]]
     hi = np.array([1.0, 0.7, np.pi, 1e3])[: size[1]]
     a, b = np.random.default_rng(3), np.random.default_rng(3)
