@@ -174,11 +174,13 @@ def _brute(points: np.ndarray, q: np.ndarray, period: np.ndarray) -> np.ndarray:
 
 
 @FAST
-@given(nn_scripts())
-def test_nearest_neighbors_match_brute_force(script):
+@given(nn_scripts(), st.sampled_from([0.0, 0.0, 0.3, 1.0]))
+def test_nearest_neighbors_match_brute_force(script, eps):
+    """Exact (eps = 0) or approximate: the answer's distance is the true distance to the
+    point returned, and at most (1 + eps) times the nearest point's."""
     dim, period, scale, ops, seed = script
     rng = np.random.default_rng(seed)
-    nn = NearestNeighbors(dim, period, min_buffer=8)
+    nn = NearestNeighbors(dim, period, min_buffer=8, eps=eps)
     pts = np.empty((0, dim))
 
     def sample(k):  # clustered data, and points anywhere (angles outside [0, period) too)
@@ -200,9 +202,36 @@ def test_nearest_neighbors_match_brute_force(script):
         q = np.concatenate([sample(k), rng.uniform(-50 * scale, 50 * scale, (k, dim))])
         i, d = nn.nearest(q)
         bf = _brute(pts, q, period)
-        np.testing.assert_allclose(d, bf.min(axis=1), rtol=1e-9, atol=1e-12 * scale)
-        np.testing.assert_allclose(bf[np.arange(len(q)), i], bf.min(axis=1), rtol=1e-9, atol=1e-12 * scale)
+        exact = bf.min(axis=1)
+        np.testing.assert_allclose(d, bf[np.arange(len(q)), i], rtol=1e-9, atol=1e-12 * scale)
+        if eps == 0:
+            np.testing.assert_allclose(d, exact, rtol=1e-9, atol=1e-12 * scale)
+        else:
+            assert np.all(d <= (1 + eps) * exact * (1 + 1e-9) + 1e-12 * scale)
     assert len(nn) == len(pts)
+
+
+@pytest.mark.parametrize("period", [[0.0] * 4, [0.0, 0.0, 2.5, 0.0]])
+def test_approximate_nearest_neighbors_stay_within_their_factor(period):
+    """A tree large enough for the approximate search to cut corners (20k points on a sheet, as
+    a planner's nodes lie above the cost lower bound, and queries far off it, as its low-cost
+    targets): every answer is within (1 + eps) of the nearest, its distance is the true one,
+    and some answers are not the nearest, so the approximation is in use."""
+    rng = np.random.default_rng(7)
+    period = np.array(period)
+    pts = rng.uniform(0, 2.5, size=(20000, 4))
+    pts[:, 3] = 0.5 * pts[:, :2].sum(axis=1) + rng.uniform(0, 0.05, 20000)
+    q = rng.uniform(0, 2.5, size=(400, 4))
+    q[:, 3] = rng.uniform(0, 0.2, 400)
+    nn = NearestNeighbors(4, period, eps=0.3)
+    nn.reset(pts[:19000])
+    nn.add(pts[19000:])
+    i, d = nn.nearest(q)
+    bf = np.stack([_brute(pts, q[k: k + 100], period) for k in range(0, 400, 100)]).reshape(400, -1)
+    exact = bf.min(axis=1)
+    np.testing.assert_allclose(d, bf[np.arange(len(q)), i], rtol=1e-9)
+    assert np.all(d <= 1.3 * exact * (1 + 1e-9))
+    assert (d > exact * (1 + 1e-9)).any()
 
 
 @pytest.mark.parametrize("period", [[0.0, 0.0, 2.5, 0.0], [0.0] * 4, [2 * np.pi, 0.0, 0.0, 1.5]])

@@ -32,6 +32,9 @@ class RRTSettings:
         "help": "controls tried per extension, best kept (default: the problem's controls.samples)"})
     cost_weight: float | None = field(default=None, metadata={
         "help": "w_c of the state-cost metric (default: the problem's metric.cost_weight)"})
+    nn_eps: float = field(default=0.0, metadata={
+        "help": "approximate nearest neighbours: the node chosen is within (1 + nn_eps) times the nearest "
+                "node's distance (0 = exact)"})
     rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
@@ -53,7 +56,7 @@ class RRTSettings:
     def validate(self) -> None:
         in_unit(self, "goal_bias", "low_cost_targets")
         positive(self, "control_samples", "rebuild_ratio", "batch")
-        nonnegative(self, "cost_weight")
+        nonnegative(self, "cost_weight", "nn_eps")
 
 
 class RRT(FeasiblePlanner):
@@ -81,7 +84,7 @@ class RRT(FeasiblePlanner):
         # g(x): a lower bound on the cost of reaching x from the start (None: the problem has none)
         self.g = p.cost.from_start(self.ctx.tree.x[0])
         if not hasattr(self, "nn"):
-            self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio)
+            self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio, eps=s.nn_eps)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
 
