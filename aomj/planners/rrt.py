@@ -1,8 +1,10 @@
 """Kinodynamic RRT in state-cost space (the feasible subroutine of AO-RRT).
 
 Each iteration samples a target z = (x, c), finds the nearest node under
-d = sqrt(d_state^2 + w_c (c1 - c2)^2), rolls out k sampled controls/durations from it in one
-batch, and keeps the feasible extension whose end lands nearest the target.
+d = sqrt(d_state^2 + w_c (c1 - c2)^2) (or, with ``nn_eps``, a node within (1 + nn_eps) times
+the nearest one's distance: much cheaper on large trees, whose targets mostly lie far from every
+node), rolls out k sampled controls/durations from it in one batch, and keeps the feasible
+extension whose end lands nearest the target.
 
 Once a first path bounds the cost by cbar, two sampling heuristics bias the search toward
 low-cost paths (the paper's "other sampling heuristics"), where the problem gives a lower
@@ -34,7 +36,8 @@ class RRTSettings:
         "help": "w_c of the state-cost metric (default: the problem's metric.cost_weight)"})
     nn_eps: float = field(default=0.0, metadata={
         "help": "approximate nearest neighbours: the node chosen is within (1 + nn_eps) times the nearest "
-                "node's distance (0 = exact)"})
+                "node's distance (0 = exact). 0.3 cut the Python time per iteration of a 30-s run by a "
+                "fifth to a third on dubins and the pendulum, which set it; kink ended higher"})
     rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
