@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
+from contextlib import nullcontext
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from aomj.errors import PlannerError
 from aomj.events import Event
@@ -30,6 +32,7 @@ def plan(
     listeners: Iterable[Callable[[Event], None]] = (),
     recorder: Any = None,
     nthread: int | None = None,
+    blas_threads: int | None = 1,
 ) -> PlanResult:
     """Plan on ``problem`` with ``planner`` until ``time_limit`` seconds or ``iterations``.
 
@@ -47,6 +50,11 @@ def plan(
         recorder: an event listener that wants the rolled-out edge paths (e.g. the rerun
             recorder); it is added to ``listeners``.
         nthread: rollout threads (default: cores).
+        blas_threads: BLAS threads while planning (restored afterwards; None: leave the
+            process's setting alone). The planners' matrix products are small and many, so a
+            multithreaded BLAS gains nothing on them, and its idle threads spin on the cores the
+            rollouts and other processes use: two runs side by side on 2 cores each took twice
+            as long with OpenBLAS's default threads as with one.
 
     Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far. A listener
     or ``on_improve`` that raises stops planning too: :class:`aomj.ListenerError` is raised
@@ -70,6 +78,9 @@ def plan(
     if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer))
                                 or nthread < 1):
         raise PlannerError(f"nthread must be a positive integer or None (all cores), got {nthread!r}")
+    if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, (int, np.integer))
+                                     or blas_threads < 1):
+        raise PlannerError(f"blas_threads must be a positive integer or None (leave BLAS alone), got {blas_threads!r}")
     if settings is not None and not isinstance(settings, Mapping):
         raise PlannerError(f"settings must be a mapping of name -> value, got {type(settings).__name__}")
     lst = list(listeners)
@@ -84,5 +95,6 @@ def plan(
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)
-    return runner.run(Budget(time_limit, iterations), lst, on_improve, record_paths=recorder is not None,
-                      seed=seed)
+    with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None else nullcontext():
+        return runner.run(Budget(time_limit, iterations), lst, on_improve, record_paths=recorder is not None,
+                          seed=seed)

@@ -196,3 +196,37 @@ def test_a_failing_on_improve_is_a_listener_error():
     with pytest.raises(aomj.ListenerError, match="boom raised ValueError: bad") as info:
         aomj.plan("kink", planner="ao-est", iterations=5000, seed=0, on_improve=boom)
     assert info.value.result.stop_reason == "listener failed" and info.value.result.solved
+
+
+def _blas_threads() -> dict[str, int]:
+    from threadpoolctl import threadpool_info
+
+    return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+
+def test_planning_runs_blas_on_one_thread_and_restores_it():
+    from threadpoolctl import threadpool_limits
+
+    seen: list[dict[str, int]] = []
+
+    def listener(ev):
+        if not seen:
+            seen.append(_blas_threads())
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        assert before and set(before.values()) == {2}  # numpy's wheels bundle OpenBLAS
+        aomj.plan("kink", "ao-rrt", iterations=50, seed=0, nthread=1, listeners=[listener])
+        # every BLAS library, scipy's too (it may load during planning), runs on one thread
+        assert seen[0].keys() >= before.keys() and set(seen[0].values()) == {1}
+        after = _blas_threads()
+        assert {f: after[f] for f in before} == before
+        seen.clear()
+        aomj.plan("kink", "ao-rrt", iterations=50, seed=0, nthread=1, listeners=[listener], blas_threads=None)
+        assert {f: seen[0][f] for f in before} == before
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "1"])
+def test_bad_blas_threads_is_a_clear_error(bad):
+    with pytest.raises(aomj.PlannerError, match="blas_threads must be a positive integer or None"):
+        aomj.plan("kink", "ao-rrt", iterations=5, seed=0, blas_threads=bad)
