@@ -19,6 +19,12 @@ from aomj.result import PlanResult
 from aomj.settings import make_settings
 
 
+def _check_threads(name: str, value: Any, none_means: str) -> None:
+    """A thread count is a positive integer, or None (``none_means``)."""
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+        raise PlannerError(f"{name} must be a positive integer or None ({none_means}), got {value!r}")
+
+
 def plan(
     problem: Problem | str,
     planner: str = "ao-rrt",
@@ -75,12 +81,8 @@ def plan(
         raise PlannerError(f"seed must be a non-negative integer or None, got {seed!r}")
     if rng is not None and not isinstance(rng, np.random.Generator):
         raise PlannerError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer))
-                                or nthread < 1):
-        raise PlannerError(f"nthread must be a positive integer or None (all cores), got {nthread!r}")
-    if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, (int, np.integer))
-                                     or blas_threads < 1):
-        raise PlannerError(f"blas_threads must be a positive integer or None (leave BLAS alone), got {blas_threads!r}")
+    _check_threads("nthread", nthread, "all cores")
+    _check_threads("blas_threads", blas_threads, "leave BLAS alone")
     if settings is not None and not isinstance(settings, Mapping):
         raise PlannerError(f"settings must be a mapping of name -> value, got {type(settings).__name__}")
     lst = list(listeners)

@@ -217,7 +217,7 @@ def test_planning_runs_blas_on_one_thread_and_restores_it():
         before = _blas_threads()
         assert before and set(before.values()) == {2}  # numpy's wheels bundle OpenBLAS
         aomj.plan("kink", "ao-rrt", iterations=50, seed=0, nthread=1, listeners=[listener])
-        # every BLAS library, scipy's too (it may load during planning), runs on one thread
+        # every BLAS library runs on one thread, scipy's too (it loads when plan looks up the planner)
         assert seen[0].keys() >= before.keys() and set(seen[0].values()) == {1}
         after = _blas_threads()
         assert {f: after[f] for f in before} == before
