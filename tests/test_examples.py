@@ -34,28 +34,32 @@ def test_slider_example_plans_and_replays():
     assert result.cost >= 1.8
 
 
-def test_user_feasible_planner_from_readme():
-    from dataclasses import dataclass
+def _python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
 
-    from aomj.planners import FeasiblePlanner, register_feasible
 
-    @dataclass
-    class RandomTreeSettings:
-        candidates: int = 4
+def test_readme_python_example_runs_as_written(tmp_path, monkeypatch):
+    block = _python_blocks()[0]
+    assert "aomj.plan(" in block and "aomj.replay(" in block
+    monkeypatch.chdir(tmp_path)  # it saves pendulum.json in the working directory
+    ns: dict = {}
+    exec(compile(block, "README.md (Python)", "exec"), ns)  # its own asserts: goal reached, no contact, cost
+    assert ns["result"].solved
+    saved = aomj.Trajectory.load(tmp_path / "pendulum.json")
+    assert abs(saved.cost - ns["result"].cost) < 1e-12
 
-    class RandomTree(FeasiblePlanner):
-        Settings = RandomTreeSettings
 
-        def iterate(self, bound):
-            ctx = self.ctx
-            src = ctx.rng.integers(len(ctx.tree), size=self.settings.candidates)
-            cand = ctx.extend(src, bound)
-            return ctx.insert(cand, np.flatnonzero(cand.ok)[:1])
+def test_user_feasible_planner_from_readme_runs_as_written():
+    from aomj.planners import registry
 
-    register_feasible("ao-random-test", RandomTree, "AO-x over a random tree")
-    result = aomj.plan(aomj.load_problem(ROOT / "examples" / "slider.toml"), "ao-random-test",
-                       iterations=800, seed=0)
+    (block,) = [b for b in _python_blocks() if "register_feasible(" in b]
+    ns: dict = {}
+    try:
+        exec(compile(block, "README.md (your own feasible planner)", "exec"), ns)
+    finally:
+        registry._REGISTRY.pop("ao-random", None)
+    result = ns["result"]
+    assert result.iterations == 2000
     assert result.nodes > 50
-    assert result.iterations == 800
     hist = [c for _, _, c in result.history]
     assert hist == sorted(hist, reverse=True)
