@@ -37,7 +37,7 @@ class RRTSettings:
     nn_eps: float = field(default=0.0, metadata={
         "help": "approximate nearest neighbours: the node chosen is within (1 + nn_eps) times the nearest "
                 "node's distance (0 = exact). 0.3 cut the Python time per iteration of a 30-s run by a "
-                "fifth to a third on dubins and the pendulum, which set it; kink ended higher"})
+                "fifth to a third on dubins, the double integrator and the pendulum, which set it; kink ended higher"})
     rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
     steer: bool = field(default=True, metadata={
         "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
