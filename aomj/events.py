@@ -63,13 +63,15 @@ class BoundChanged:
 
 @dataclass
 class Progress:
-    """Periodic progress: iterations so far, tree size, best cost."""
+    """Periodic progress: iterations so far, tree size, best cost, and the seconds spent inside
+    MuJoCo's rollouts so far (``physics_time``; the rest of ``time`` is Python)."""
 
     iteration: int
     time: float
     nodes: int
     best: float
     bound: float
+    physics_time: float = 0.0
 
 
 Event = ExtensionsAdded | NodesPruned | NewBest | BoundChanged | Progress

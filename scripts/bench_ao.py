@@ -221,42 +221,58 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
 
 
 def scale_study(name: str, sizes: list[int], planner: str = "ao-rrt") -> dict:
-    """Time per iteration and memory per node as the tree grows to ``max(sizes)`` nodes.
+    """Time per iteration (Python and physics) and memory per node as the tree grows to
+    ``max(sizes)`` nodes.
 
     The run is unbounded (``bounded=False, prune=False``: every feasible extension joins the
     tree, no solution ever shrinks it), so the tree only grows; a listener stops the run at the
-    largest size. Memory: bytes of the tree's arrays per node, plus the traced peak of the
-    whole run (numpy temporaries, nearest-neighbour points and KD-trees included) per node.
+    largest size. Two runs of the same seed, hence the same tree: one timed, one under
+    tracemalloc (which slows every allocation, so it is not timed). Memory: bytes of the tree's
+    arrays per node, plus the traced peak of the whole run (numpy temporaries, nearest-neighbour
+    points and KD-trees included) per node.
     """
     import tracemalloc
 
     from aomj.events import ExtensionsAdded, Progress
 
     problem = aomj.load_problem(name)
-    marks: list[tuple[int, float, int]] = []
     target = max(sizes)
-    count = [1]
 
-    def listener(ev: object) -> None:
-        if isinstance(ev, ExtensionsAdded):
-            count[0] += len(ev.uids)
-            if count[0] >= target:
-                raise KeyboardInterrupt  # the planner returns its result as after Ctrl-C
-        elif isinstance(ev, Progress):
-            marks.append((ev.nodes, ev.time, ev.iteration))
+    def run(marks: list[tuple[int, float, int, float]]) -> aomj.PlanResult:
+        count = [1]
 
+        def listener(ev: object) -> None:
+            if isinstance(ev, ExtensionsAdded):
+                count[0] += len(ev.uids)
+                if count[0] >= target:
+                    raise KeyboardInterrupt  # the planner returns its result as after Ctrl-C
+            elif isinstance(ev, Progress):
+                marks.append((ev.nodes, ev.time, ev.iteration, ev.physics_time))
+
+        return aomj.plan(problem, planner, time_limit=3600, seed=0, nthread=1,
+                         settings={"prune": False, "bounded": False}, listeners=[listener])
+
+    marks: list[tuple[int, float, int, float]] = []
+    r = run(marks)
     tracemalloc.start()
-    r = aomj.plan(problem, planner, time_limit=3600, seed=0, nthread=1,
-                  settings={"prune": False, "bounded": False}, listeners=[listener])
+    traced = run([])
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
+    if traced.nodes != r.nodes or traced.iterations != r.iterations:
+        raise RuntimeError(f"the traced run grew a different tree ({traced.nodes} nodes against {r.nodes})")
+    # progress comes every 0.2 s: bracket each size by the last mark at most 0.8 n (or the
+    # start) and the first at least 1.25 n (or the end)
+    marks = [(1, 0.0, 0, 0.0)] + marks + [(r.nodes, r.wall_time, r.iterations, r.physics_time)]
     curve = []
     for n in sizes:
-        # iterations/time between the progress marks bracketing n nodes (0.8 n .. 1.2 n)
-        win = [m for m in marks if 0.8 * n <= m[0] <= 1.25 * n]
-        if len(win) >= 2:
-            (n0, t0, i0), (n1, t1, i1) = win[0], win[-1]
-            curve.append({"nodes": n, "us_per_iteration": (t1 - t0) / max(i1 - i0, 1) * 1e6,
+        before = [m for m in marks if m[0] <= 0.8 * n]
+        after = [m for m in marks if m[0] >= min(1.25 * n, r.nodes)]
+        if before and after:
+            (n0, t0, i0, p0), (n1, t1, i1, p1) = before[-1], after[0]
+            its = max(i1 - i0, 1)
+            curve.append({"nodes": n, "us_per_iteration": (t1 - t0) / its * 1e6,
+                          "physics_us_per_iteration": (p1 - p0) / its * 1e6,
+                          "python_us_per_iteration": ((t1 - t0) - (p1 - p0)) / its * 1e6,
                           "nodes_per_s": (n1 - n0) / max(t1 - t0, 1e-9)})
     per_node = (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1 + 3 * len(problem.sites) + 1) * 8
     return {"problem": name, "planner": planner, "final_nodes": r.nodes, "iterations": r.iterations,

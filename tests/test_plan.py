@@ -168,6 +168,21 @@ def test_on_improve_and_progress_agree_with_history():
     assert all(p.best >= res.cost for p in progress)
 
 
+@pytest.mark.parametrize("planner", ["ao-est", "sst"])
+def test_progress_reports_the_time_inside_mujoco(planner):
+    """Progress carries the seconds spent in MuJoCo's rollouts so far: growing, part of the
+    elapsed time, and never more than the result's total (the scale study splits Python from
+    physics with it)."""
+    progress: list[Progress] = []
+    res = aomj.plan("kink", planner, time_limit=0.7, seed=1, nthread=1,
+                    listeners=[lambda ev: progress.append(ev) if isinstance(ev, Progress) else None])
+    assert len(progress) >= 2
+    phys = [p.physics_time for p in progress]
+    assert phys == sorted(phys) and phys[0] > 0
+    assert all(p.physics_time < p.time for p in progress)
+    assert phys[-1] <= res.physics_time
+
+
 @pytest.mark.parametrize("planner", ["ao-rrt", "sst"])
 def test_a_failing_listener_stops_planning_and_keeps_the_result(planner):
     """A listener that raises ends the run at once; the error says which listener and why,

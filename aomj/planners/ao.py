@@ -112,7 +112,7 @@ class MetaPlanner:
                     break
                 if emit is not None and now - last_progress > 0.2:
                     last_progress = now
-                    emit(Progress(it, now - t0, tree.n, best, bound))
+                    emit(Progress(it, now - t0, tree.n, best, bound, prop.rollout_time))
                 if s.max_nodes is not None and ctx.tree.n > s.max_nodes:
                     self._cap(ctx, sub, best_uids, it, t0)
                     tree = ctx.tree

@@ -206,7 +206,7 @@ class BaselinePlanner:
                     break
                 if emit is not None and now - last_progress > 0.2:
                     last_progress = now
-                    emit(Progress(self.it, now - t0, ctx.tree.n, self.best, self.current_bound()))
+                    emit(Progress(self.it, now - t0, ctx.tree.n, self.best, self.current_bound(), prop.rollout_time))
                 ctx.iteration = self.it
                 done, rows = self.step()
                 self.it += done
