@@ -90,7 +90,8 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
 
 
 class _ProgressLine:
-    """A live one-line status on stderr (only on a terminal)."""
+    """A live one-line status on stderr (only on a terminal): elapsed time, iterations, tree
+    size, best cost, and the share of the elapsed time spent in MuJoCo's rollouts."""
 
     def __init__(self, enabled: bool):
         self.enabled = enabled and sys.stderr.isatty()
@@ -102,7 +103,9 @@ class _ProgressLine:
         if not self.enabled or not isinstance(ev, Progress):
             return
         best = "-" if math.isinf(ev.best) else f"{ev.best:.4g}"
-        sys.stderr.write(f"\r  {ev.time:7.1f} s  {ev.iteration:9d} it  {ev.nodes:8d} nodes  best {best:>10}   ")
+        mujoco = 100.0 * ev.physics_time / ev.time if ev.time > 0 else 0.0
+        sys.stderr.write(f"\r  {ev.time:7.1f} s  {ev.iteration:9d} it  {ev.nodes:8d} nodes  best {best:>10}"
+                         f"  {mujoco:3.0f} % in MuJoCo   ")
         sys.stderr.flush()
 
     def close(self) -> None:

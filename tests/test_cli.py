@@ -308,6 +308,9 @@ def test_signal_writes_best_trajectory_so_far(tmp_path, sig, code):
     assert time.monotonic() - t0 < 45  # stopped at the signal, not at --time 60
     assert rc == code, (out, err)
     assert "interrupted" in err and "Traceback" not in err
+    # the live line: elapsed, iterations, nodes, best cost, share of the time inside MuJoCo
+    share = re.findall(r"best +[0-9.]+ +([0-9]+) % in MuJoCo", err)
+    assert share and 0 < int(share[-1]) <= 100, err
     m = re.search(r"cost ([0-9.e+-]+) after", out)
     assert m, out
     traj = aomj.Trajectory.load(tmp_path / "T.json")
