@@ -145,7 +145,8 @@ class Steering:
     """A straight-line steering function for first-order (kinematic) problems: the control is
     the velocity of the planning coordinates, ``speed`` along the straight line to the target.
 
-    Only planners that need one (RRT*) use it; AO-x never does.
+    AO-RRT makes the steered control one of its k candidates (``steer``), as the paper does on
+    its 2-D problems; RRT* needs it to connect nodes; AO-EST never uses it.
     """
 
     columns: np.ndarray
