@@ -204,6 +204,53 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
         aomj.plan(p, "ao-est", iterations=10, settings={"tournament": 0})
 
 
+def test_est_cost_levels_draw_the_lowest_f_near_a_cost_level(problems, monkeypatch):
+    """cost_levels = 1: once a path bounds the cost, every source is drawn by cost level, the
+    lowest c + h(x) of 2 * level_window + 1 nodes adjacent in cost order; before, none is. The
+    plan still replays exactly, and the settings are validated."""
+    from aomj.planners import base
+    from aomj.planners.est import EST
+
+    p = problems["kink"]
+    calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    used: list[tuple[np.ndarray, float]] = []
+    level, extend = EST._level_sources, base.SearchContext.extend
+
+    def spy_level(self, k):
+        rows = level(self, k)
+        t = self.ctx.tree
+        f = t.cost[: t.n] + self.ctx.heuristic(t.x[: t.n], t.sites[: t.n])
+        calls.append((rows, self._order.copy(), f))
+        return rows
+
+    def spy_extend(self, parents, bound, *a, **kw):
+        used.append((np.asarray(parents).copy(), bound))
+        return extend(self, parents, bound, *a, **kw)
+
+    monkeypatch.setattr(EST, "_level_sources", spy_level)
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    w = 3
+    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1,
+                  settings={"cost_levels": 1.0, "level_window": w})
+    bounded = [src for src, bound in used if np.isfinite(bound)]
+    assert len(calls) == len(bounded) > 0 and len(bounded) < len(used)
+    for (rows, order, f), src in zip(calls, bounded):
+        np.testing.assert_array_equal(rows, src)
+        pos = np.argsort(order)  # row -> its place in the cost order
+        for row in rows.tolist():
+            at = pos[row]
+            # some window of 2w + 1 neighbours in cost order holds the row as its lowest f
+            assert any(f[row] == f[order[max(s, 0): s + 2 * w + 1]].min() for s in range(at - 2 * w, at + 1))
+    assert r.solved
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    with pytest.raises(SettingsError, match="cost_levels"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"cost_levels": 1.5})
+    with pytest.raises(SettingsError, match="level_window"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"level_window": -1})
+
+
 def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
     """key -> (count, sorted member rows) of an EST's density grids, after checking that each
     cell sits at its recorded place in the level list of its count."""

@@ -62,6 +62,13 @@ class ESTSettings:
         "help": "a source's cell is drawn with probability proportional to N(cell)^-cell_power: 0 = the "
                 "paper's uniform draw over occupied cells, 1 = OMPL's EST (sparse cells first), which "
                 "finds narrow passages sooner"})
+    cost_levels: float = field(default=0.0, metadata={
+        "help": "once a first path bounds the cost, the share of candidates whose source is drawn by cost: "
+                "a level uniform in [0, the tree's highest cost], and of the 2 * level_window + 1 nodes "
+                "nearest it in cost the lowest c + h(x). Spreads the search along the path instead of over "
+                "the reachable set's volume (kink and box set 0.25)"})
+    level_window: int = field(default=2, metadata={
+        "help": "with cost_levels: nodes on each side of the drawn level, in cost order, that compete"})
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
@@ -70,8 +77,8 @@ class ESTSettings:
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament")
-        in_unit(self, "goal_bias")
-        nonnegative(self, "cell_power")
+        in_unit(self, "goal_bias", "cost_levels")
+        nonnegative(self, "cell_power", "level_window")
 
 
 class EST(FeasiblePlanner):
@@ -103,6 +110,7 @@ class EST(FeasiblePlanner):
         # recounted at the next iterate, at that call's cost scale: after a new best path the
         # tree is pruned and the bound drops together, so one recount serves both
         self._stale = True
+        self._by_cost_n = -1  # the cost order of the rows, rebuilt on demand
 
     def _cost_scale(self, bound: float) -> float:
         t = self.ctx.tree
@@ -253,6 +261,25 @@ class EST(FeasiblePlanner):
                             zip(grids.tolist(), lv.tolist(), cell_pick.tolist(), node_pick.tolist())),
                            dtype=np.int64, count=k)
 
+    def _level_sources(self, k: int) -> np.ndarray:
+        """``k`` sources drawn by cost level (``cost_levels``): a level uniform in [0, the highest
+        cost], then the lowest c + h(x) of the 2 * level_window + 1 nodes nearest it in cost.
+
+        The cost order is sorted again once the tree has grown by a twentieth (or changed):
+        nodes added since are not drawn this way until then."""
+        ctx = self.ctx
+        t = ctx.tree
+        if self._by_cost_n < 0 or t.n > 1.05 * self._by_cost_n + 16:
+            self._order = np.argsort(t.cost[: t.n], kind="stable")
+            self._sorted_cost = t.cost[self._order]
+            self._by_cost_n = t.n
+        order, sc = self._order, self._sorted_cost
+        w = self.settings.level_window
+        at = np.searchsorted(sc, ctx.rng.uniform(0.0, sc[-1], size=k))
+        rows = order[np.clip(at[:, None] + np.arange(-w, w + 1), 0, len(order) - 1)]
+        f = t.cost[rows] + ctx.heuristic(t.x[rows.ravel()], t.sites[rows.ravel()]).reshape(rows.shape)
+        return rows[np.arange(k), np.argmin(f, axis=1)]
+
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
         those of the tree before the batch (nodes added by the batch count from the next)."""
@@ -275,6 +302,10 @@ class EST(FeasiblePlanner):
         if tk > 1:  # keep the most promising of each candidate's draws
             f = (t.cost[src] + ctx.heuristic(t.x[src], t.sites[src])).reshape(total, tk)
             src = src.reshape(total, tk)[np.arange(total), np.argmin(f, axis=1)]
+        if s.cost_levels > 0 and np.isfinite(bound):
+            by_level = rng.uniform(size=total) < s.cost_levels
+            if by_level.any():
+                src[by_level] = self._level_sources(int(by_level.sum()))
         if s.goal_bias > 0:
             near_goal = rng.uniform(size=total) < s.goal_bias
             if near_goal.any():
