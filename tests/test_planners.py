@@ -13,6 +13,16 @@ BUDGET = {("pendulum", "ao-rrt"): 6000, ("pendulum", "ao-est"): 3000,
           ("kink", "ao-rrt"): 1500, ("kink", "ao-est"): 6000}
 
 
+def _assert_replays(p, r) -> None:
+    """The result is solved, and its trajectory, replayed from the start through plain MuJoCo,
+    reaches the goal without touching an obstacle or leaving the bounds, at the planner's cost."""
+    assert r.solved
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal
+    assert rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+
+
 @pytest.fixture(scope="module")
 def problems():
     return {n: aomj.load_problem(n) for n in ("pendulum", "kink")}
@@ -34,10 +44,7 @@ def test_solves_and_replays(problems, name, planner):
 
     r = aomj.plan(p, planner, iterations=BUDGET[(name, planner)], seed=1, listeners=[listen])
     assert r.solved, (name, planner)
-    rep = aomj.replay(p, r.trajectory)
-    assert rep.reached_goal
-    assert rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
-    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    _assert_replays(p, r)
     costs = [c for _, _, c in r.history]
     assert costs == sorted(costs, reverse=True) and len(set(costs)) == len(costs)
     assert r.cost == costs[-1]
@@ -155,9 +162,7 @@ def test_truncated_extensions_replay_exactly(problems, planner):
     p = problems["kink"]
     r = aomj.plan(p, planner, iterations=3000, seed=1, nthread=1, settings={"truncate": True})
     assert r.solved and r.truncated > 0 and r.to_json()["truncated"] == r.truncated
-    rep = aomj.replay(p, r.trajectory)
-    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
-    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    _assert_replays(p, r)
     assert aomj.plan(p, planner, iterations=300, seed=1, nthread=1).truncated == 0  # off by default
 
 
@@ -196,10 +201,7 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
         assert np.isin(src, groups).all()
         np.testing.assert_array_equal(f[src], f[groups].min(axis=1))
     assert 0 < bounded < len(used)
-    assert r.solved
-    rep = aomj.replay(p, r.trajectory)
-    assert rep.reached_goal and rep.obstacle_contacts == 0
-    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    _assert_replays(p, r)
     with pytest.raises(SettingsError, match="tournament"):
         aomj.plan(p, "ao-est", iterations=10, settings={"tournament": 0})
 
@@ -241,10 +243,7 @@ def test_est_cost_levels_draw_the_lowest_f_near_a_cost_level(problems, monkeypat
             at = pos[row]
             # some window of 2w + 1 neighbours in cost order holds the row as its lowest f
             assert any(f[row] == f[order[max(s, 0): s + 2 * w + 1]].min() for s in range(at - 2 * w, at + 1))
-    assert r.solved
-    rep = aomj.replay(p, r.trajectory)
-    assert rep.reached_goal and rep.obstacle_contacts == 0
-    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    _assert_replays(p, r)
     with pytest.raises(SettingsError, match="cost_levels"):
         aomj.plan(p, "ao-est", iterations=10, settings={"cost_levels": 1.5})
     with pytest.raises(SettingsError, match="level_window"):
