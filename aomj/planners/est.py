@@ -66,7 +66,8 @@ class ESTSettings:
         "help": "once a first path bounds the cost, the share of candidates whose source is drawn by cost: "
                 "a level uniform in [0, the tree's highest cost], and of the 2 * level_window + 1 nodes "
                 "nearest it in cost the lowest c + h(x). Spreads the search along the path instead of over "
-                "the reachable set's volume (kink and box set 0.25)"})
+                "the reachable set's volume. Box sets 0.25; on kink it ends lower but reaches the reference's "
+                "cost later, and on the pendulum it is worse"})
     level_window: int = field(default=2, metadata={
         "help": "with cost_levels: nodes on each side of the drawn level, in cost order, that compete"})
     batch: int = field(default=8, metadata={
