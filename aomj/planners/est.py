@@ -18,6 +18,12 @@ Once a first path bounds the cost, each candidate's source is the lowest c + h(x
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
 drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1`` is exactly
 the paper's EST.
+
+``cost_levels`` (off by default; box sets it) draws a share of those sources by cost instead:
+a level uniform in [0, the tree's highest cost], and the lowest c + h(x) of the nodes nearest
+it in cost. Cells cover the reachable set of state-cost space evenly, and where the heuristic
+cannot prune, most of that set is area no cheaper path crosses; cost levels spread the sources
+along the path.
 """
 
 from __future__ import annotations
