@@ -100,6 +100,13 @@ class SearchContext:
     def heuristic(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         return self.problem.cost.h(x, sites)
 
+    def f(self, rows: np.ndarray) -> np.ndarray:
+        """c + h(x) of tree rows (an index array of any shape, and the result has its shape):
+        a lower bound on the cost of every path through them."""
+        t = self.tree
+        flat = np.ravel(rows)
+        return (t.cost[flat] + self.heuristic(t.x[flat], t.sites[flat])).reshape(np.shape(rows))
+
     def goal_distance(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Euclidean distance to the goal region over all goal coordinates (goal biasing)."""
         g = self.problem.goal

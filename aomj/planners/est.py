@@ -284,8 +284,7 @@ class EST(FeasiblePlanner):
         w = self.settings.level_window
         at = np.searchsorted(sc, ctx.rng.uniform(0.0, sc[-1], size=k))
         rows = order[np.clip(at[:, None] + np.arange(-w, w + 1), 0, len(order) - 1)]
-        f = t.cost[rows] + ctx.heuristic(t.x[rows.ravel()], t.sites[rows.ravel()]).reshape(rows.shape)
-        return rows[np.arange(k), np.argmin(f, axis=1)]
+        return rows[np.arange(k), np.argmin(ctx.f(rows), axis=1)]
 
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
@@ -307,8 +306,8 @@ class EST(FeasiblePlanner):
         tk = s.tournament if np.isfinite(bound) else 1
         src = self._draw_sources(total * tk)
         if tk > 1:  # keep the most promising of each candidate's draws
-            f = (t.cost[src] + ctx.heuristic(t.x[src], t.sites[src])).reshape(total, tk)
-            src = src.reshape(total, tk)[np.arange(total), np.argmin(f, axis=1)]
+            src = src.reshape(total, tk)
+            src = src[np.arange(total), np.argmin(ctx.f(src), axis=1)]
         if s.cost_levels > 0 and np.isfinite(bound):
             by_level = rng.uniform(size=total) < s.cost_levels
             if by_level.any():
