@@ -99,6 +99,25 @@ class ControlSpace:
             todo = todo[~inside]
         return out
 
+    def perturb(self, rng: np.random.Generator, u: np.ndarray, noise: float) -> np.ndarray:
+        """Controls near ``u`` (shape ``(n, nu)``): each continuous actuator moved by Gaussian
+        noise of ``noise`` times its range, then put back into the control set (a norm bound
+        rescales the vector onto it, the box clips). Discrete actuators and finite sets keep
+        ``u``'s values."""
+        out = np.array(u, dtype=np.float64, copy=True).reshape(-1, self.dim)
+        cont = np.array([d is None for d in self.discrete], dtype=bool)
+        if self.values is not None or not cont.any():
+            return out
+        width = (self.upper - self.lower)[cont]
+        out[:, cont] += noise * width * rng.standard_normal((len(out), int(cont.sum())))
+        if self.max_norm is not None:
+            r = np.linalg.norm(out, axis=1, keepdims=True)
+            lo = self.min_norm if self.min_norm is not None else 0.0
+            out *= np.clip(r, lo, self.max_norm) / np.maximum(r, 1e-300)
+        np.clip(out, self.lower, self.upper, out=out)
+        out[:, ~cont] = np.asarray(u, dtype=np.float64).reshape(-1, self.dim)[:, ~cont]
+        return out
+
     def sample_steps(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` extension durations in whole timesteps, uniform over the duration range."""
         return rng.integers(self.min_steps, self.max_steps + 1, size=n)

@@ -393,8 +393,8 @@ def test_problems_lists_each_problems_own_planner_defaults(capsys):
     assert main(["problems"]) == 0
     rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
     assert rows["pendulum"].endswith("; ao-rrt defaults: nn_eps=0.3; ao-est defaults: goal_bias=0.05")
-    assert "defaults" not in rows["kink"]
+    assert "defaults" not in rows["bugtrap"]
     assert main(["problems", "--json"]) == 0
     data = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
     assert data["pendulum"]["planner_defaults"] == {"ao-rrt": {"nn_eps": 0.3}, "ao-est": {"goal_bias": 0.05}}
-    assert data["kink"]["planner_defaults"] == {}
+    assert data["bugtrap"]["planner_defaults"] == {}

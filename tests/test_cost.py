@@ -167,6 +167,28 @@ def test_control_sampling_respects_the_control_set():
     assert k.min() == pend.min_steps and k.max() == pend.max_steps
 
 
+def test_control_perturbation_stays_near_and_inside_the_control_set():
+    """perturb moves continuous actuators by noise times their range, back onto the set: unit
+    directions stay unit and within about 4 sigma of the original, box controls stay in the
+    box, discrete actuators and finite sets keep their values, and noise 0 changes nothing."""
+    rng = np.random.default_rng(3)
+    kink = aomj.load_problem("kink").controls  # |u| = 1 in [-1, 1]^2
+    u = kink.sample(rng, 2000)
+    v = kink.perturb(rng, u, 0.05)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-12)
+    step = np.linalg.norm(v - u, axis=1)
+    assert step.max() < 4 * 0.05 * 2 * math.sqrt(2) and step.mean() > 0.02
+    np.testing.assert_allclose(kink.perturb(rng, u, 0.0), u, atol=1e-12)
+    dub = aomj.load_problem("dubins").controls  # speed in {-1, 1}, steering in [-pi, pi]
+    u = dub.sample(rng, 500)
+    v = dub.perturb(rng, u, 0.5)
+    np.testing.assert_array_equal(v[:, 0], u[:, 0])
+    assert (np.abs(v[:, 1]) <= math.pi).all() and (v[:, 1] != u[:, 1]).mean() > 0.9
+    pend = aomj.load_problem("pendulum").controls  # a finite set
+    u = pend.sample(rng, 100)
+    np.testing.assert_array_equal(pend.perturb(rng, u, 1.0), u)
+
+
 def test_from_start_is_the_straight_line_bound_from_the_start():
     kink = aomj.load_problem("kink")
     g = kink.cost.from_start(np.array([0.06, 0.25]))

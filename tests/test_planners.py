@@ -189,7 +189,7 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
 
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
-    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3})
+    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3, "cost_levels": 0.0})
     assert len(drawn) == len(used) > 0
     bounded = 0
     for d, (src, f, bound) in zip(drawn, used):
@@ -248,6 +248,38 @@ def test_est_cost_levels_draw_the_lowest_f_near_a_cost_level(problems, monkeypat
         aomj.plan(p, "ao-est", iterations=10, settings={"cost_levels": 1.5})
     with pytest.raises(SettingsError, match="level_window"):
         aomj.plan(p, "ao-est", iterations=10, settings={"level_window": -1})
+
+
+def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatch):
+    """reuse_control = 1: every candidate from a non-root source takes that source's control
+    plus a little noise (so near it, and still a unit direction on kink); the settings are
+    validated. (Kink's own defaults reuse half the controls,
+    and the planner tests above replay kink's AO-EST plans.)"""
+    from aomj.planners import base
+
+    p = problems["kink"]
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    extend = base.SearchContext.extend
+
+    def spy_extend(self, parents, bound, controls=None, *a, **kw):
+        parents = np.asarray(parents)
+        assert controls is not None
+        seen.append((self.tree.control[parents].copy(), self.tree.parent[parents] >= 0, controls.copy()))
+        return extend(self, parents, bound, controls, *a, **kw)
+
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    noise = 0.01
+    aomj.plan(p, "ao-est", iterations=400, seed=4, nthread=1,
+              settings={"reuse_control": 1.0, "control_noise": noise, "cost_levels": 0.0})
+    own = np.concatenate([c[m] for c, m, _ in seen])
+    used = np.concatenate([u[m] for _, m, u in seen])
+    assert len(own) > 1000
+    np.testing.assert_allclose(np.linalg.norm(used, axis=1), 1.0, atol=1e-12)
+    step = np.linalg.norm(used - own, axis=1)
+    assert step.max() < 6 * noise * 2 * np.sqrt(2) and step.mean() > noise / 2
+    for bad in ({"reuse_control": 1.5}, {"control_noise": -0.1}):
+        with pytest.raises(SettingsError, match=next(iter(bad))):
+            aomj.plan(p, "ao-est", iterations=10, settings=bad)
 
 
 def _cell_table(est) -> dict[int, tuple[int, list[int]]]:

@@ -76,6 +76,12 @@ class ESTSettings:
                 "cost later, and on the pendulum it is worse"})
     level_window: int = field(default=2, metadata={
         "help": "with cost_levels: nodes on each side of the drawn level, in cost order, that compete"})
+    reuse_control: float = field(default=0.0, metadata={
+        "help": "share of candidates whose control is their source's own (the control of the edge into "
+                "it) plus noise (control_noise), instead of a uniform draw; continuous controls only "
+                "(discrete ones are kept as they are). Kink sets 0.5 with cost_levels = 0.25"})
+    control_noise: float = field(default=0.1, metadata={
+        "help": "with reuse_control: Gaussian noise on each continuous actuator, times its range"})
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
@@ -84,8 +90,8 @@ class ESTSettings:
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament")
-        in_unit(self, "goal_bias", "cost_levels")
-        nonnegative(self, "cell_power", "level_window")
+        in_unit(self, "goal_bias", "cost_levels", "reuse_control")
+        nonnegative(self, "cell_power", "level_window", "control_noise")
 
 
 class EST(FeasiblePlanner):
@@ -304,19 +310,39 @@ class EST(FeasiblePlanner):
         # the tournament biases toward low-cost paths, so it starts with the first bound: P_inf
         # is the plain feasible problem
         tk = s.tournament if np.isfinite(bound) else 1
-        src = self._draw_sources(total * tk)
-        if tk > 1:  # keep the most promising of each candidate's draws
-            src = src.reshape(total, tk)
-            src = src[np.arange(total), np.argmin(ctx.f(src), axis=1)]
+        # which candidates take a cost-level source or the node nearest the goal is drawn
+        # first, so that only the others draw cells (and run the tournament)
+        by_level = near_goal = None
         if s.cost_levels > 0 and np.isfinite(bound):
             by_level = rng.uniform(size=total) < s.cost_levels
-            if by_level.any():
-                src[by_level] = self._level_sources(int(by_level.sum()))
         if s.goal_bias > 0:
             near_goal = rng.uniform(size=total) < s.goal_bias
-            if near_goal.any():
-                src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
-        cand = ctx.extend(src, bound, truncate=s.truncate)
+            if by_level is not None:
+                by_level &= ~near_goal
+        drawn = np.ones(total, dtype=bool)
+        for mask in (by_level, near_goal):
+            if mask is not None:
+                drawn &= ~mask
+        src = np.empty(total, dtype=np.int64)
+        k = int(drawn.sum())
+        if k:
+            cells = self._draw_sources(k * tk)
+            if tk > 1:  # keep the most promising of each candidate's draws
+                cells = cells.reshape(k, tk)
+                cells = cells[np.arange(k), np.argmin(ctx.f(cells), axis=1)]
+            src[drawn] = cells
+        if by_level is not None and by_level.any():
+            src[by_level] = self._level_sources(int(by_level.sum()))
+        if near_goal is not None and near_goal.any():
+            src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
+        controls = None
+        if s.reuse_control > 0:
+            cs = ctx.problem.controls
+            controls = cs.sample(rng, total)
+            reuse = np.flatnonzero((rng.uniform(size=total) < s.reuse_control) & (t.parent[src] >= 0))
+            if len(reuse):
+                controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
+        cand = ctx.extend(src, bound, controls=controls, truncate=s.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext
