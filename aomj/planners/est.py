@@ -24,6 +24,10 @@ a level uniform in [0, the tree's highest cost], and the lowest c + h(x) of the 
 it in cost. Cells cover the reachable set of state-cost space evenly, and where the heuristic
 cannot prune, most of that set is area no cheaper path crosses; cost levels spread the sources
 along the path.
+
+``reuse_control`` (off by default; kink sets it with ``cost_levels``) gives a share of the
+candidates their source's own control plus noise instead of a uniform draw: in a narrow passage
+few directions survive an extension, and the one that reached the source did.
 """
 
 from __future__ import annotations
