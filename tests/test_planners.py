@@ -253,12 +253,12 @@ def test_est_cost_levels_draw_the_lowest_f_near_a_cost_level(problems, monkeypat
 def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatch):
     """reuse_control = 1: every candidate from a non-root source takes that source's control
     plus a little noise (so near it, and still a unit direction on kink); the settings are
-    validated. (Kink's own defaults reuse half the controls,
-    and the planner tests above replay kink's AO-EST plans.)"""
+    validated. (Kink's own defaults reuse half the controls, and the planner tests above replay
+    kink's AO-EST plans.)"""
     from aomj.planners import base
 
     p = problems["kink"]
-    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (source controls, non-root, used)
     extend = base.SearchContext.extend
 
     def spy_extend(self, parents, bound, controls=None, *a, **kw):
