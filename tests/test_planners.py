@@ -282,6 +282,40 @@ def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatc
             aomj.plan(p, "ao-est", iterations=10, settings=bad)
 
 
+def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems, monkeypatch):
+    """cell_controls = 1: every candidate whose source's state cell has edges leaving it takes
+    one of those edges' controls plus a little noise; the plan replays exactly and the settings
+    are validated."""
+    from aomj.planners.est import EST
+
+    p = problems["kink"]
+    noise = 0.01
+    checked = [0, 0]  # candidates with an edge to copy, and those without
+    original = EST._cell_controls
+
+    def spy(self, src, controls):
+        original(self, src, controls)
+        t = self.ctx.tree
+        edges = np.arange(1, t.n)
+        from_cell = self._state_cells(t.x[t.parent[edges]])  # computed afresh from the tree
+        for key, u in zip(self._state_cells(t.x[src]).tolist(), controls):
+            pool = edges[from_cell == key]
+            if len(pool) == 0:
+                checked[1] += 1
+                continue
+            checked[0] += 1
+            assert np.linalg.norm(t.control[pool] - u, axis=1).min() < 6 * noise * 2 * np.sqrt(2)
+
+    monkeypatch.setattr(EST, "_cell_controls", spy)
+    r = aomj.plan(p, "ao-est", iterations=2000, seed=2, nthread=1,
+                  settings={"cell_controls": 1.0, "control_noise": noise, "reuse_control": 0.0})
+    assert checked[0] > checked[1] > 0
+    _assert_replays(p, r)
+    for bad in ({"cell_controls": -0.5}, {"control_cell": 0.0}):
+        with pytest.raises(SettingsError, match=next(iter(bad))):
+            aomj.plan(p, "ao-est", iterations=10, settings=bad)
+
+
 def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
     """key -> (count, sorted member rows) of an EST's density grids, after checking that each
     cell sits at its recorded place in the level list of its count."""

@@ -28,6 +28,7 @@ along the path.
 ``reuse_control`` (off by default; kink sets it with ``cost_levels``) gives a share of the
 candidates their source's own control plus noise instead of a uniform draw: in a narrow passage
 few directions survive an extension, and the one that reached the source did.
+``cell_controls`` (off) copies instead the control of an edge that left the source's state cell.
 """
 
 from __future__ import annotations
@@ -84,8 +85,16 @@ class ESTSettings:
         "help": "share of candidates whose control is their source's own (the control of the edge into "
                 "it) plus noise (control_noise), instead of a uniform draw; continuous controls only "
                 "(discrete ones are kept as they are). Kink sets 0.5 with cost_levels = 0.25"})
+    cell_controls: float = field(default=0.0, metadata={
+        "help": "share of candidates whose control is that of a random edge leaving the source's state cell "
+                "(a grid of cell size control_cell over the scaled state alone) plus noise (control_noise), "
+                "where the cell has one: the directions that survived from there. On kink 0.5 ends lower "
+                "(0.8675-0.87 against 0.87-0.875 at 30 s) but reaches the reference's cost later"})
+    control_cell: float = field(default=0.02, metadata={
+        "help": "with cell_controls: cell size of the state grid, in the scaled state space"})
     control_noise: float = field(default=0.1, metadata={
-        "help": "with reuse_control: Gaussian noise on each continuous actuator, times its range"})
+        "help": "with reuse_control and cell_controls: Gaussian noise on each continuous actuator, times its "
+                "range"})
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
@@ -94,7 +103,8 @@ class ESTSettings:
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament")
-        in_unit(self, "goal_bias", "cost_levels", "reuse_control")
+        positive(self, "control_cell")
+        in_unit(self, "goal_bias", "cost_levels", "reuse_control", "cell_controls")
         nonnegative(self, "cell_power", "level_window", "control_noise")
 
 
@@ -128,6 +138,22 @@ class EST(FeasiblePlanner):
         # tree is pruned and the bound drops together, so one recount serves both
         self._stale = True
         self._by_cost_n = -1  # the cost order of the rows, rebuilt on demand
+        self._pools: dict[int, array[int]] | None = None  # cell_controls' edges by state cell, on demand
+
+    def _state_cells(self, x: np.ndarray) -> np.ndarray:
+        """Hashed cells of a grid over the scaled state alone (``control_cell``)."""
+        cells = np.floor(self.ctx.problem.space.scale(x) / self.settings.control_cell).astype(np.int64)
+        mix = np.arange(1, cells.shape[1] + 1, dtype=np.int64) * 2654435761 | 1  # wraps: a hash
+        return cells @ mix
+
+    def _build_pools(self) -> None:
+        """Every edge of the tree (by its child's row) under the state cell of its parent."""
+        t = self.ctx.tree
+        rows = np.arange(1, t.n)
+        keys = self._state_cells(t.x[t.parent[rows]])
+        order = np.argsort(keys, kind="stable")
+        cells, starts = np.unique(keys[order], return_index=True)
+        self._pools = {k: array("q", m.tobytes()) for k, m in zip(cells.tolist(), np.split(rows[order], starts[1:]))}
 
     def _cost_scale(self, bound: float) -> float:
         t = self.ctx.tree
@@ -243,6 +269,36 @@ class EST(FeasiblePlanner):
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
         self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
+        if self._pools is not None:
+            pools = self._pools
+            for r, key in zip(rows.tolist(), self._state_cells(t.x[t.parent[rows]]).tolist()):
+                pool = pools.get(key)
+                if pool is None:
+                    pools[key] = array("q", (r,))
+                else:
+                    pool.append(r)
+
+    def _cell_controls(self, src: np.ndarray, controls: np.ndarray) -> None:
+        """``cell_controls``: a share of the candidates take the control of a random edge that
+        left their source's state cell, plus noise (in place; a cell with no edge keeps the
+        uniform draw)."""
+        ctx = self.ctx
+        rng, t, s = ctx.rng, ctx.tree, self.settings
+        if self._pools is None:
+            self._build_pools()
+        pools = self._pools
+        assert pools is not None
+        sel = np.flatnonzero(rng.uniform(size=len(src)) < s.cell_controls)
+        if not len(sel):
+            return
+        which, edges = [], []
+        for i, key, u in zip(sel.tolist(), self._state_cells(t.x[src[sel]]).tolist(), rng.random(len(sel)).tolist()):
+            pool = pools.get(key)
+            if pool:
+                which.append(i)
+                edges.append(pool[int(u * len(pool))])
+        if which:
+            controls[which] = ctx.problem.controls.perturb(rng, t.control[edges], s.control_noise)
 
     def _draw_sources(self, k: int) -> np.ndarray:
         """``k`` source rows: each from a random grid's occupied cell, drawn with probability
@@ -346,6 +402,10 @@ class EST(FeasiblePlanner):
             reuse = np.flatnonzero((rng.uniform(size=total) < s.reuse_control) & (t.parent[src] >= 0))
             if len(reuse):
                 controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
+        if s.cell_controls > 0:
+            if controls is None:
+                controls = ctx.problem.controls.sample(rng, total)
+            self._cell_controls(src, controls)
         cand = ctx.extend(src, bound, controls=controls, truncate=s.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
