@@ -19,11 +19,11 @@ search toward low-cost paths"; before that, P_inf is the plain feasible problem 
 drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1`` is exactly
 the paper's EST.
 
-``cost_levels`` (off by default; box sets it) draws a share of those sources by cost instead:
-a level uniform in [0, the tree's highest cost], and the lowest c + h(x) of the nodes nearest
-it in cost. Cells cover the reachable set of state-cost space evenly, and where the heuristic
-cannot prune, most of that set is area no cheaper path crosses; cost levels spread the sources
-along the path.
+``cost_levels`` (off by default; box sets it, and kink with ``reuse_control``) draws a share of
+those sources by cost instead: a level uniform in [0, the tree's highest cost], and the lowest
+c + h(x) of the nodes nearest it in cost. Cells cover the reachable set of state-cost space
+evenly, and where the heuristic cannot prune, most of that set is area no cheaper path crosses;
+cost levels spread the sources along the path.
 
 ``reuse_control`` (off by default; kink sets it with ``cost_levels``) gives a share of the
 candidates their source's own control plus noise instead of a uniform draw: in a narrow passage
@@ -77,8 +77,8 @@ class ESTSettings:
         "help": "once a first path bounds the cost, the share of candidates whose source is drawn by cost: "
                 "a level uniform in [0, the tree's highest cost], and of the 2 * level_window + 1 nodes "
                 "nearest it in cost the lowest c + h(x). Spreads the search along the path instead of over "
-                "the reachable set's volume. Box sets 0.25; on kink it ends lower but reaches the reference's "
-                "cost later, and on the pendulum it is worse"})
+                "the reachable set's volume. Box sets 0.25, and kink 0.25 with reuse_control (alone, on kink it "
+                "ends lower but reaches the reference's cost later); on the pendulum it is worse"})
     level_window: int = field(default=2, metadata={
         "help": "with cost_levels: nodes on each side of the drawn level, in cost order, that compete"})
     reuse_control: float = field(default=0.0, metadata={
