@@ -283,9 +283,9 @@ def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatc
 
 
 def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems, monkeypatch):
-    """cell_controls = 1: every candidate whose source's state cell has edges leaving it takes
-    one of those edges' controls plus a little noise; the plan replays exactly and the settings
-    are validated."""
+    """cell_controls = 1: once a path bounds the cost (and only then), every candidate whose
+    source's state cell has edges leaving it takes one of those edges' controls plus a little
+    noise; the plan replays exactly and the settings are validated."""
     from aomj.planners.est import EST
 
     p = problems["kink"]
@@ -293,7 +293,15 @@ def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems,
     checked = [0, 0]  # candidates with an edge to copy, and those without
     original = EST._cell_controls
 
+    bounds: list[float] = []
+    iterate = EST.iterate
+
+    def spy_iterate(self, bound):
+        bounds.append(bound)
+        return iterate(self, bound)
+
     def spy(self, src, controls):
+        assert np.isfinite(bounds[-1])  # never before the first path
         original(self, src, controls)
         t = self.ctx.tree
         edges = np.arange(1, t.n)
@@ -307,9 +315,10 @@ def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems,
             assert np.linalg.norm(t.control[pool] - u, axis=1).min() < 6 * noise * 2 * np.sqrt(2)
 
     monkeypatch.setattr(EST, "_cell_controls", spy)
+    monkeypatch.setattr(EST, "iterate", spy_iterate)
     r = aomj.plan(p, "ao-est", iterations=2000, seed=2, nthread=1,
                   settings={"cell_controls": 1.0, "control_noise": noise, "reuse_control": 0.0})
-    assert checked[0] > checked[1] > 0
+    assert checked[0] > checked[1] > 0 and not np.isfinite(bounds[0])
     _assert_replays(p, r)
     for bad in ({"cell_controls": -0.5}, {"control_cell": 0.0}):
         with pytest.raises(SettingsError, match=next(iter(bad))):

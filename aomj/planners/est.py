@@ -28,7 +28,8 @@ cost levels spread the sources along the path.
 ``reuse_control`` (off by default; kink sets it with ``cost_levels``) gives a share of the
 candidates their source's own control plus noise instead of a uniform draw: in a narrow passage
 few directions survive an extension, and the one that reached the source did.
-``cell_controls`` (off) copies instead the control of an edge that left the source's state cell.
+``cell_controls`` (off by default; kink sets it too) copies, once a path bounds the cost, the
+control of an edge that left the source's state cell: the directions that survived from there.
 """
 
 from __future__ import annotations
@@ -86,10 +87,10 @@ class ESTSettings:
                 "it) plus noise (control_noise), instead of a uniform draw; continuous controls only "
                 "(discrete ones are kept as they are). Kink sets 0.5 with cost_levels = 0.25"})
     cell_controls: float = field(default=0.0, metadata={
-        "help": "share of candidates whose control is that of a random edge leaving the source's state cell "
-                "(a grid of cell size control_cell over the scaled state alone) plus noise (control_noise), "
-                "where the cell has one: the directions that survived from there. On kink 0.5 ends lower "
-                "(0.8675-0.87 against 0.87-0.875 at 30 s) but reaches the reference's cost later"})
+        "help": "once a first path bounds the cost, the share of candidates whose control is that of a random "
+                "edge leaving the source's state cell (a grid of cell size control_cell over the scaled state "
+                "alone) plus noise (control_noise), where the cell has one: the directions that survived from "
+                "there. Kink sets 0.5"})
     control_cell: float = field(default=0.02, metadata={
         "help": "with cell_controls: cell size of the state grid, in the scaled state space"})
     control_noise: float = field(default=0.1, metadata={
@@ -402,7 +403,7 @@ class EST(FeasiblePlanner):
             reuse = np.flatnonzero((rng.uniform(size=total) < s.reuse_control) & (t.parent[src] >= 0))
             if len(reuse):
                 controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
-        if s.cell_controls > 0:
+        if s.cell_controls > 0 and np.isfinite(bound):  # like the tournament: toward cheap paths
             if controls is None:
                 controls = ctx.problem.controls.sample(rng, total)
             self._cell_controls(src, controls)
