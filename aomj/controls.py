@@ -104,7 +104,8 @@ class ControlSpace:
         noise of ``noise`` times its range, then put back into the control set (a norm bound
         rescales the vector onto it, the box clips). Discrete actuators and finite sets keep
         ``u``'s values."""
-        out = np.array(u, dtype=np.float64, copy=True).reshape(-1, self.dim)
+        u = np.asarray(u, dtype=np.float64).reshape(-1, self.dim)
+        out = u.copy()
         cont = np.array([d is None for d in self.discrete], dtype=bool)
         if self.values is not None or not cont.any():
             return out
@@ -115,7 +116,7 @@ class ControlSpace:
             lo = self.min_norm if self.min_norm is not None else 0.0
             out *= np.clip(r, lo, self.max_norm) / np.maximum(r, 1e-300)
         np.clip(out, self.lower, self.upper, out=out)
-        out[:, ~cont] = np.asarray(u, dtype=np.float64).reshape(-1, self.dim)[:, ~cont]
+        out[:, ~cont] = u[:, ~cont]  # the norm's rescaling must not move discrete values
         return out
 
     def sample_steps(self, rng: np.random.Generator, n: int) -> np.ndarray:

@@ -147,7 +147,7 @@ class EST(FeasiblePlanner):
         mix = np.arange(1, cells.shape[1] + 1, dtype=np.int64) * 2654435761 | 1  # wraps: a hash
         return cells @ mix
 
-    def _build_pools(self) -> None:
+    def _build_pools(self) -> dict[int, array[int]]:
         """Every edge of the tree (by its child's row) under the state cell of its parent."""
         t = self.ctx.tree
         rows = np.arange(1, t.n)
@@ -155,6 +155,7 @@ class EST(FeasiblePlanner):
         order = np.argsort(keys, kind="stable")
         cells, starts = np.unique(keys[order], return_index=True)
         self._pools = {k: array("q", m.tobytes()) for k, m in zip(cells.tolist(), np.split(rows[order], starts[1:]))}
+        return self._pools
 
     def _cost_scale(self, bound: float) -> float:
         t = self.ctx.tree
@@ -285,10 +286,7 @@ class EST(FeasiblePlanner):
         uniform draw)."""
         ctx = self.ctx
         rng, t, s = ctx.rng, ctx.tree, self.settings
-        if self._pools is None:
-            self._build_pools()
-        pools = self._pools
-        assert pools is not None
+        pools = self._pools if self._pools is not None else self._build_pools()
         sel = np.flatnonzero(rng.uniform(size=len(src)) < s.cell_controls)
         if not len(sel):
             return
@@ -373,17 +371,14 @@ class EST(FeasiblePlanner):
         tk = s.tournament if np.isfinite(bound) else 1
         # which candidates take a cost-level source or the node nearest the goal is drawn
         # first, so that only the others draw cells (and run the tournament)
-        by_level = near_goal = None
+        by_level = np.zeros(total, dtype=bool)
+        near_goal = np.zeros(total, dtype=bool)
         if s.cost_levels > 0 and np.isfinite(bound):
             by_level = rng.uniform(size=total) < s.cost_levels
         if s.goal_bias > 0:
             near_goal = rng.uniform(size=total) < s.goal_bias
-            if by_level is not None:
-                by_level &= ~near_goal
-        drawn = np.ones(total, dtype=bool)
-        for mask in (by_level, near_goal):
-            if mask is not None:
-                drawn &= ~mask
+            by_level &= ~near_goal
+        drawn = ~(by_level | near_goal)
         src = np.empty(total, dtype=np.int64)
         k = int(drawn.sum())
         if k:
@@ -392,21 +387,21 @@ class EST(FeasiblePlanner):
                 cells = cells.reshape(k, tk)
                 cells = cells[np.arange(k), np.argmin(ctx.f(cells), axis=1)]
             src[drawn] = cells
-        if by_level is not None and by_level.any():
+        if by_level.any():
             src[by_level] = self._level_sources(int(by_level.sum()))
-        if near_goal is not None and near_goal.any():
+        if near_goal.any():
             src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
-        controls = None
-        if s.reuse_control > 0:
+        controls = None  # uniform draws inside extend, unless a setting below replaces some
+        by_cell = s.cell_controls > 0 and np.isfinite(bound)  # like the tournament: toward cheap paths
+        if s.reuse_control > 0 or by_cell:
             cs = ctx.problem.controls
             controls = cs.sample(rng, total)
-            reuse = np.flatnonzero((rng.uniform(size=total) < s.reuse_control) & (t.parent[src] >= 0))
-            if len(reuse):
-                controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
-        if s.cell_controls > 0 and np.isfinite(bound):  # like the tournament: toward cheap paths
-            if controls is None:
-                controls = ctx.problem.controls.sample(rng, total)
-            self._cell_controls(src, controls)
+            if s.reuse_control > 0:
+                reuse = np.flatnonzero((rng.uniform(size=total) < s.reuse_control) & (t.parent[src] >= 0))
+                if len(reuse):
+                    controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
+            if by_cell:
+                self._cell_controls(src, controls)
         cand = ctx.extend(src, bound, controls=controls, truncate=s.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
