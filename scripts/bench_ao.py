@@ -118,44 +118,61 @@ def _segment_hits_box(p: np.ndarray, q: np.ndarray, b: tuple[float, float, float
     return t1 - t0 > 1e-12
 
 
+class VisibilityGraph:
+    """Shortest collision-free paths of a point from a planar kinematic problem's start, among
+    its axis-aligned box obstacles inflated by the robot radius: Dijkstra over the visibility
+    graph of the start and the inflated corners, exact for such obstacles."""
+
+    def __init__(self, problem: aomj.Problem, robot_radius: float):
+        r = robot_radius
+        self.boxes = [(a - r, b - r, c + r, d + r) for a, b, c, d in _boxes(problem)]
+        lo, hi = problem.space.lower, problem.space.upper
+        self.pts = [problem.start_x[:2]] + [
+            np.array([x, y]) for a, b, c, d in self.boxes for x, y in ((a, b), (a, d), (c, b), (c, d))
+            if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]]
+        self.dist = [math.inf] * len(self.pts)  # shortest distance from the start to each point
+        self.dist[0] = 0.0
+        heap = [(0.0, 0)]
+        while heap:
+            d, i = heapq.heappop(heap)
+            if d > self.dist[i]:
+                continue
+            for j in range(len(self.pts)):
+                if j != i and self.visible(self.pts[i], self.pts[j]):
+                    nd = d + float(np.linalg.norm(self.pts[j] - self.pts[i]))
+                    if nd < self.dist[j]:
+                        self.dist[j] = nd
+                        heapq.heappush(heap, (nd, j))
+
+    def visible(self, p: np.ndarray, q: np.ndarray) -> bool:
+        return not any(_segment_hits_box(p, q, b, 1e-9) for b in self.boxes)
+
+    def distance_to(self, q: np.ndarray) -> float:
+        """Shortest collision-free path length from the start to point ``q``."""
+        return min((d + float(np.linalg.norm(q - p)) for p, d in zip(self.pts, self.dist)
+                    if math.isfinite(d) and self.visible(p, q)), default=math.inf)
+
+    def distance_to_ball(self, center: np.ndarray, radius: float) -> float:
+        """Shortest path length from the start to a ball: the last leg heads straight for the
+        centre and stops at the boundary."""
+        best = math.inf
+        for p, d in zip(self.pts, self.dist):
+            if not math.isfinite(d):
+                continue
+            to_c = float(np.linalg.norm(center - p))
+            if to_c <= radius:
+                best = min(best, d)
+            elif self.visible(p, p + (center - p) * (1 - radius / to_c)):
+                best = min(best, d + to_c - radius)
+        return best
+
+
 def visibility_optimum(problem: aomj.Problem, robot_radius: float) -> float:
     """Shortest path length from start to the goal ball among axis-aligned boxes inflated by
     the robot radius, exact by Dijkstra over the visibility graph of the inflated corners.
     The last leg heads straight for the goal centre and stops at the ball's boundary."""
-    r = robot_radius
-    boxes = [(a - r, b - r, c + r, d + r) for a, b, c, d in _boxes(problem)]
-    lo, hi = problem.space.lower, problem.space.upper
-    start = problem.start_x[:2]
-    goal = problem.goal.center[:2]
-    radius = problem.goal.radius
-    pts = [start] + [np.array([x, y]) for a, b, c, d in boxes for x, y in ((a, b), (a, d), (c, b), (c, d))
-                     if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]]
-
-    def visible(p: np.ndarray, q: np.ndarray) -> bool:
-        return not any(_segment_hits_box(p, q, b, 1e-9) for b in boxes)
-
-    dist = [math.inf] * len(pts)
-    dist[0] = 0.0
-    heap = [(0.0, 0)]
-    best = math.inf
-    while heap:
-        d, i = heapq.heappop(heap)
-        if d > dist[i] or d >= best:
-            continue
-        to_goal = float(np.linalg.norm(goal - pts[i]))
-        if to_goal <= radius:
-            best = min(best, d)
-            continue
-        entry = pts[i] + (goal - pts[i]) * (1 - radius / to_goal)
-        if visible(pts[i], entry):
-            best = min(best, d + to_goal - radius)
-        for j in range(len(pts)):
-            if j != i and visible(pts[i], pts[j]):
-                nd = d + float(np.linalg.norm(pts[j] - pts[i]))
-                if nd < dist[j]:
-                    dist[j] = nd
-                    heapq.heappush(heap, (nd, j))
-    return best
+    graph = VisibilityGraph(problem, robot_radius)
+    return graph.distance_to_ball(problem.goal.center[:2], problem.goal.radius)
 
 
 # ---------------------------------------------------------------------------- runs
