@@ -18,6 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -29,10 +30,10 @@ from bench_ao import VisibilityGraph  # noqa: E402
 ROBOT_RADIUS = 1e-3  # the bundled kinematic models' robot sphere
 
 
-def excess_table(problem: aomj.Problem, traj: aomj.Trajectory, robot_radius: float = ROBOT_RADIUS
+def excess_table(problem: aomj.Problem, traj: aomj.Trajectory, graph: VisibilityGraph | None = None
                  ) -> list[dict[str, float]]:
     """One row per node of ``traj`` (the start first): x, y, cost, shortest, excess, added."""
-    graph = VisibilityGraph(problem, robot_radius)
+    graph = graph or VisibilityGraph(problem, ROBOT_RADIUS)
     xs = np.vstack([problem.start_x[None], problem.space.project(traj.states)])[:, :2]
     costs = np.concatenate([[0.0], traj.costs])
     rows, prev = [], 0.0
@@ -52,21 +53,28 @@ def main() -> int:
     args = ap.parse_args()
     try:
         traj = aomj.Trajectory.load(args.trajectory)
-        problem = aomj.load_problem(args.problem) if args.problem else traj.resolve_problem()
+        if args.problem:
+            problem = aomj.load_problem(args.problem)
+            traj.check_problem(problem, args.trajectory)
+        else:
+            problem = traj.resolve_problem(args.trajectory)
     except aomj.AomjError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    m, geoms = problem.model, problem.obstacle_geoms
+    boxes = all(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and np.allclose(m.geom_quat[g], [1, 0, 0, 0])
+                for g in geoms)
     if problem.space.dim != 2 or not isinstance(problem.cost.step, PathLengthCost) \
-            or problem.goal.kind != "ball":
-        print(f"error: {problem.name}: path_excess needs a planar problem with path-length cost and a "
-              f"ball goal (kink, box)", file=sys.stderr)
+            or problem.goal.kind != "ball" or not boxes:
+        print(f"error: {problem.name}: path_excess needs a planar problem with path-length cost, a ball "
+              f"goal and unrotated box obstacles (kink, box)", file=sys.stderr)
         return 2
-    rows = excess_table(problem, traj)
+    graph = VisibilityGraph(problem, ROBOT_RADIUS)
+    rows = excess_table(problem, traj, graph)
     print(f"{'node':>4} {'x':>7} {'y':>7} {'cost':>7} {'shortest':>8} {'excess':>7} {'added':>7}")
     for i, r in enumerate(rows):
         print(f"{i:4d} {r['x']:7.4f} {r['y']:7.4f} {r['cost']:7.4f} {r['shortest']:8.4f} "
               f"{r['excess']:7.4f} {r['added']:7.4f}")
-    graph = VisibilityGraph(problem, ROBOT_RADIUS)
     opt = graph.distance_to_ball(problem.goal.center[:2], problem.goal.radius)
     worst = 1 + int(np.argmax([r["added"] for r in rows[1:]]))
     print(f"\ncost {traj.cost:.4f}, optimum {opt:.5f} ({100 * (traj.cost / opt - 1):.2f} % above); "
