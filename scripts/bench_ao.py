@@ -29,6 +29,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 import aomj
@@ -88,10 +89,15 @@ def machine_speed() -> dict[str, float]:
 # ---------------------------------------------------------------------------- visibility graph
 
 def _boxes(problem: aomj.Problem) -> list[tuple[float, float, float, float]]:
-    """Obstacle rectangles (x0, y0, x1, y1) of a planar kinematic problem, from the model."""
+    """Obstacle rectangles (x0, y0, x1, y1) of a planar kinematic problem, from the model.
+    ValueError unless every obstacle is an unrotated box geom of the world body."""
     m = problem.model
     out = []
     for g in problem.obstacle_geoms:
+        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX or m.geom_bodyid[g] != 0 \
+                or not np.allclose(m.geom_quat[g], [1, 0, 0, 0]):
+            raise ValueError(f"{problem.name}: obstacle geom {m.geom(g).name!r} is not an unrotated box of "
+                             f"the world body; the visibility graph needs those (kink, box)")
         cx, cy = m.geom_pos[g][:2]
         hx, hy = m.geom_size[g][:2]
         out.append((cx - hx, cy - hy, cx + hx, cy + hy))

@@ -18,7 +18,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -61,24 +60,27 @@ def main() -> int:
     except aomj.AomjError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    m, geoms = problem.model, problem.obstacle_geoms
-    boxes = all(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and np.allclose(m.geom_quat[g], [1, 0, 0, 0])
-                for g in geoms)
     if problem.space.dim != 2 or not isinstance(problem.cost.step, PathLengthCost) \
-            or problem.goal.kind != "ball" or not boxes:
+            or problem.goal.kind != "ball":
         print(f"error: {problem.name}: path_excess needs a planar problem with path-length cost, a ball "
               f"goal and unrotated box obstacles (kink, box)", file=sys.stderr)
         return 2
-    graph = VisibilityGraph(problem, ROBOT_RADIUS)
+    try:
+        graph = VisibilityGraph(problem, ROBOT_RADIUS)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     rows = excess_table(problem, traj, graph)
     print(f"{'node':>4} {'x':>7} {'y':>7} {'cost':>7} {'shortest':>8} {'excess':>7} {'added':>7}")
     for i, r in enumerate(rows):
         print(f"{i:4d} {r['x']:7.4f} {r['y']:7.4f} {r['cost']:7.4f} {r['shortest']:8.4f} "
               f"{r['excess']:7.4f} {r['added']:7.4f}")
     opt = graph.distance_to_ball(problem.goal.center[:2], problem.goal.radius)
-    worst = 1 + int(np.argmax([r["added"] for r in rows[1:]]))
-    print(f"\ncost {traj.cost:.4f}, optimum {opt:.5f} ({100 * (traj.cost / opt - 1):.2f} % above); "
-          f"the segment into node {worst} adds the most excess ({rows[worst]['added']:.4f})")
+    print(f"\ncost {traj.cost:.4f}, optimum {opt:.5f} ({100 * (traj.cost / opt - 1):.2f} % above)", end="")
+    if len(rows) > 1:
+        worst = 1 + int(np.argmax([r["added"] for r in rows[1:]]))
+        print(f"; the segment into node {worst} adds the most excess ({rows[worst]['added']:.4f})", end="")
+    print()
     return 0
 
 
