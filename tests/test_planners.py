@@ -325,6 +325,71 @@ def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems,
             aomj.plan(p, "ao-est", iterations=10, settings=bad)
 
 
+def test_race_picks_draws_without_replacement_by_weight():
+    """picks > 1: each iteration's winners are drawn without replacement with probability
+    proportional to the weights (inclusion frequencies match the exact sequential draw), never
+    an infeasible candidate; a row with fewer feasible candidates than picks keeps them all, and
+    a row that reached the goal keeps only its cheapest goal candidate."""
+    from itertools import permutations
+
+    from aomj.planners.est import race_picks
+
+    rng = np.random.default_rng(0)
+    w1 = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    ok1 = np.array([True, True, True, True, False])  # the heaviest one is infeasible
+    m, n, k = 40000, len(w1), 2
+    ok, w = np.tile(ok1, (m, 1)), np.tile(w1, (m, 1))
+    none = np.zeros((m, n), dtype=bool)
+    idx = race_picks(rng, ok, w, none, np.zeros((m, n)), k)
+    assert len(idx) == k * m
+    rows, cols = np.divmod(idx, n)
+    np.testing.assert_array_equal(np.bincount(rows, minlength=m), np.full(m, k))  # two distinct a row
+    assert len(np.unique(idx)) == len(idx) and ok1[cols].all()
+    # exact inclusion probabilities of k draws in a row, each proportional to the remaining weights
+    live = np.flatnonzero(ok1)
+    incl = np.zeros(n)
+    for seq in permutations(live.tolist(), k):
+        p_seq, left = 1.0, w1[live].sum()
+        for j in seq:
+            p_seq *= w1[j] / left
+            left -= w1[j]
+        incl[list(seq)] += p_seq
+    freq = np.bincount(cols, minlength=n) / m
+    np.testing.assert_allclose(freq, incl, atol=4 * np.sqrt(0.25 / m))
+    assert freq[3] > freq[0] * 2  # the weights matter (4 against 1)
+    # few feasible candidates: all kept; a goal row: its cheapest goal candidate alone
+    ok2 = np.array([[True, False, False, False, False], [True, True, True, True, True], [False] * 5])
+    goal = np.array([[False] * 5, [False, True, False, True, False], [False] * 5])
+    cost = np.array([[0.0] * 5, [0.0, 0.7, 0.1, 0.5, 0.2], [0.0] * 5])
+    got = race_picks(rng, ok2, np.ones((3, 5)), goal, cost, 3)
+    np.testing.assert_array_equal(got, [0, 5 + 3])
+
+
+def test_est_picks_keeps_several_candidates_an_iteration(problems, monkeypatch):
+    """picks = 3: an iteration keeps up to three of its feasible, under-bound candidates, and
+    sometimes more than one; the plan replays exactly; picks must be positive."""
+    from aomj.planners import base
+
+    p = problems["kink"]
+    kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (iteration of each kept one, ok of all, kept)
+    insert = base.SearchContext.insert
+
+    def spy_insert(self, cand, which):
+        kept.append((np.asarray(which) // 10, cand.ok.copy(), np.asarray(which).copy()))
+        return insert(self, cand, which)
+
+    monkeypatch.setattr(base.SearchContext, "insert", spy_insert)
+    r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"picks": 3})
+    per_iteration = np.concatenate([np.bincount(it) for it, _, _ in kept if len(it)])
+    assert per_iteration.max() == 3 and (per_iteration > 1).mean() > 0.2
+    for _, ok, which in kept:
+        assert ok[which].all() and len(np.unique(which)) == len(which)
+    assert r.nodes > r.iterations  # more nodes than iterations: one pick each could not do that
+    _assert_replays(p, r)
+    with pytest.raises(SettingsError, match="picks"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"picks": 0})
+
+
 def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
     """key -> (count, sorted member rows) of an EST's density grids, after checking that each
     cell sits at its recorded place in the level list of its count."""
@@ -457,7 +522,8 @@ def test_est_cell_power_is_validated(problems):
 
 def test_est_keys_of_different_grids_never_coincide(problems):
     """With more grids than the old 64-key stride, each grid still counts only its own cells."""
-    est = _est_after(problems["kink"], iterations=200, seed=2, settings={"grids": 70})
+    est = _est_after(problems["kink"], iterations=200, seed=2, settings={"grids": 70, "picks": 1})
+    assert not est._stale  # no path yet: the tables are those of this tree (a new path defers the recount)
     t = est.ctx.tree
     keys = est._keys(t.x[: t.n], t.cost[: t.n])
     assert (keys % 70 == np.arange(70)).all()

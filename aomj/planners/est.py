@@ -5,7 +5,7 @@ paper's low-dimensional problems the formula gives a single grid, 4 for n = 3, a
 randomly rotated grids estimate density much better; measured on kink, box, dubins and the
 pendulum); each iteration draws sources over occupied cells, one random control each, and
 keeps one feasible extension with probability proportional to 1 / (N(x_t) + 1)^2, N counting
-the nodes that share x_t's cells.
+the nodes that share x_t's cells (aomj keeps up to ``picks`` = 5, below).
 
 A source's cell is drawn from a random grid with probability proportional to
 N(cell)^-``cell_power``. The paper draws uniformly over occupied cells (``cell_power = 0``);
@@ -16,8 +16,8 @@ time, and it is neutral or better on the other bundled problems.
 Once a first path bounds the cost, each candidate's source is the lowest c + h(x) of
 ``tournament`` = 4 such draws (one of the paper's "other sampling heuristics [that] bias the
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
-drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1`` is exactly
-the paper's EST.
+drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1, picks = 1`` is
+exactly the paper's EST.
 
 ``cost_levels`` (off by default; box sets it, and kink with ``reuse_control``) draws a share of
 those sources by cost instead: a level uniform in [0, the tree's highest cost], and the lowest
@@ -30,6 +30,10 @@ candidates their source's own control plus noise instead of a uniform draw: in a
 few directions survive an extension, and the one that reached the source did.
 ``cell_controls`` (off by default; kink sets it too) copies, once a path bounds the cost, the
 control of an edge that left the source's state cell: the directions that survived from there.
+``picks`` (5; the paper keeps 1) keeps up to that many feasible candidates of an iteration,
+drawn without replacement by the same 1 / (N + 1)^2 weights: the other feasible rollouts are
+paid for already. Every bundled problem reaches its costs sooner that way (kink's reference cost
+in half the time, the pendulum's 3-s cost 0.2 s lower).
 """
 
 from __future__ import annotations
@@ -96,6 +100,11 @@ class ESTSettings:
     control_noise: float = field(default=0.1, metadata={
         "help": "with reuse_control and cell_controls: Gaussian noise on each continuous actuator, times its "
                 "range"})
+    picks: int = field(default=5, metadata={
+        "help": "feasible candidates an iteration keeps at most, drawn without replacement with probability "
+                "proportional to 1 / (N + 1)^2 (an iteration whose candidates reach the goal keeps its cheapest one "
+                "there alone; candidates or more keeps every feasible one); 1 = the paper's EST, which throws away "
+                "feasible rollouts already paid for"})
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
@@ -103,10 +112,33 @@ class ESTSettings:
 
     def validate(self) -> None:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
-                 "tournament")
+                 "tournament", "picks")
         positive(self, "control_cell")
         in_unit(self, "goal_bias", "cost_levels", "reuse_control", "cell_controls")
         nonnegative(self, "cell_power", "level_window", "control_noise")
+
+
+def race_picks(rng: np.random.Generator, ok: np.ndarray, w: np.ndarray, goal_hit: np.ndarray, cost: np.ndarray,
+               k: int) -> np.ndarray:
+    """Per iteration (a row of the (m, n) candidate arrays), up to ``k`` of its ``ok`` candidates
+    drawn without replacement with probability proportional to ``w``; a row with a ``goal_hit``
+    keeps its cheapest one alone. Returns flat candidate indices.
+
+    The draw is an exponential race (Efraimidis and Spirakis): each candidate's Exp(1) variate
+    divided by its weight, the k smallest win, which is the same as drawing k times in a row
+    proportionally to the weights of those not yet drawn."""
+    m, n = ok.shape
+    race = np.full((m, n), np.inf)
+    e = rng.exponential(size=(m, n))
+    race[ok] = e[ok] / w[ok]
+    at_goal = goal_hit.any(axis=1)
+    if at_goal.any():
+        race[at_goal] = np.inf
+        g = np.flatnonzero(at_goal)
+        race[g, np.argmin(np.where(goal_hit[g], cost[g], np.inf), axis=1)] = 0.0
+    order = np.argsort(race, axis=1, kind="stable")[:, :k]
+    won = np.isfinite(np.take_along_axis(race, order, axis=1))
+    return (np.arange(m)[:, None] * n + order)[won]
 
 
 class EST(FeasiblePlanner):
@@ -413,17 +445,6 @@ class EST(FeasiblePlanner):
         w[idx] = 1.0 / (dens + 1.0) ** 2
         w = w.reshape(m, n)
         goal_hit = (cand.ok & ext.in_goal).reshape(m, n)
-        picks = []
-        u = rng.random(m)
-        for j in range(m):
-            if not ok[j].any():
-                continue
-            if goal_hit[j].any():
-                g = np.flatnonzero(goal_hit[j])
-                picks.append(j * n + int(g[np.argmin(ext.cost[j * n + g])]))
-                continue
-            cw = np.cumsum(w[j])
-            picks.append(j * n + int(min(np.searchsorted(cw, u[j] * cw[-1], side="right"), n - 1)))
-        rows = ctx.insert(cand, np.array(picks, dtype=np.int64))
+        rows = ctx.insert(cand, race_picks(rng, ok, w, goal_hit, ext.cost.reshape(m, n), s.picks))
         self.nodes_added(rows)
         return rows
