@@ -172,6 +172,21 @@ class EST(FeasiblePlanner):
         self._stale = True
         self._by_cost_n = -1  # the cost order of the rows, rebuilt on demand
         self._pools: dict[int, array[int]] | None = None  # cell_controls' edges by state cell, on demand
+        self._goal_near = (0, -1, np.inf)  # goal_bias: (rows seen, the row nearest the goal, its distance)
+
+    def _nearest_goal(self) -> int:
+        """``goal_bias``: the row nearest the goal (the first of equals). Rows are only appended
+        between tree changes, so only the new ones are measured: over the whole tree each batch
+        this took a quarter of the pendulum's time once its tree held 10^5 nodes."""
+        t = self.ctx.tree
+        seen, best, dist = self._goal_near
+        if seen < t.n:
+            d = self.ctx.goal_distance(t.x[seen: t.n], t.sites[seen: t.n])
+            j = int(np.argmin(d))
+            if d[j] < dist:
+                best, dist = seen + j, float(d[j])
+            self._goal_near = (t.n, best, dist)
+        return best
 
     def _state_cells(self, x: np.ndarray) -> np.ndarray:
         """Hashed cells of a grid over the scaled state alone (``control_cell``)."""
@@ -422,7 +437,7 @@ class EST(FeasiblePlanner):
         if by_level.any():
             src[by_level] = self._level_sources(int(by_level.sum()))
         if near_goal.any():
-            src[near_goal] = int(np.argmin(ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
+            src[near_goal] = self._nearest_goal()
         controls = None  # uniform draws inside extend, unless a setting below replaces some
         by_cell = s.cell_controls > 0 and np.isfinite(bound)  # like the tournament: toward cheap paths
         if s.reuse_control > 0 or by_cell:
