@@ -406,6 +406,26 @@ def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
     return table
 
 
+def test_est_goal_bias_source_is_the_node_nearest_the_goal(problems, monkeypatch):
+    """goal_bias extends the node nearest the goal: the incremental answer (only new rows are
+    measured) equals the whole tree's first nearest at every call, across pruning."""
+    from aomj.planners.est import EST
+
+    nearest = EST._nearest_goal
+    calls = []
+
+    def check(self):
+        got = nearest(self)
+        t = self.ctx.tree
+        assert got == int(np.argmin(self.ctx.goal_distance(t.x[: t.n], t.sites[: t.n])))
+        calls.append(t.n)
+        return got
+
+    monkeypatch.setattr(EST, "_nearest_goal", check)
+    r = aomj.plan(problems["pendulum"], "ao-est", iterations=3000, seed=0, nthread=1)
+    assert r.solved and r.pruned > 0 and len(calls) > 100
+
+
 def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, monkeypatch):
     """The incremental cell counts and count levels equal a recount from the tree after
     every batch, across new best paths (pruning, a new cost scale)."""
