@@ -59,8 +59,6 @@ def machine_speed() -> dict[str, float]:
     the step at about 2 us on 2026-12-12 (on 2026-12-16 it took 4.7 us, the loop 112 ns, and the
     planners ran about 3x fewer iterations per second): a slower machine reaches every cost later.
     """
-    import mujoco
-
     def loop(n: int) -> int:
         s = 0
         for i in range(n):

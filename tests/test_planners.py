@@ -369,13 +369,15 @@ def test_est_picks_keeps_several_candidates_an_iteration(problems, monkeypatch):
     """picks = 3: an iteration keeps up to three of its feasible, under-bound candidates, and
     sometimes more than one; the plan replays exactly; picks must be positive."""
     from aomj.planners import base
+    from aomj.planners.est import ESTSettings
 
     p = problems["kink"]
+    candidates = ESTSettings().candidates  # an iteration's candidates are consecutive
     kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (iteration of each kept one, ok of all, kept)
     insert = base.SearchContext.insert
 
     def spy_insert(self, cand, which):
-        kept.append((np.asarray(which) // 10, cand.ok.copy(), np.asarray(which).copy()))
+        kept.append((np.asarray(which) // candidates, cand.ok.copy(), np.asarray(which).copy()))
         return insert(self, cand, which)
 
     monkeypatch.setattr(base.SearchContext, "insert", spy_insert)
