@@ -125,3 +125,11 @@ def in_unit(obj: Any, *names: str) -> None:
         v = getattr(obj, n)
         if not 0.0 <= v <= 1.0:
             raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be in [0, 1], got {v!r}")
+
+
+def one_of(obj: Any, name: str, choices: tuple[str, ...]) -> None:
+    """Raise SettingsError unless the named setting is one of ``choices`` (which it lists)."""
+    v = getattr(obj, name)
+    if v not in choices:
+        raise SettingsError(f"setting {name!r} of {type(obj).__name__} must be one of "
+                            f"{', '.join(repr(c) for c in choices)}, got {v!r}")

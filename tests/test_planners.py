@@ -386,10 +386,42 @@ def test_est_picks_keeps_several_candidates_an_iteration(problems, monkeypatch):
     assert per_iteration.max() == 3 and (per_iteration > 1).mean() > 0.2
     for _, ok, which in kept:
         assert ok[which].all() and len(np.unique(which)) == len(which)
-    assert r.nodes > r.iterations  # more nodes than iterations: one pick each could not do that
+    assert r.nodes + r.pruned > r.iterations + 1  # more nodes than iterations: one pick each could not do that
     _assert_replays(p, r)
     with pytest.raises(SettingsError, match="picks"):
         aomj.plan(p, "ao-est", iterations=10, settings={"picks": 0})
+
+
+def test_est_cost_axis_f_is_the_cost_axis_where_h_is_zero(problems, monkeypatch):
+    """cost_axis = "f" counts cells over (x, c + h) scaled from the root's c + h to the bound:
+    with h = 0 that is the paper's (x, c / bound), so the two give the same tree."""
+    from aomj.planners import base
+
+    monkeypatch.setattr(base.SearchContext, "heuristic", lambda self, x, sites: np.zeros(len(x)))
+    runs = [aomj.plan(problems["kink"], "ao-est", iterations=1200, seed=4, nthread=1, settings={"cost_axis": a})
+            for a in ("cost", "f")]
+    assert runs[0].solved and len(runs[0].history) > 1
+    assert [h[1:] for h in runs[0].history] == [h[1:] for h in runs[1].history]
+    assert (runs[0].nodes, runs[0].pruned) == (runs[1].nodes, runs[1].pruned)
+
+
+def test_est_cost_axis_f_scales_c_plus_h_into_the_unit_interval(problems):
+    """Under a bound, every node kept has root's c + h <= c + h <= bound (the heuristic is
+    consistent), so its cost coordinate lies in [0, 1]; the plan differs from the paper's axis
+    and replays exactly; an unknown axis is refused with the valid ones listed."""
+    p = problems["kink"]
+    est = _est_after(p, iterations=1600, seed=3, settings={"cost_axis": "f"})
+    t = est.ctx.tree
+    f = est.ctx.f(np.arange(t.n))
+    assert est._f_axis and np.isfinite(est.cscale) and est._f_root == f[0]
+    z = (f - f[0]) / (est.cscale - f[0])
+    assert z.min() >= -1e-9 and z.max() <= 1 + 1e-9 and z.max() - z.min() > 0.5
+    r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "f"})
+    _assert_replays(p, r)
+    paper = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "cost"})
+    assert paper.nodes != r.nodes or paper.history != r.history
+    with pytest.raises(SettingsError, match="'cost', 'f'"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"cost_axis": "c+h"})
 
 
 def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
@@ -547,7 +579,7 @@ def test_est_keys_of_different_grids_never_coincide(problems):
     est = _est_after(problems["kink"], iterations=200, seed=2, settings={"grids": 70, "picks": 1})
     assert not est._stale  # no path yet: the tables are those of this tree (a new path defers the recount)
     t = est.ctx.tree
-    keys = est._keys(t.x[: t.n], t.cost[: t.n])
+    keys = est._keys(t.x[: t.n], t.cost[: t.n], t.sites[: t.n])
     assert (keys % 70 == np.arange(70)).all()
     per_grid = [len(set(keys[:, g].tolist())) for g in range(70)]
     assert len(set(keys.ravel().tolist())) == sum(per_grid)

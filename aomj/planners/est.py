@@ -16,8 +16,8 @@ time, and it is neutral or better on the other bundled problems.
 Once a first path bounds the cost, each candidate's source is the lowest c + h(x) of
 ``tournament`` = 4 such draws (one of the paper's "other sampling heuristics [that] bias the
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
-drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1, picks = 1`` is
-exactly the paper's EST.
+drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1, picks = 1,
+cost_axis = "cost"`` is exactly the paper's EST.
 
 ``cost_levels`` (off by default; box sets it, and kink with ``reuse_control``) draws a share of
 those sources by cost instead: a level uniform in [0, the tree's highest cost], and the lowest
@@ -34,6 +34,13 @@ control of an edge that left the source's state cell: the directions that surviv
 drawn without replacement by the same 1 / (N + 1)^2 weights: the other feasible rollouts are
 paid for already. Every bundled problem reaches its costs sooner that way (kink's reference cost
 in half the time, the pendulum's 3-s cost 0.2 s lower).
+
+``cost_axis = "f"`` (the default; the paper's is ``"cost"``) changes the grids' cost coordinate
+once a path bounds the cost: c + h(x), scaled from the root's c + h (below which no path goes,
+h being consistent) to the bound, instead of c / bound. Near the optimum the nodes worth
+extending at a state differ from the rest by a few percent of the bound in cost: a tenth of
+c / bound puts them all in one cell, so novelty cannot prefer the cheaper ones, while the band
+[c + h of the root, bound] is a few times narrower than [0, bound] wherever h is good.
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ from math import comb
 import numpy as np
 
 from aomj.planners.base import FeasiblePlanner
-from aomj.settings import in_unit, nonnegative, positive
+from aomj.settings import in_unit, nonnegative, one_of, positive
 
 _PRIMES = np.array([73856093, 19349663, 83492791, 2654435761, 97531], dtype=np.int64)
 
@@ -105,6 +112,12 @@ class ESTSettings:
                 "proportional to 1 / (N + 1)^2 (an iteration whose candidates reach the goal keeps its cheapest one "
                 "there alone; candidates or more keeps every feasible one); 1 = the paper's EST, which throws away "
                 "feasible rollouts already paid for"})
+    cost_axis: str = field(default="f", metadata={
+        "help": "the cost coordinate of the density grids: 'cost' = the paper's c scaled by the bound; 'f' = once "
+                "a path bounds the cost, c + h(x) scaled over [c + h of the root, the bound], so that the cells "
+                "tell a node that could still beat the bound by a wide margin from one that barely can (where "
+                "h = 0 the two are the same). 'f' ends lower on every bundled problem (kink: 16 of 24 seeds "
+                "within 2 % of the optimum at 30 s against 8)"})
     batch: int = field(default=8, metadata={
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1 = textbook sequential EST); "
                 "densities count the batch's new nodes from the next batch on. 8 against 4: kink and box "
@@ -116,6 +129,7 @@ class ESTSettings:
         positive(self, "control_cell")
         in_unit(self, "goal_bias", "cost_levels", "reuse_control", "cell_controls")
         nonnegative(self, "cell_power", "level_window", "control_noise")
+        one_of(self, "cost_axis", ("cost", "f"))
 
 
 def race_picks(rng: np.random.Generator, ok: np.ndarray, w: np.ndarray, goal_hit: np.ndarray, cost: np.ndarray,
@@ -167,6 +181,7 @@ class EST(FeasiblePlanner):
             self.k = k
             # all grids' cell coordinates of z in one product: z @ _flat -> (N, G * k)
             self._flat = np.ascontiguousarray(self.proj.reshape(g * k, d).T / s.grid_size)
+            self._f_axis, self._f_root = False, 0.0  # cost_axis = "f": set at each recount
         # recounted at the next iterate, at that call's cost scale: after a new best path the
         # tree is pruned and the bound drops together, so one recount serves both
         self._stale = True
@@ -210,13 +225,20 @@ class EST(FeasiblePlanner):
             return max(bound, 1e-12)
         return max(float(t.cost[: t.n].max()) * 2.0, 1e-9) if t.n else 1.0
 
-    def _keys(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    def _keys(self, x: np.ndarray, c: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Cell keys (N, G) of state-cost points: per grid, the hashed cell coordinates times G
-        plus the grid's index, so keys of different grids never coincide."""
+        plus the grid's index, so keys of different grids never coincide.
+
+        The cost axis is c / the cost scale, or with ``cost_axis = "f"`` under a bound,
+        (c + h(x) - f_root) / (bound - f_root)."""
         sp = self.ctx.problem.space
         z = np.empty((len(x), sp.dim + 1))
         z[:, :-1] = sp.scale(x)
-        np.divide(c, self.cscale, out=z[:, -1])
+        if self._f_axis:
+            f = c + self.ctx.heuristic(x, sites)
+            np.divide(f - self._f_root, max(self.cscale - self._f_root, 1e-12), out=z[:, -1])
+        else:
+            np.divide(c, self.cscale, out=z[:, -1])
         G = len(self.proj)
         cells = np.floor(z @ self._flat).astype(np.int64).reshape(len(x), G, self.k)
         return (cells @ _PRIMES[: self.k]) * G + np.arange(G)
@@ -230,7 +252,7 @@ class EST(FeasiblePlanner):
         cell with probability proportional to a function of its count picks a level, then a
         cell uniformly within it, and an insertion moves one cell per grid up one level."""
         t = self.ctx.tree
-        keys = self._keys(t.x[: t.n], t.cost[: t.n])
+        keys = self._keys(t.x[: t.n], t.cost[: t.n], t.sites[: t.n])
         ng = keys.shape[1]
         self.cell: dict[int, int] = {}
         self.cnt: list[int] = [0]
@@ -317,7 +339,7 @@ class EST(FeasiblePlanner):
 
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
-        self._insert(rows, self._keys(t.x[rows], t.cost[rows]))
+        self._insert(rows, self._keys(t.x[rows], t.cost[rows], t.sites[rows]))
         if self._pools is not None:
             pools = self._pools
             for r, key in zip(rows.tolist(), self._state_cells(t.x[t.parent[rows]]).tolist()):
@@ -409,6 +431,8 @@ class EST(FeasiblePlanner):
         if self._stale or (not np.isfinite(bound) and scale > 4 * self.cscale) \
                 or (np.isfinite(bound) and scale != self.cscale):
             self.cscale = scale
+            self._f_axis = s.cost_axis == "f" and bool(np.isfinite(bound))
+            self._f_root = float(ctx.f(np.zeros(1, dtype=np.int64))[0])  # the lowest c + h of any path
             self._rebuild()
             self._stale = False
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
@@ -456,7 +480,7 @@ class EST(FeasiblePlanner):
         ok = cand.ok.reshape(m, n)
         w = np.zeros(total)
         idx = np.flatnonzero(cand.ok)
-        dens = self.density(self._keys(ext.x[idx], ext.cost[idx]))
+        dens = self.density(self._keys(ext.x[idx], ext.cost[idx], ext.sites[idx]))
         w[idx] = 1.0 / (dens + 1.0) ** 2
         w = w.reshape(m, n)
         goal_hit = (cand.ok & ext.in_goal).reshape(m, n)
