@@ -36,8 +36,8 @@ paid for already. Every bundled problem reaches its costs sooner that way (kink'
 in half the time, the pendulum's 3-s cost 0.2 s lower).
 
 ``cost_axis = "f"`` (the default; the paper's is ``"cost"``) changes the grids' cost coordinate
-once a path bounds the cost: c + h(x), scaled from the root's c + h (below which no path goes,
-h being consistent) to the bound, instead of c / bound. Near the optimum the nodes worth
+once a path bounds the cost: c + h(x), scaled from the root's c + h (below which no node goes
+where h is consistent) to the bound, instead of c / bound. Near the optimum the nodes worth
 extending at a state differ from the rest by a few percent of the bound in cost: a tenth of
 c / bound puts them all in one cell, so novelty cannot prefer the cheaper ones, while the band
 [c + h of the root, bound] is a few times narrower than [0, bound] wherever h is good.
