@@ -33,7 +33,7 @@ import numpy as np
 from mujoco import rollout
 
 from aomj.cost import Steps
-from aomj.problem import STATE_SPEC, Problem, geoms_can_collide
+from aomj.problem import Problem, geoms_can_collide
 
 
 @dataclass
@@ -399,14 +399,13 @@ class Propagator:
         if (steps < 1).any():
             raise ValueError(f"propagate: every extension needs at least one step, got {steps.min()}")
         kmax = int(steps.max())
-        # One step past the longest extension: sensordata[t] describes the state before step t,
-        # so the extra step gives the last state's contact and site sensors, and it tells a
-        # step that triggered MuJoCo's instability reset (the rollout stops and repeats that
-        # state) from an ordinary one.
-        T = kmax + 1
         f_bound = None
         if stop_over_bound and np.isfinite(cost_bound) and self._monotone:
             f_bound = (costs, float(cost_bound))
+        # One step past each extension: sensordata[t] describes the state before step t, so the
+        # extra step gives the last state's contact and site sensors, and it tells a step that
+        # triggered MuJoCo's instability reset (the rollout stops and repeats that state) from
+        # an ordinary one.
         r = self._rollout_batch(states, controls, steps + 1, f_bound)
         out, sens, simulated, sim_len = r.out, r.sens, r.simulated, r.sim_len
         self.rollout_steps += simulated

@@ -22,7 +22,6 @@ import json
 import math
 import resource
 import sys
-import time
 import tracemalloc
 from pathlib import Path
 from typing import Any

@@ -25,7 +25,7 @@ import pytest
 
 import aomj
 from aomj.cli import main
-from aomj.errors import AomjError, PlannerError, ProblemError, SettingsError, TrajectoryError, UnknownNameError
+from aomj.errors import PlannerError, ProblemError, SettingsError, TrajectoryError, UnknownNameError
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"
