@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-
 import aomj
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -419,7 +419,7 @@ def test_est_cost_axis_f_scales_c_plus_h_into_the_unit_interval(problems):
     r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "f"})
     _assert_replays(p, r)
     paper = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "cost"})
-    assert paper.nodes != r.nodes or paper.history != r.history
+    assert (paper.nodes, paper.pruned, [h[1:] for h in paper.history]) != (r.nodes, r.pruned, [h[1:] for h in r.history])
     with pytest.raises(SettingsError, match="'cost', 'f'"):
         aomj.plan(p, "ao-est", iterations=10, settings={"cost_axis": "c+h"})
 
