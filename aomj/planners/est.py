@@ -181,7 +181,9 @@ class EST(FeasiblePlanner):
             self.k = k
             # all grids' cell coordinates of z in one product: z @ _flat -> (N, G * k)
             self._flat = np.ascontiguousarray(self.proj.reshape(g * k, d).T / s.grid_size)
-            self._f_axis, self._f_root = False, 0.0  # cost_axis = "f": set at each recount
+            self._f_axis = False  # cost_axis = "f" and a finite bound: set at each recount
+            # the root's c + h: the lowest of any node where h is consistent (the root never changes)
+            self._f_root = float(ctx.f(np.zeros(1, dtype=np.int64))[0])
         # recounted at the next iterate, at that call's cost scale: after a new best path the
         # tree is pruned and the bound drops together, so one recount serves both
         self._stale = True
@@ -432,7 +434,6 @@ class EST(FeasiblePlanner):
                 or (np.isfinite(bound) and scale != self.cscale):
             self.cscale = scale
             self._f_axis = s.cost_axis == "f" and bool(np.isfinite(bound))
-            self._f_root = float(ctx.f(np.zeros(1, dtype=np.int64))[0])  # the lowest c + h of any path
             self._rebuild()
             self._stale = False
         m, n = min(s.batch, self.call_limit or s.batch), s.candidates
