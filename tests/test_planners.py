@@ -410,13 +410,12 @@ def test_est_cost_axis_f_scales_c_plus_h_into_the_unit_interval(problems):
     consistent), so its cost coordinate lies in [0, 1]; the plan differs from the paper's axis
     and replays exactly; an unknown axis is refused with the valid ones listed."""
     p = problems["kink"]
-    est = _est_after(p, iterations=1600, seed=3, settings={"cost_axis": "f"})
+    est, r = _est_and_result(p, iterations=1600, seed=3, settings={"cost_axis": "f"})
     t = est.ctx.tree
     f = est.ctx.f(np.arange(t.n))
     assert est._f_axis and np.isfinite(est.cscale) and est._f_root == f[0]
     z = (f - f[0]) / (est.cscale - f[0])
     assert z.min() >= -1e-9 and z.max() <= 1 + 1e-9 and z.max() - z.min() > 0.5
-    r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "f"})
     _assert_replays(p, r)
     paper = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "cost"})
     assert (paper.nodes, paper.pruned, [h[1:] for h in paper.history]) != (r.nodes, r.pruned, [h[1:] for h in r.history])
@@ -486,6 +485,11 @@ def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, mo
 
 def _est_after(problem, **plan_kwargs):
     """The EST planner object of an AO-EST run, after the run."""
+    return _est_and_result(problem, **plan_kwargs)[0]
+
+
+def _est_and_result(problem, **plan_kwargs):
+    """The EST planner object of an AO-EST run, after the run, and the run's result."""
     from aomj.planners.est import EST
 
     got = {}
@@ -498,10 +502,10 @@ def _est_after(problem, **plan_kwargs):
     mp = pytest.MonkeyPatch()
     mp.setattr(EST, "tree_changed", grab)
     try:
-        aomj.plan(problem, "ao-est", nthread=1, **plan_kwargs)
+        result = aomj.plan(problem, "ao-est", nthread=1, **plan_kwargs)
     finally:
         mp.undo()
-    return got["est"]
+    return got["est"], result
 
 
 @pytest.mark.parametrize("power", [0.0, 1.0, 2.0])
