@@ -29,21 +29,32 @@ class Terminated(KeyboardInterrupt):
 
 
 class _Signals:
-    """Turn SIGTERM into :class:`Terminated` while a command runs; remember what arrived."""
+    """While a command runs, turn SIGTERM into :class:`Terminated` and SIGINT into
+    KeyboardInterrupt (SIGINT only where Python's default handler is in place: a background job
+    that ignores it goes on ignoring it), and remember what arrived. :meth:`stopped` tells a
+    planner's ``stop`` the same, so a stop requested by a signal holds even where the exception
+    is swallowed (raised inside a finalizer, it is only printed)."""
 
     def __init__(self) -> None:
         self.received: int | None = None
+        self._old: dict[int, Any] = {}
 
     def __enter__(self) -> "_Signals":
-        def on_term(signum: int, frame: Any) -> None:
+        def on_signal(signum: int, frame: Any) -> None:
             self.received = signum
-            raise Terminated()
+            raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
-        self._old = signal.signal(signal.SIGTERM, on_term)
+        self._old[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_signal)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old[signal.SIGINT] = signal.signal(signal.SIGINT, on_signal)
         return self
 
     def __exit__(self, *exc: object) -> None:
-        signal.signal(signal.SIGTERM, self._old)
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def stopped(self) -> bool:
+        return self.received is not None
 
     def exit_code(self, interrupted: bool) -> int | None:
         if self.received == signal.SIGTERM:
@@ -128,7 +139,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     with _Signals() as sig:
         try:
             result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
-                               seed=args.seed, settings=settings, listeners=[progress], recorder=recorder)
+                               seed=args.seed, settings=settings, listeners=[progress], recorder=recorder,
+                               stop=sig.stopped)
         except aomj.ListenerError as e:  # e.g. the recording failed: keep what was planned
             if not isinstance(e.result, aomj.PlanResult):
                 raise

@@ -39,13 +39,15 @@ def plan(
     recorder: Any = None,
     nthread: int | None = None,
     blas_threads: int | None = 1,
+    stop: Callable[[], bool] | None = None,
 ) -> PlanResult:
     """Plan on ``problem`` with ``planner`` until ``time_limit`` seconds or ``iterations``.
 
     Args:
         problem: a loaded problem, or a bundled name / spec path.
         planner: a registered planner name (see ``aomj planners``).
-        time_limit, iterations: the budget (at least one; both: whichever comes first).
+        time_limit, iterations: the budget (both: whichever comes first; at least one of
+            them or ``stop``).
         seed: seeds a fresh ``numpy.random.Generator`` (ignored when ``rng`` is given).
         rng: the generator to draw from; the same seed gives the same tree.
         settings: planner settings by name (strings are parsed); they override the problem's
@@ -61,6 +63,9 @@ def plan(
             multithreaded BLAS gains nothing on them, and its idle threads spin on the cores the
             rollouts and other processes use: two runs side by side on 2 cores each took twice
             as long with OpenBLAS's default threads as with one.
+        stop: asked once per iteration; when it returns True planning ends as on Ctrl-C
+            (``stop_reason`` "interrupted") with the best result so far. E.g. a
+            ``threading.Event``'s ``is_set``, to stop a plan running in another thread.
 
     Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far. A listener
     or ``on_improve`` that raises stops planning too: :class:`aomj.ListenerError` is raised
@@ -69,8 +74,8 @@ def plan(
     if isinstance(problem, str):
         problem = load_problem(problem)
     info = get_planner(planner)
-    if time_limit is None and iterations is None:
-        raise PlannerError("give a budget: time_limit (seconds) and/or iterations")
+    if time_limit is None and iterations is None and stop is None:
+        raise PlannerError("give a budget: time_limit (seconds), iterations and/or stop")
     if time_limit is not None and (not isinstance(time_limit, (int, float)) or not math.isfinite(time_limit)
                                    or time_limit <= 0):
         raise PlannerError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
@@ -93,10 +98,12 @@ def plan(
             raise PlannerError(f"listeners must be callables taking an event, got {fn!r}")
     if on_improve is not None and not callable(on_improve):
         raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
+    if stop is not None and not callable(stop):
+        raise PlannerError(f"stop must be a callable returning True to stop, got {stop!r}")
     s = make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **(settings or {})})
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)
     with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None else nullcontext():
-        return runner.run(Budget(time_limit, iterations), lst, on_improve, record_paths=recorder is not None,
+        return runner.run(Budget(time_limit, iterations, stop), lst, on_improve, record_paths=recorder is not None,
                           seed=seed)

@@ -24,8 +24,9 @@ class PlanResult:
         truncated: candidates cut at their last valid state (the ``truncate`` setting).
         wall_time, physics_time: seconds in total and inside ``mujoco.rollout`` calls.
         propagate_time: seconds in the propagator (rollouts plus their vectorised checks).
-        stop_reason: "time", "iterations", "converged", "interrupted" or "listener failed" (a
-            listener or on_improve raised; :class:`aomj.errors.ListenerError` carries this result).
+        stop_reason: "time", "iterations", "converged", "interrupted" (Ctrl-C, or ``stop``
+            returned True) or "listener failed" (a listener or on_improve raised;
+            :class:`aomj.errors.ListenerError` carries this result).
         settings: the planner settings used.
     """
 

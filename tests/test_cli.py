@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import os
 import pty
 import re
@@ -19,12 +20,14 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 import aomj
 from aomj.cli import main
+from aomj.events import Progress
 from aomj.errors import PlannerError, ProblemError, SettingsError, TrajectoryError, UnknownNameError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -159,7 +162,8 @@ def test_bad_budget_api(kw):
 
 
 @pytest.mark.parametrize("kw", [{"seed": -1}, {"seed": "x"}, {"seed": 1.5}, {"nthread": 0}, {"nthread": "2"},
-                                {"rng": 3}, {"settings": ["batch"]}, {"listeners": [1]}, {"on_improve": 3}])
+                                {"rng": 3}, {"settings": ["batch"]}, {"listeners": [1]}, {"on_improve": 3},
+                                {"stop": True}])
 def test_bad_plan_arguments_api(kw):
     with pytest.raises(PlannerError):
         aomj.plan("kink", iterations=10, **kw)
@@ -260,42 +264,62 @@ def test_no_solution_exits_1_and_writes_nothing(capsys, tmp_path):
 
 
 # ---- signals ---------------------------------------------------------------------------------
+def _signals_as_in_a_terminal() -> None:
+    """In the child before exec: SIGINT and SIGTERM delivered as they are to a command typed in a
+    terminal, whatever this run inherited. A background job of a non-interactive shell starts
+    with SIGINT ignored (Python then keeps ignoring it), and a runner may start the suite with
+    SIGINT blocked: the mask survives exec, the signal stays pending and the plan runs its full
+    60 s (seen once in CI: SIGTERM stopped the run, SIGINT did not)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
 def plan_then_signal(tmp_path: Path, sig: int, extra: list[str]) -> tuple[int, str, str]:
     """Start `aomj plan kink --time 60`, wait until its progress line shows a best cost (stderr
-    on a pseudo-terminal, so the CLI draws it), then send ``sig``."""
+    on a pseudo-terminal, so the CLI draws it), then send ``sig``. The terminal is read all the
+    while: one that fills up (about 20 kB) would block the child. A child still running 30 s
+    after the signal is made to print its threads' stacks (faulthandler, on SIGABRT)."""
     master, slave = pty.openpty()
-    # the child starts with SIGINT's default action even when this run inherited it ignored (a
-    # background job of a non-interactive shell), where Python would keep ignoring it
     proc = subprocess.Popen([sys.executable, "-m", "aomj.cli", "plan", "kink", "--time", "60", *extra],
-                            stdout=subprocess.PIPE, stderr=slave, cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            stdout=subprocess.PIPE, stderr=slave, cwd=tmp_path,
+                            env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONFAULTHANDLER="1"),
+                            preexec_fn=_signals_as_in_a_terminal)
     os.close(slave)
     buf = b""
-    deadline = time.monotonic() + 40
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if select.select([master], [], [], 0.2)[0]:
+
+    def read_until(deadline: float, done: Callable[[], bool]) -> None:
+        nonlocal buf
+        while time.monotonic() < deadline and not done():
+            if select.select([master], [], [], 0.1)[0]:
                 try:
-                    buf += os.read(master, 4096)
-                except OSError:
-                    break
-                if re.search(rb"best +[0-9]", buf):
-                    break
+                    chunk = os.read(master, 4096)
+                except OSError:  # the child closed its end
+                    return
+                if not chunk:
+                    return
+                buf += chunk
+
+    try:
+        read_until(time.monotonic() + 40, lambda: proc.poll() is not None or re.search(rb"best +[0-9]", buf) is not None)
         assert re.search(rb"best +[0-9]", buf), buf.decode(errors="replace")
         proc.send_signal(sig)
-        out, _ = proc.communicate(timeout=60)
-        while select.select([master], [], [], 0.5)[0]:
-            try:
-                chunk = os.read(master, 4096)
-            except OSError:
-                break
-            if not chunk:
-                break
-            buf += chunk
+        deadline = time.monotonic() + 30
+        read_until(deadline, lambda: proc.poll() is not None)
+        try:  # the terminal closes as the child exits, just before it can be waited for
+            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)
+            read_until(time.monotonic() + 10, lambda: proc.poll() is not None)
+            pytest.fail(f"still running 30 s after signal {sig}; its stderr ended: "
+                        f"{buf.decode(errors='replace')[-3000:]}")
+        out = proc.stdout.read() if proc.stdout else b""
+        read_until(time.monotonic() + 2, lambda: False)
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+        proc.wait()
+        if proc.stdout:
+            proc.stdout.close()
         os.close(master)
     return proc.returncode, out.decode(), buf.decode(errors="replace")
 
@@ -323,6 +347,38 @@ def test_signal_writes_best_trajectory_so_far(tmp_path, sig, code):
     assert names == (["R.rrd", "T.json"] if HAVE_RECORDER else ["T.json"]), names  # no temp files
     if HAVE_RECORDER:
         assert (tmp_path / "R.rrd").stat().st_size > 0
+
+
+def test_a_swallowed_interrupt_still_stops_the_plan(capsys, tmp_path, monkeypatch):
+    """A Ctrl-C whose KeyboardInterrupt is raised where it is caught and dropped (in a finalizer
+    Python only prints it) stops the plan anyway, at the next iteration: the CLI's handler also
+    sets the flag the planner's ``stop`` reads."""
+    from aomj import cli
+
+    sent: list[float] = []
+
+    def swallowing(self, ev):
+        if isinstance(ev, Progress) and ev.best < math.inf and not sent:
+            sent.append(ev.time)
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # the handler runs here, and raises into this try
+            except KeyboardInterrupt:
+                pass
+
+    monkeypatch.setattr(cli._ProgressLine, "__call__", swallowing)
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:  # a background job's SIG_IGN
+        monkeypatch.setattr(signal, "getsignal", lambda s: signal.default_int_handler)
+    out = tmp_path / "T.json"
+    code, stdout, err = run_main(capsys, "plan", "kink", "--time", "30", "--out", str(out), "--quiet")
+    assert sent, "never got a progress event with a solution"
+    assert code == 130, (stdout, err)
+    assert "outputs written" in err
+    traj = aomj.Trajectory.load(out)
+    assert aomj.replay(traj.resolve_problem(), traj).reached_goal
+    m = re.search(r"cost ([0-9.e+-]+) after ([0-9.]+) s", stdout)
+    assert m and float(m.group(2)) < sent[0] + 5, stdout  # stopped at the signal, not at --time 30
+    assert traj.cost == pytest.approx(float(m.group(1)), rel=1e-5)
 
 
 def test_signal_while_writing_outputs_waits_for_them(capsys, tmp_path, monkeypatch):

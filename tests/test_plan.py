@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +128,37 @@ def test_time_budget_is_kept(tmp_path):
     res = aomj.plan(p, "ao-rrt", time_limit=0.5, seed=0, nthread=1)
     consistent(res)
     assert res.stop_reason == "time" and 0.5 <= res.wall_time < 1.5
+
+
+def test_stop_ends_planning_with_the_best_so_far():
+    asked = [0]
+
+    def stop() -> bool:
+        asked[0] += 1
+        return asked[0] > 500
+
+    res = aomj.plan("kink", "ao-est", iterations=100_000, seed=3, nthread=1, stop=stop)
+    assert res.stop_reason == "interrupted" and asked[0] == 501  # asked once per loop, ended at once
+    consistent(res)
+    assert res.solved
+    rep = aomj.replay(aomj.load_problem("kink"), res.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.cost == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_stop_from_another_thread_is_the_whole_budget():
+    """``stop`` alone is a budget: a plan in a worker thread runs until the caller sets an event."""
+    import threading
+
+    done = threading.Event()
+    out: list[aomj.PlanResult] = []
+    worker = threading.Thread(target=lambda: out.append(aomj.plan("kink", "sst", seed=0, nthread=1, stop=done.is_set)))
+    worker.start()
+    time.sleep(0.3)
+    assert worker.is_alive()
+    done.set()
+    worker.join(timeout=20)
+    assert not worker.is_alive() and out[0].stop_reason == "interrupted" and out[0].iterations > 0
+    consistent(out[0])
 
 
 class _Interrupt:

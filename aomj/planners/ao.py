@@ -14,6 +14,7 @@ from scratch, keep the best path), and with ``prune`` it is M-x-Prune.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,13 +56,18 @@ class MetaSettings:
 
 @dataclass
 class Budget:
-    """When to stop: wall-clock seconds and/or iterations (at least one)."""
+    """When to stop: wall-clock seconds and/or iterations, or once ``stop()``
+    returns True (asked every iteration: a stop requested from another thread, or by a signal
+    handler, which cannot be lost the way an exception raised mid-iteration can)."""
 
     time_limit: float | None = None
     iterations: int | None = None
+    stop: Callable[[], bool] | None = None
 
     def exhausted(self, iterations: int, elapsed: float) -> str | None:
-        """The stop reason ("iterations" or "time") once the budget is spent, else None."""
+        """The stop reason ("interrupted", "iterations" or "time") once the budget is spent, else None."""
+        if self.stop is not None and self.stop():
+            return "interrupted"
         if self.iterations is not None and iterations >= self.iterations:
             return "iterations"
         if self.time_limit is not None and elapsed >= self.time_limit:
