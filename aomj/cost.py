@@ -222,6 +222,19 @@ class Cost:
     heuristic: Heuristic | None = None
     #: the spec declares h consistent for this cost and model (``heuristic.consistent``)
     declared_consistent: bool = False
+    #: the spec declares every path's cost a whole multiple of this (``cost.quantum``)
+    declared_quantum: float | None = None
+
+    def quantum(self, dt: float) -> float | None:
+        """The spacing of path costs: every path's cost is a whole multiple of it (to rounding),
+        so no path costs less than the best one by less than it. Declared (``cost.quantum``),
+        or the timestep ``dt`` for a time cost with no terminal cost (an extension is a whole
+        number of timesteps); None where it is not known."""
+        if self.declared_quantum is not None:
+            return self.declared_quantum
+        if type(self.step) is TimeCost and self.terminal is None:
+            return dt
+        return None
 
     @property
     def description(self) -> str:

@@ -95,6 +95,11 @@ class Problem:
         return float(self.model.opt.timestep)
 
     @property
+    def cost_quantum(self) -> float | None:
+        """Every path's cost is a whole multiple of this (see :meth:`aomj.cost.Cost.quantum`)."""
+        return self.cost.quantum(self.dt)
+
+    @property
     def cost_weight(self) -> float:
         """w_c of the state-cost metric sqrt(d^2 + w_c (c1 - c2)^2) (spec: metric.cost_weight)."""
         return float(self.spec.get("metric", {}).get("cost_weight", 1.0))
@@ -132,6 +137,7 @@ class Problem:
             "duration": [self.controls.min_steps * self.dt, self.controls.max_steps * self.dt],
             "timestep": self.dt,
             "cost": self.cost.description,
+            "cost_quantum": self.cost_quantum,
             "heuristic": self.cost.heuristic.description if self.cost.heuristic else None,
             "goal": self.goal.kind,
             "obstacles": int(len(self.obstacle_geoms)),
@@ -699,8 +705,14 @@ class _Loader:
 
     def build_cost(self, space: StateSpace, goal: Goal, sites: list[str]) -> Cost:
         c = self.table("cost", required=True)
-        step = self.step_cost(c, "cost", space, sites)
+        step = self.step_cost({k: v for k, v in c.items() if k != "quantum"}, "cost", space, sites)
         terminal = self.callable_(c["terminal"], "cost.terminal") if "terminal" in c else None
+        quantum = None
+        if "quantum" in c:
+            quantum = self.number(c["quantum"], "cost.quantum")
+            if not (math.isfinite(quantum) and quantum > 0):
+                raise self.err(f"must be a positive number (every path's cost a whole multiple of it), "
+                               f"got {c['quantum']!r}", "cost.quantum")
         h = self.table("heuristic")
         heuristic: Heuristic | None = None
         consistent = False
@@ -731,7 +743,7 @@ class _Loader:
                     self.planning_columns(coords, "heuristic.coordinates", space)
                     sub = np.array([goal_names.index(cn) for cn in coords if cn in goal_names], dtype=int)
                     heuristic = StraightLineHeuristic(goal, sub, scale, False, ", ".join(coords))
-        return Cost(step, terminal, str(c["terminal"]) if terminal else None, heuristic, consistent)
+        return Cost(step, terminal, str(c["terminal"]) if terminal else None, heuristic, consistent, quantum)
 
     def build_view(self, space: StateSpace, sites: list[str]) -> dict[str, Any]:
         v = self.table("view")

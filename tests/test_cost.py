@@ -218,3 +218,13 @@ def test_from_start_never_exceeds_the_cost_of_reaching_a_state(name):
     x = p.space.project(tr.states)
     assert (g(x) <= tr.costs + 1e-9).all()
     assert g(x[-1:])[0] > 0.2 * tr.costs[-1]  # not vacuous: a real share of the cost (dubins: 0.26)
+
+
+def test_quantum_is_declared_or_a_plain_time_costs_timestep():
+    """Only a time cost with no terminal cost is known to come in whole timesteps; a declared
+    quantum is taken as it is."""
+    assert Cost(TimeCost()).quantum(0.02) == 0.02
+    assert Cost(TimeCost(), terminal=lambda x: x[:, 0]).quantum(0.02) is None
+    assert Cost(SumCost([TimeCost()], [2.0])).quantum(0.02) is None
+    assert Cost(PathLengthCost(np.array([0]), np.array([False]))).quantum(0.02) is None
+    assert Cost(PathLengthCost(np.array([0]), np.array([False])), declared_quantum=0.005).quantum(0.02) == 0.005

@@ -100,6 +100,28 @@ def test_epsilon_bounded_suboptimal_converges_with_heuristic(problems):
     assert len(r.history) == 1
 
 
+@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+def test_the_bound_drops_a_cost_quantum_below_the_best(problems, planner):
+    """Where every path costs a whole multiple of the problem's cost quantum q, each new best
+    sets the bound 0.99 q below it, and the plan still replays at its cost; quantum = false is
+    the paper's bound, the best cost itself."""
+    from aomj.events import BoundChanged, NewBest, NodesPruned
+
+    p = problems["kink"]
+    q = p.cost_quantum
+    for quantum, below in ((True, 0.99 * q), (False, 0.0)):
+        evs: list = []
+        r = aomj.plan(p, planner, iterations=3000, seed=2, nthread=1, listeners=[evs.append],
+                      settings={"quantum": quantum})
+        _assert_replays(p, r)
+        bests = [e.cost for e in evs if isinstance(e, NewBest)]
+        bounds = [e.bound for e in evs if isinstance(e, BoundChanged)]
+        assert len(bests) > 2 and bounds == pytest.approx([b - below for b in bests], abs=1e-12)
+        assert r.settings["quantum"] is quantum
+        if quantum:
+            assert any(isinstance(e, NodesPruned) for e in evs)
+
+
 def test_on_improve_and_time_budget(problems):
     seen = []
     r = aomj.plan(problems["kink"], "ao-rrt", time_limit=0.5, seed=0, on_improve=lambda t, i, c: seen.append(c))
@@ -407,15 +429,19 @@ def test_est_cost_axis_f_is_the_cost_axis_where_h_is_zero(problems, monkeypatch)
 
 def test_est_cost_axis_f_scales_c_plus_h_into_the_unit_interval(problems):
     """Under a bound, every node kept has root's c + h <= c + h <= bound (the heuristic is
-    consistent), so its cost coordinate lies in [0, 1]; the plan differs from the paper's axis
-    and replays exactly; an unknown axis is refused with the valid ones listed."""
+    consistent), so its cost coordinate lies in [0, 1], but for the best path's own nodes (kept
+    whatever their c + h, which the cost quantum puts up to 0.99 q above the bound); the plan
+    differs from the paper's axis and replays exactly; an unknown axis is refused with the valid
+    ones listed."""
     p = problems["kink"]
     est, r = _est_and_result(p, iterations=1600, seed=3, settings={"cost_axis": "f"})
     t = est.ctx.tree
     f = est.ctx.f(np.arange(t.n))
     assert est._f_axis and np.isfinite(est.cscale) and est._f_root == f[0]
     z = (f - f[0]) / (est.cscale - f[0])
-    assert z.min() >= -1e-9 and z.max() <= 1 + 1e-9 and z.max() - z.min() > 0.5
+    above = z > 1 + 1e-9
+    assert above.sum() <= len(r.trajectory.steps) and (f[above] <= r.cost + 1e-9).all()
+    assert z.min() >= -1e-9 and z[~above].max() - z.min() > 0.5
     _assert_replays(p, r)
     paper = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"cost_axis": "cost"})
     assert (paper.nodes, paper.pruned, [h[1:] for h in paper.history]) != (r.nodes, r.pruned, [h[1:] for h in r.history])

@@ -486,6 +486,36 @@ def test_heuristic_consistent_must_be_a_boolean(tmp_path):
     assert "heuristic.consistent" in str(e) and "true or false" in str(e), str(e)
 
 
+# ---- cost.quantum: the spacing of path costs --------------------------------------------------
+@pytest.mark.parametrize("bad, words", [(0, "positive"), (-0.005, "positive"), ("0.005", "number"),
+                                        (True, "number")])
+def test_cost_quantum_must_be_a_positive_number(tmp_path, bad, words):
+    e = load_err(tmp_path, edited(cost__quantum=bad))
+    assert "cost.quantum" in str(e) and words in str(e) and "problem.toml" in str(e), str(e)
+
+
+def test_cost_quantum_is_declared_or_the_timestep_of_a_time_cost(tmp_path):
+    assert aomj.load_problem("kink").cost_quantum == 0.005  # declared
+    assert aomj.load_problem("pendulum").cost_quantum == aomj.load_problem("pendulum").dt == 0.01
+    assert aomj.load_problem("double_integrator").cost_quantum == 0.05
+    assert aomj.load_problem("flappy").cost_quantum is None  # a path length over a velocity too
+    assert aomj.load_problem("arm").cost_quantum is None  # a sum
+    assert aomj.load_problem("kink").summary()["cost_quantum"] == 0.005
+    # undeclared, a path length is not known to be quantised; a terminal cost breaks a time cost's
+    assert aomj.load_problem(write_spec(tmp_path, edited(cost__quantum=None))).cost_quantum is None
+
+
+@pytest.mark.parametrize("name", ["kink", "box", "bugtrap", "pendulum", "dubins", "double_integrator"])
+def test_cost_quantum_holds_on_a_plan(name):
+    """What the quantum claims: each node's cost on a planned path, and the path's, is a whole
+    multiple of it (to a small fraction of it: the bound sits 1 % of it below the best)."""
+    p = aomj.load_problem(name)
+    r = aomj.plan(p, "ao-rrt", iterations=3000, seed=1, nthread=1)
+    assert r.solved
+    k = np.append(r.trajectory.costs, r.cost) / p.cost_quantum
+    assert np.abs(k - np.round(k)).max() < 1e-4, k
+
+
 # ---- [planners]: the problem's own planner defaults ------------------------------------------
 def test_planner_defaults_apply_under_the_callers_settings(tmp_path):
     path = write_spec(tmp_path, edited(planners={"ao-est": {"goal_bias": 0.05, "candidates": "6"}}))

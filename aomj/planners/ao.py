@@ -2,7 +2,8 @@
 bounded-suboptimal variant (Algorithm 1) as the ``epsilon`` setting.
 
 First solve the feasible problem P_inf, then repeatedly P_cbar with cbar = the best cost so far
-(minus epsilon). The tree is kept across bound changes, and whenever the bound drops every node
+(minus epsilon; where path costs come in whole multiples of the problem's cost quantum, minus
+0.99 of it, which loses no cheaper path: :func:`bound_step`). The tree is kept across bound changes, and whenever the bound drops every node
 with c + h(x) > cbar is pruned (h: the problem's admissible heuristic, 0 if none), except the
 ancestors of kept nodes and the best path. With a heuristic, a root whose h exceeds the bound
 certifies that no cheaper path exists: the run stops as converged.
@@ -37,6 +38,9 @@ class MetaSettings:
 
     epsilon: float = field(default=0.0, metadata={
         "help": "bounded-suboptimal step: the next bound is best - epsilon (Algorithm 1); 0 = AO-x"})
+    quantum: bool = field(default=True, metadata={
+        "help": "where every path's cost is a whole multiple of the problem's cost quantum q, the "
+                "next bound is best - 0.99 q (no cheaper path is lost); False = the paper's best"})
     prune: bool = field(default=True, metadata={"help": "prune nodes with c + h(x) > bound when it drops"})
     restart: bool = field(default=False, metadata={
         "help": "rerun the feasible planner from scratch after each solution (the M-x baseline)"})
@@ -52,6 +56,14 @@ class MetaSettings:
         nonnegative(self, "epsilon")
         if self.max_nodes is not None and self.max_nodes < 16:
             raise SettingsError(f"setting 'max_nodes' must be >= 16 or None, got {self.max_nodes!r}")
+
+
+def bound_step(epsilon: float, quantum: float | None) -> float:
+    """How far below the best cost the next bound goes: epsilon (Algorithm 1), or, where every
+    path's cost is a whole multiple of ``quantum``, 0.99 of it if that is more. The next cheaper
+    path costs at most best - quantum, so that bound loses none, and it prunes every node that
+    could only lead to a path as expensive as the best; the 1 % margin covers rounding."""
+    return max(epsilon, 0.99 * quantum) if quantum is not None else epsilon
 
 
 @dataclass
@@ -109,6 +121,7 @@ class MetaPlanner:
         it = 0
         last_progress = t0
         h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
+        step = bound_step(s.epsilon, p.cost_quantum if s.quantum else None)
         try:
             while True:
                 now = time.perf_counter()
@@ -153,7 +166,7 @@ class MetaPlanner:
                     emit(NewBest(it, tnow, best, best_uids.copy(), tree.x[path].copy(), tree.cost[path].copy()))
                 if on_improve is not None:
                     notify_improve(on_improve, tnow, it, best)
-                bound = best - s.epsilon
+                bound = best - step
                 if emit is not None:
                     emit(BoundChanged(it, tnow, bound))
                 if s.restart:
