@@ -17,7 +17,8 @@ Once a first path bounds the cost, each candidate's source is the lowest c + h(x
 ``tournament`` = 4 such draws (one of the paper's "other sampling heuristics [that] bias the
 search toward low-cost paths"; before that, P_inf is the plain feasible problem and sources are
 drawn as above). ``cell_power = 0, tournament = 1, min_grids = 1, batch = 1, picks = 1,
-cost_axis = "cost"`` is exactly the paper's EST.
+cost_axis = "cost"`` is exactly the paper's EST (and the meta-planner's ``quantum = false`` its
+bound).
 
 ``cost_levels`` (off by default; box sets it, and kink with ``reuse_control``) draws a share of
 those sources by cost instead: a level uniform in [0, the tree's highest cost], and the lowest
