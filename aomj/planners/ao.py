@@ -3,10 +3,11 @@ bounded-suboptimal variant (Algorithm 1) as the ``epsilon`` setting.
 
 First solve the feasible problem P_inf, then repeatedly P_cbar with cbar = the best cost so far
 (minus epsilon; where path costs come in whole multiples of the problem's cost quantum, minus
-0.99 of it, which loses no cheaper path: :func:`bound_step`). The tree is kept across bound changes, and whenever the bound drops every node
-with c + h(x) > cbar is pruned (h: the problem's admissible heuristic, 0 if none), except the
-ancestors of kept nodes and the best path. With a heuristic, a root whose h exceeds the bound
-certifies that no cheaper path exists: the run stops as converged.
+0.99 of it, which loses no cheaper path: :func:`bound_step`). The tree is kept across bound
+changes, and whenever the bound drops every node with c + h(x) > cbar is pruned (h: the
+problem's admissible heuristic, 0 if none), except the ancestors of kept nodes and the best
+path. With a heuristic, a root whose h exceeds the bound certifies that no cheaper path exists:
+the run stops as converged.
 
 The same loop with ``restart = true`` is the paper's M-x baseline (rerun the feasible planner
 from scratch, keep the best path), and with ``prune`` it is M-x-Prune.
