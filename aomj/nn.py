@@ -5,7 +5,10 @@ the points added since; the KD-tree is rebuilt when the buffer outgrows a fracti
 ``buffer_scale * sqrt(n)`` points, whichever is fewer. (A buffer of a fixed fraction of n makes
 every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
 with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
-per insert, amortised.) Points are kept in a growable array (appends are amortised O(1)),
+per insert, amortised. A scale of 4 rather than 8: AO-RRT's Python per iteration on dubins, 30 s
+runs reaching 150-200k nodes, fell from 1.28-1.33 to 1.18-1.21 times its physics over three
+pairs; 2 was the same as 4, 16 and 32 were 1.59 and 2.2; on kink, box, the pendulum and flappy
+no change, the double integrator 4 % less.) Points are kept in a growable array (appends are amortised O(1)),
 periodic coordinates (SO(2) angles) wrapped into one period: the brute-force part uses the
 minimum image and the KD-tree is searched again from shifted images of the queries that lie
 within their best distance of a period's edge, so answers are exact under the wrapped
@@ -42,7 +45,7 @@ class NearestNeighbors:
     """
 
     def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
-                 min_buffer: int = 64, buffer_scale: float = 8.0, eps: float = 0.0):
+                 min_buffer: int = 64, buffer_scale: float = 4.0, eps: float = 0.0):
         self.dim = dim
         self.eps = eps
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
