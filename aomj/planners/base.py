@@ -64,13 +64,15 @@ class Counters:
 
 @dataclass
 class Candidates:
-    """A batch of rolled-out candidate extensions: parent rows, controls, outcomes, and which
-    are useful (feasible, and c + h(x) < bound)."""
+    """A batch of rolled-out candidate extensions: parent rows, controls, outcomes, which are
+    useful (feasible, and c + h(x) < bound), and their c + h(x) where the bound test computed it
+    (None before a first path bounds the cost)."""
 
     parents: np.ndarray
     controls: np.ndarray
     ext: Extensions
     ok: np.ndarray
+    f: np.ndarray | None = None
 
 
 @dataclass
@@ -142,11 +144,13 @@ class SearchContext:
         ok = ext.feasible.copy()
         c.feasible += int(ok.sum())
         c.over_bound += int(ext.over_bound.sum())
+        f = None
         if np.isfinite(bound) and ok.any():
-            under = ext.cost + self.heuristic(ext.x, ext.sites) < bound
+            f = ext.cost + self.heuristic(ext.x, ext.sites)
+            under = f < bound
             c.over_bound += int((ok & ~under).sum())
             ok &= under
-        return Candidates(np.asarray(parents), controls, ext, ok)
+        return Candidates(np.asarray(parents), controls, ext, ok, f)
 
     def insert(self, cand: Candidates, which: np.ndarray) -> np.ndarray:
         """Add candidates ``which`` (indices into the batch) as children of their parents."""

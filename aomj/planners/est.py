@@ -228,17 +228,18 @@ class EST(FeasiblePlanner):
             return max(bound, 1e-12)
         return max(float(t.cost[: t.n].max()) * 2.0, 1e-9) if t.n else 1.0
 
-    def _keys(self, x: np.ndarray, c: np.ndarray, sites: np.ndarray) -> np.ndarray:
+    def _keys(self, x: np.ndarray, c: np.ndarray, sites: np.ndarray, f: np.ndarray | None = None) -> np.ndarray:
         """Cell keys (N, G) of state-cost points: per grid, the hashed cell coordinates times G
         plus the grid's index, so keys of different grids never coincide.
 
         The cost axis is c / the cost scale, or with ``cost_axis = "f"`` under a bound,
-        (c + h(x) - f_root) / (bound - f_root)."""
+        (c + h(x) - f_root) / (bound - f_root); ``f``: c + h(x) where the caller has it."""
         sp = self.ctx.problem.space
         z = np.empty((len(x), sp.dim + 1))
         z[:, :-1] = sp.scale(x)
         if self._f_axis:
-            f = c + self.ctx.heuristic(x, sites)
+            if f is None:
+                f = c + self.ctx.heuristic(x, sites)
             np.divide(f - self._f_root, max(self.cscale - self._f_root, 1e-12), out=z[:, -1])
         else:
             np.divide(c, self.cscale, out=z[:, -1])
@@ -482,7 +483,8 @@ class EST(FeasiblePlanner):
         ok = cand.ok.reshape(m, n)
         w = np.zeros(total)
         idx = np.flatnonzero(cand.ok)
-        dens = self.density(self._keys(ext.x[idx], ext.cost[idx], ext.sites[idx]))
+        dens = self.density(self._keys(ext.x[idx], ext.cost[idx], ext.sites[idx],
+                                       None if cand.f is None else cand.f[idx]))
         w[idx] = 1.0 / (dens + 1.0) ** 2
         w = w.reshape(m, n)
         goal_hit = (cand.ok & ext.in_goal).reshape(m, n)
