@@ -1,18 +1,24 @@
 """Nearest-neighbour search that stays fast as the tree grows and shrinks.
 
-A scipy ``cKDTree`` over the points present at the last rebuild plus a brute-force buffer of
-the points added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it, or
+A scipy ``cKDTree`` over the points present at the last rebuild plus a buffer of the points
+added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it, or
 ``buffer_scale * sqrt(n)`` points, whichever is fewer. (A buffer of a fixed fraction of n makes
 every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
 with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
-per insert, amortised. A scale of 4 rather than 8: AO-RRT's Python per iteration on dubins, 30 s
-runs reaching 150-200k nodes, fell from 1.28-1.33 to 1.18-1.21 times its physics over three
-pairs; 2 was the same as 4, 16 and 32 were 1.59 and 2.2; on kink, box, the pendulum and flappy
-no change, the double integrator 4 % less.) Points are kept in a growable array (appends are amortised O(1)),
-periodic coordinates (SO(2) angles) wrapped into one period: the brute-force part uses the
-minimum image and the KD-tree is searched again from shifted images of the queries that lie
+per insert, amortised.) A small batch of queries scans the buffer by brute force; a large one
+(many queries, many buffered points: see `NearestNeighbors._buffer_tree_pays`) searches a
+KD-tree of the buffer, built on demand and kept until the next insert: 256 queries against 1600
+buffered points took 1.4 ms scanned and 0.2 ms built and searched. That made a larger buffer
+cheap, so the scale is 8 (it was 4 while every buffer was scanned: 2 was the same, 16 and 32
+were worse): AO-RRT's Python per iteration on dubins (15-s runs, 170-190k nodes, seeds 1-3 side
+by side with the scanned buffer at 4) fell from 21.0-21.3 to 16.7-17.0 us, below its physics
+(19.6-20.1 us); with the tree and scales 4 / 16 / 32, 17.5-17.9 / 16.1 / 16.4-16.8 us. The
+pendulum 34.7 to 31.8 us (seed 1, 10 s), kink, box, flappy, the double integrator and the
+baselines' single queries unchanged. Points are kept in a growable array (appends are amortised O(1)),
+periodic coordinates (SO(2) angles) wrapped into one period: the brute-force scan uses the
+minimum image and each KD-tree is searched again from shifted images of the queries that lie
 within their best distance of a period's edge, so answers are exact under the wrapped
-weighted Euclidean metric. The buffer is scanned first and its distances bound the KD-tree
+weighted Euclidean metric. The buffer is searched first and its distances bound the KD-tree
 search.
 
 With ``eps > 0`` the KD-tree part is searched approximately (scipy's ``eps``): the point returned
@@ -45,7 +51,7 @@ class NearestNeighbors:
     """
 
     def __init__(self, dim: int, period: np.ndarray | None = None, rebuild_ratio: float = 0.5,
-                 min_buffer: int = 64, buffer_scale: float = 4.0, eps: float = 0.0):
+                 min_buffer: int = 64, buffer_scale: float = 8.0, eps: float = 0.0):
         self.dim = dim
         self.eps = eps
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
@@ -58,6 +64,8 @@ class NearestNeighbors:
         self._pts = np.empty((64, dim))
         self._n = 0
         self._kd: cKDTree | None = None
+        self._kd_buf: cKDTree | None = None  # over the buffer, built by `nearest` when it pays
+        self._kd_buf_n = 0  # self._n when it was built
         self._work: list[np.ndarray] | None = None
         # rounding bound of the buffer scan's matrix product (see `_scan`)
         self._eps = 8 * (dim + 4) * float(np.finfo(float).eps)
@@ -109,6 +117,7 @@ class NearestNeighbors:
     def _rebuild(self) -> None:
         self._nkd = self._n
         self.rebuilds += 1
+        self._kd_buf = None
         if self._nkd == 0:
             self._kd = None
             return
@@ -186,13 +195,35 @@ class NearestNeighbors:
             self._work = [np.empty(2 * m * b) for _ in range(3)]
         return tuple(w[: m * b].reshape(m, b) for w in self._work)  # type: ignore[return-value]
 
+    def _buffer_tree_pays(self, m: int, b: int) -> bool:
+        """Whether ``m`` queries against ``b`` buffered points are cheaper through a KD-tree of
+        the buffer (built now, unless the buffer is unchanged since the last one) than by the
+        brute-force scan. Measured costs in us (2026-12-18, 4-D points, one periodic axis):
+        the scan about 45 + 0.0052 m b, a build 0.075 b, a query 12 + m."""
+        build = 0.0 if self._kd_buf is not None and self._kd_buf_n == self._n else 0.075 * b
+        return 0.0052 * m * b > build + m
+
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances of the nearest point to each query row ``(m, dim)``."""
         q = self._wrap(np.asarray(q, float).reshape(-1, self.dim))
         m = len(q)
         best_d = np.full(m, np.inf)
         best_i = np.zeros(m, dtype=np.int64)
-        if self._n > self._nkd:
+        b = self._n - self._nkd
+        searched = self._kd is not None and self._nkd > 0  # a KD-tree search: approximate if eps > 0
+        if b and self._buffer_tree_pays(m, b):
+            searched = True
+            # many queries against a large buffer: a KD-tree of the buffer, built on demand
+            # (a batch of 256 queries against 1600 buffered points: 1.4 ms scanned, 0.2 ms so)
+            if self._kd_buf is None or self._kd_buf_n != self._n:
+                self._kd_buf = cKDTree(self._pts[self._nkd: self._n], leafsize=64, compact_nodes=False,
+                                       balanced_tree=False)
+                self._kd_buf_n = self._n
+            best_d, j = self._kd_buf.query(q, eps=self.eps)
+            best_i = self._nkd + j
+            if self._periodic:
+                self._images(q, best_d, best_i, self._kd_buf, self._nkd)
+        elif b:
             j, best_d = self._scan(q, self._pts[self._nkd: self._n])
             best_i = self._nkd + j
         if self._kd is not None and self._nkd:
@@ -204,16 +235,16 @@ class NearestNeighbors:
             best_d = np.where(better, d, best_d)
             best_i = np.where(better, i, best_i)
             if self._periodic:
-                self._images(q, best_d, best_i)
-                if self.eps > 0:
-                    # an approximate search of the images may miss a nearer image of the point
-                    # kept, so its distance is measured under the minimum image
-                    best_d = np.sqrt(self._sqdist(q, self._pts[best_i]))
+                self._images(q, best_d, best_i, self._kd, 0)
+        if self._periodic and self.eps > 0 and searched:
+            # an approximate search of the images may miss a nearer image of the point kept,
+            # so its distance is measured under the minimum image
+            best_d = np.sqrt(self._sqdist(q, self._pts[best_i]))
         return best_i, best_d
 
-    def _images(self, q: np.ndarray, best_d: np.ndarray, best_i: np.ndarray) -> None:
-        """Finish a search of the (non-periodic) KD-tree under the minimum-image metric, in
-        place. Stored points and queries lie in [0, period), so a point's nearest image is the
+    def _images(self, q: np.ndarray, best_d: np.ndarray, best_i: np.ndarray, kd: cKDTree, offset: int) -> None:
+        """Finish a search of the (non-periodic) KD-tree ``kd``, whose point j is point
+        ``offset + j``, under the minimum-image metric, in place. Stored points and queries lie in [0, period), so a point's nearest image is the
         query shifted by -1, 0 or +1 period per periodic axis; a shift by +period on axis a
         brings no point closer than q_a (-period: than period - q_a), so only queries whose
         best distance exceeds that are searched again, bounded by their best distance."""
@@ -231,7 +262,7 @@ class NearestNeighbors:
             qs = q[r].copy()
             for a, sgn in zip(axes, shift):
                 qs[:, a] += sgn * self.period[a]
-            d, i = self._kd.query(qs, eps=self.eps, distance_upper_bound=float(best_d[r].max()) * (1 + 1e-9))
+            d, i = kd.query(qs, eps=self.eps, distance_upper_bound=float(best_d[r].max()) * (1 + 1e-9))
             better = d < best_d[r]
             best_d[r[better]] = d[better]
-            best_i[r[better]] = i[better]
+            best_i[r[better]] = offset + i[better]

@@ -174,13 +174,16 @@ def _brute(points: np.ndarray, q: np.ndarray, period: np.ndarray) -> np.ndarray:
 
 
 @FAST
-@given(nn_scripts(), st.sampled_from([0.0, 0.0, 0.3, 1.0]))
-def test_nearest_neighbors_match_brute_force(script, eps):
+@given(nn_scripts(), st.sampled_from([0.0, 0.0, 0.3, 1.0]), st.sampled_from(["auto", "scan", "tree"]))
+def test_nearest_neighbors_match_brute_force(script, eps, buffer):
     """Exact (eps = 0) or approximate: the answer's distance is the true distance to the
-    point returned, and at most (1 + eps) times the nearest point's."""
+    point returned, and at most (1 + eps) times the nearest point's; whether the buffer of
+    recent points is scanned or searched through its own KD-tree."""
     dim, period, scale, ops, seed = script
     rng = np.random.default_rng(seed)
     nn = NearestNeighbors(dim, period, min_buffer=8, eps=eps)
+    if buffer != "auto":
+        nn._buffer_tree_pays = lambda m, b: buffer == "tree"  # type: ignore[method-assign]
     pts = np.empty((0, dim))
 
     def sample(k):  # clustered data, and points anywhere (angles outside [0, period) too)
@@ -248,6 +251,35 @@ def test_buffer_scan_equals_direct_distances(period):
     j, d = nn._scan(q, buf)
     np.testing.assert_array_equal(j, j0)
     np.testing.assert_array_equal(d, np.sqrt(d2[np.arange(len(q)), j0]))
+
+
+@pytest.mark.parametrize("period", [[0.0] * 4, [0.0, 0.0, 2.5, 0.0], [2 * np.pi, 0.0, 0.0, 1.5]])
+@pytest.mark.parametrize("eps", [0.0, 0.3])
+def test_buffer_tree_answers_as_the_scan_does(period, eps):
+    """A buffer searched through its own KD-tree (as `nearest` does for large batches) gives the
+    scan's answers where the search is exact, and stays within (1 + eps) where it is not; with
+    points in the KD-tree and in the buffer, so that both parts (and their indices) count."""
+    rng = np.random.default_rng(11)
+    period = np.array(period)
+    pts = rng.uniform(-1, 4, size=(3000, 4))
+    q = np.concatenate([rng.uniform(-1, 4, size=(300, 4)), pts[2500:2600] + 1e-3, pts[:50] + 1e-3])
+    bf = _brute(pts, q, period)
+    exact = bf.min(axis=1)
+    answers = {}
+    for mode in ("scan", "tree"):
+        nn = NearestNeighbors(4, period, min_buffer=1000, eps=eps)
+        nn._buffer_tree_pays = lambda m, b, mode=mode: mode == "tree"  # type: ignore[method-assign]
+        nn.reset(pts[:2200])
+        nn.add(pts[2200:])
+        assert nn._nkd == 2200 and len(nn) == 3000  # 800 points in the buffer
+        i, d = nn.nearest(q)
+        np.testing.assert_allclose(d, bf[np.arange(len(q)), i], rtol=1e-9)
+        assert np.all(d <= (1 + eps) * exact * (1 + 1e-9))
+        assert (i >= 2200).sum() > 100  # the buffer holds many of the answers
+        answers[mode] = i, d
+    if eps == 0:
+        np.testing.assert_array_equal(answers["tree"][0], answers["scan"][0])
+        np.testing.assert_allclose(answers["tree"][1], answers["scan"][1], rtol=1e-12)
 
 
 def test_nearest_neighbors_tiny_negative_angle():
