@@ -12,6 +12,7 @@ from threadpoolctl import threadpool_limits
 
 from aomj.errors import PlannerError
 from aomj.events import Event
+from aomj.mjwarnings import collect
 from aomj.planners.ao import Budget
 from aomj.planners.registry import get_planner
 from aomj.problem import Problem, load_problem
@@ -67,6 +68,10 @@ def plan(
             (``stop_reason`` "interrupted") with the best result so far. E.g. a
             ``threading.Event``'s ``is_set``, to stop a plan running in another thread.
 
+    MuJoCo's warnings are not printed while planning (:mod:`aomj.mjwarnings`): an unstable
+    step makes the extension infeasible (``diverged`` in the result), and any other kind of
+    warning is reported once at the end as an :class:`aomj.mjwarnings.MujocoWarning`.
+
     Ctrl-C (KeyboardInterrupt) stops planning and returns the best result so far. A listener
     or ``on_improve`` that raises stops planning too: :class:`aomj.ListenerError` is raised
     from it, with the result so far as its ``result``.
@@ -104,6 +109,9 @@ def plan(
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)
-    with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None else nullcontext():
+    # MuJoCo's warnings are collected while planning, not printed: an unstable step is a diverged
+    # extension (counted in the result), and other kinds are reported once (aomj.mjwarnings)
+    with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None else nullcontext(), \
+            collect():
         return runner.run(Budget(time_limit, iterations, stop), lst, on_improve, record_paths=recorder is not None,
                           seed=seed)

@@ -7,8 +7,10 @@ from __future__ import annotations
 import math
 import shutil
 import time
+import warnings
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -99,6 +101,22 @@ def test_diverging_rollouts_are_infeasible_and_planning_goes_on(blowup, planner)
     rep = aomj.replay(blowup, tr)
     assert rep.reached_goal and rep.out_of_bounds == 0
     assert rep.cost == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_unstable_steps_are_not_printed_or_logged(blowup, tmp_path, monkeypatch, capfd):
+    """MuJoCo's own handler prints every unstable step and appends it to MUJOCO_LOG.TXT in the
+    working directory (a 2-s CLI plan on this model: 38k lines on stderr, a 4.5 MB file);
+    while planning they are collected instead, and MuJoCo's handler is back afterwards."""
+    monkeypatch.chdir(tmp_path)
+    before = mujoco.get_mju_user_warning()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no MujocoWarning: instability is not reported
+        res = aomj.plan(blowup, "ao-rrt", iterations=300, seed=1, nthread=2)
+    assert res.diverged > 0
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert mujoco.get_mju_user_warning() is before
 
 
 def test_every_control_diverges_no_exception(tmp_path):

@@ -15,9 +15,18 @@ import pytest
 import aomj
 from models_for_tests import SLIDER_XML
 from aomj import Propagator
+from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
+
+
+@pytest.fixture(autouse=True)
+def _quiet_mujoco():
+    """These tests call the propagator directly, outside ``aomj.plan`` (which collects MuJoCo's
+    warnings): the divergence tests would otherwise append to MUJOCO_LOG.TXT in the checkout."""
+    with collect(report=False):
+        yield
 
 # A box that slides (and tips) on a ground plane, pushed by a motor: contacts that are not
 # obstacles, so the constraint solver (and its warmstart) is part of ordinary dynamics.

@@ -1,0 +1,70 @@
+"""MuJoCo's warnings while planning (aomj.mjwarnings): collected by kind, instability kept
+quiet, other kinds reported once, and MuJoCo's handler put back however collectors nest."""
+
+from __future__ import annotations
+
+import threading
+import warnings
+
+import mujoco
+import pytest
+
+from aomj.mjwarnings import MujocoWarning, collect, kind
+
+UNSTABLE_MSG = "Nan, Inf or huge value in QACC at DOF 1. The simulation is unstable. Time = 0.0100."
+
+
+def test_kind_drops_the_time_and_numbers():
+    assert kind(UNSTABLE_MSG) == "Nan, Inf or huge value in QACC at DOF #. The simulation is unstable."
+    assert kind("Too many contacts 12") == "Too many contacts #"
+
+
+def test_instability_is_counted_and_not_reported():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with collect() as c:
+            handler = mujoco.get_mju_user_warning()
+            for _ in range(3):
+                handler(UNSTABLE_MSG)
+    assert c.unstable == 3 and c.others() == {}
+
+
+def test_other_kinds_are_reported_once_with_their_counts():
+    with pytest.warns(MujocoWarning, match=r"2 x 'Pre-allocated constraint buffer is full\.'") as rec:
+        with collect() as c:
+            handler = mujoco.get_mju_user_warning()
+            handler(UNSTABLE_MSG)
+            handler("Pre-allocated constraint buffer is full. Time = 0.5000.")
+            handler("Pre-allocated constraint buffer is full. Time = 0.6000.")
+    assert len(rec) == 1 and c.unstable == 1
+
+
+def test_the_previous_handler_is_back_after_nested_and_concurrent_collectors():
+    seen: list[str] = []
+    original = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(seen.append)
+    try:
+        mine = mujoco.get_mju_user_warning()
+        inside = threading.Event()
+        leave = threading.Event()
+
+        def other_run():
+            with collect():
+                inside.set()
+                leave.wait(5)
+
+        t = threading.Thread(target=other_run)
+        with collect() as outer:
+            t.start()
+            assert inside.wait(5)
+            with collect() as inner:
+                mujoco.get_mju_user_warning()(UNSTABLE_MSG)
+        # the outer one ended while the thread's still runs: the handler stays installed
+        leave_handler = mujoco.get_mju_user_warning()
+        leave.set()
+        t.join(5)
+        assert leave_handler is not mine
+        assert mujoco.get_mju_user_warning() is mine
+        assert outer.unstable == inner.unstable == 1 and seen == []
+    finally:
+        mujoco.set_mju_user_warning(original)
