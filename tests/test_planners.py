@@ -414,6 +414,22 @@ def test_est_picks_keeps_several_candidates_an_iteration(problems, monkeypatch):
         aomj.plan(p, "ao-est", iterations=10, settings={"picks": 0})
 
 
+def test_est_recounts_in_slices_give_the_same_tree(problems, monkeypatch):
+    """A large tree's cells are keyed in slices of rows (to bound the recount's memory): with
+    slices of 7 rows every recount and insertion is sliced, and the tree is the same."""
+    from aomj.planners import est
+
+    def run():
+        return aomj.plan(problems["kink"], "ao-est", iterations=800, seed=2, nthread=1)
+
+    whole = run()
+    monkeypatch.setattr(est, "_KEY_ROWS", 7)
+    sliced = run()
+    assert whole.solved and len(whole.history) > 1 and whole.pruned > 0
+    assert [h[1:] for h in whole.history] == [h[1:] for h in sliced.history]
+    assert (whole.nodes, whole.pruned, whole.rollout_steps) == (sliced.nodes, sliced.pruned, sliced.rollout_steps)
+
+
 def test_est_cost_axis_f_is_the_cost_axis_where_h_is_zero(problems, monkeypatch):
     """cost_axis = "f" counts cells over (x, c + h) scaled from the root's c + h to the bound:
     with h = 0 that is the paper's (x, c / bound), so the two give the same tree."""

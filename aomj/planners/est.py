@@ -57,6 +57,7 @@ from aomj.planners.base import FeasiblePlanner
 from aomj.settings import in_unit, nonnegative, one_of, positive
 
 _PRIMES = np.array([73856093, 19349663, 83492791, 2654435761, 97531], dtype=np.int64)
+_KEY_ROWS = 8192  # rows whose cell keys are computed at once (see EST._keys)
 
 
 @dataclass
@@ -234,6 +235,16 @@ class EST(FeasiblePlanner):
 
         The cost axis is c / the cost scale, or with ``cost_axis = "f"`` under a bound,
         (c + h(x) - f_root) / (bound - f_root); ``f``: c + h(x) where the caller has it."""
+        G = len(self.proj)
+        if len(x) > _KEY_ROWS:
+            # a recount of a large tree, in slices: the cell coordinates of all grids take
+            # 3 x 8 G k bytes a row while they are computed (kink, 10^5 nodes: a traced peak of
+            # 545 bytes a node for the whole run, against 104 for the tree's own arrays)
+            out = np.empty((len(x), G), dtype=np.int64)
+            for a in range(0, len(x), _KEY_ROWS):
+                b = a + _KEY_ROWS
+                out[a:b] = self._keys(x[a:b], c[a:b], sites[a:b], None if f is None else f[a:b])
+            return out
         sp = self.ctx.problem.space
         z = np.empty((len(x), sp.dim + 1))
         z[:, :-1] = sp.scale(x)
@@ -243,7 +254,6 @@ class EST(FeasiblePlanner):
             np.divide(f - self._f_root, max(self.cscale - self._f_root, 1e-12), out=z[:, -1])
         else:
             np.divide(c, self.cscale, out=z[:, -1])
-        G = len(self.proj)
         cells = np.floor(z @ self._flat).astype(np.int64).reshape(len(x), G, self.k)
         return (cells @ _PRIMES[: self.k]) * G + np.arange(G)
 
