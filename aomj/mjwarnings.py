@@ -6,7 +6,7 @@ is an outcome the planners handle: the extension diverged, it is infeasible, and
 and appends it to ``MUJOCO_LOG.TXT`` in the working directory: on a model where some controls
 blow up (``tests/test_plan.py``'s), a 2-second plan printed 38k warnings (3.6 MB) over the
 CLI's progress line and left a 4.5 MB log file behind. While :func:`collect` is active the
-warnings go to a handler that counts them by kind instead; on leaving, kinds other than
+warnings go to a handler that keeps them, to be counted by kind; on leaving, kinds other than
 instability (too many contacts, a full constraint buffer, ...: they can change the physics
 the plan relies on) are reported once, as a :class:`MujocoWarning` with their counts.
 
@@ -23,6 +23,7 @@ import warnings
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import lru_cache
 from typing import Any
 
 import mujoco
@@ -54,6 +55,7 @@ class Collector:
         return {k: n for k, n in self.counts.items() if UNSTABLE not in k}
 
 
+@lru_cache(maxsize=4096)
 def kind(message: str) -> str:
     """A warning's kind: its text without the simulation time and with numbers as '#'."""
     text = re.sub(r"\s*Time = [-+0-9.eE]+\.?\s*$", "", message.strip())
@@ -63,13 +65,28 @@ def kind(message: str) -> str:
 _lock = threading.Lock()
 _active: list[Collector] = []
 _saved: Callable[[str], Any] | None = None
+# MuJoCo calls the handler from inside a step, in C: a Python exception raised there (a Ctrl-C
+# that Python delivers at the handler's first bytecode) cannot unwind through MuJoCo, and the
+# process aborts ("libc++abi: terminating": 7 of 8 timed SIGINTs on a blowing-up model, with a
+# Python function as the handler). So the handler is a C-level list append, which runs no
+# bytecode and so never sees a signal, and the messages are counted later, in ordinary code
+# (`drain`, after every rollout and when a collector ends).
+_log: list[str] = []
+_handler = _log.append
 
 
-def _dispatch(message: str) -> None:
+def drain() -> None:
+    """Count the messages MuJoCo has handed over since the last call into every active collector."""
+    if not _log:
+        return
+    n = len(_log)
+    messages = _log[:n]
+    del _log[:n]  # appends from rollout threads meanwhile land after them
     with _lock:
         active = list(_active)
     for c in active:
-        c.add(message)
+        for m in messages:
+            c.add(m)
 
 
 @contextmanager
@@ -81,11 +98,12 @@ def collect(report: bool = True) -> Iterator[Collector]:
     with _lock:
         if not _active:
             _saved = mujoco.get_mju_user_warning()
-            mujoco.set_mju_user_warning(_dispatch)
+            mujoco.set_mju_user_warning(_handler)
         _active.append(c)
     try:
         yield c
     finally:
+        drain()
         with _lock:
             _active.remove(c)
             if not _active:

@@ -33,6 +33,7 @@ import numpy as np
 from mujoco import rollout
 
 from aomj.cost import Steps
+from aomj.mjwarnings import drain
 from aomj.problem import Problem, geoms_can_collide
 
 
@@ -184,6 +185,7 @@ class Propagator:
         pool.rollout(self._models[:B], datas, init, ctrl, control_spec=_CTRL, skip_checks=True, nstep=nstep,
                      state=state, sensordata=sens if self._sensors else None)
         self.rollout_time += time.perf_counter() - t0
+        drain()  # count the warnings of unstable steps as they come (aomj.mjwarnings), not all at the end
         return state, sens
 
     def _rollout_batch(self, states: np.ndarray, controls: np.ndarray, need: np.ndarray,

@@ -3,6 +3,8 @@ quiet, other kinds reported once, and MuJoCo's handler put back however collecto
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import warnings
 
@@ -68,3 +70,32 @@ def test_the_previous_handler_is_back_after_nested_and_concurrent_collectors():
         assert outer.unstable == inner.unstable == 1 and seen == []
     finally:
         mujoco.set_mju_user_warning(original)
+
+
+CTRL_C_SCRIPT = """
+import os, signal, sys, threading, time
+import aomj
+p = aomj.load_problem(sys.argv[1])
+for k, delay in enumerate((0.3, 0.45, 0.6, 0.75)):
+    threading.Timer(delay, os.kill, (os.getpid(), signal.SIGINT)).start()
+    r = aomj.plan(p, "ao-rrt" if k % 2 == 0 else "ao-est", time_limit=20, seed=k, nthread=1)
+    assert r.stop_reason == "interrupted" and r.diverged > 0, r.to_json()
+    print("interrupted", k, flush=True)
+"""
+
+
+def test_ctrl_c_on_a_blowing_up_model_returns_the_best_so_far(tmp_path):
+    """Ctrl-C while MuJoCo is warning about unstable steps in the planning thread. With a
+    Python function as MuJoCo's warning handler, Python delivered the KeyboardInterrupt inside
+    it, the exception could not unwind through MuJoCo's C, and the process aborted (7 of 8
+    timed SIGINTs); the handler is now a list append, which never sees the signal."""
+    from models_for_tests import BLOWUP_TOML, BLOWUP_XML
+
+    (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
+    (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
+    (tmp_path / "run.py").write_text(CTRL_C_SCRIPT)
+    r = subprocess.run([sys.executable, "run.py", "blowup.toml"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stdout, r.stderr[-2000:])
+    assert r.stdout.split() == ["interrupted", "0", "interrupted", "1", "interrupted", "2", "interrupted", "3"]
+    assert "WARNING" not in r.stderr and not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -16,45 +16,9 @@ import pytest
 
 import aomj
 from aomj.events import NewBest, Progress
+from models_for_tests import BLOWUP_TOML, BLOWUP_XML
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
-
-# A point mass that slides along x (ordinary force) and y: any push along y has gear 1e30,
-# so MuJoCo's qacc check fires, it resets the data, and the rollout diverges. Half the
-# control set blows the simulation up; the other half reaches the goal at x = 1.
-BLOWUP_XML = """<mujoco model="blowup">
-  <option timestep="0.01"/>
-  <worldbody>
-    <body name="b">
-      <joint name="x" type="slide" axis="1 0 0" damping="1"/>
-      <joint name="y" type="slide" axis="0 1 0"/>
-      <geom name="g" type="sphere" size="0.1" mass="1" contype="0" conaffinity="0"/>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor name="fx" joint="x" gear="1" ctrlrange="-1 1"/>
-    <motor name="fy" joint="y" gear="1e30" ctrlrange="-1 1"/>
-  </actuator>
-</mujoco>
-"""
-BLOWUP_TOML = """name = "blowup"
-model = "blowup.xml"
-[state]
-coordinates = ["x", "x.vel"]
-[state.bounds]
-x = [-2.0, 2.0]
-"x.vel" = [-5.0, 5.0]
-[goal]
-type = "ball"
-center = { x = 1.0 }
-radius = 0.1
-[controls]
-type = "discrete"
-values = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]
-duration = [0.01, 0.5]
-[cost]
-type = "time"
-"""
 
 
 @pytest.fixture(scope="module")
