@@ -103,12 +103,15 @@ def collect(report: bool = True) -> Iterator[Collector]:
     try:
         yield c
     finally:
-        drain()
-        with _lock:
-            _active.remove(c)
-            if not _active:
-                mujoco.set_mju_user_warning(_saved)
-                _saved = None
+        try:
+            drain()
+        finally:  # put MuJoCo's handler back even if a Ctrl-C lands in the count
+            with _lock:
+                _active.remove(c)
+                if not _active:
+                    mujoco.set_mju_user_warning(_saved)
+                    _saved = None
+                    _log.clear()
         others = c.others()
         if report and others:
             listed = "; ".join(f"{n} x {k!r}" for k, n in sorted(others.items(), key=lambda kv: -kv[1]))
