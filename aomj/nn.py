@@ -246,9 +246,9 @@ class NearestNeighbors:
         """Finish a search of the (non-periodic) KD-tree ``kd``, whose point j is point
         ``offset + j``, under the minimum-image metric, in place. Stored points and queries lie
         in [0, period), so a point's nearest image is the query shifted by -1, 0 or +1 period
-        per periodic axis; a shift by +period on axis a
-        brings no point closer than q_a (-period: than period - q_a), so only queries whose
-        best distance exceeds that are searched again, bounded by their best distance."""
+        per periodic axis; a shift by +period on axis a brings no point closer than q_a
+        (-period: than period - q_a), so only queries whose best distance exceeds that are
+        searched again, bounded by their best distance."""
         axes = self._axes
         for shift in self._shifts:
             rows = np.ones(len(q), dtype=bool)
