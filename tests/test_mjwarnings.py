@@ -76,9 +76,15 @@ CTRL_C_SCRIPT = """
 import os, signal, sys, threading, time
 import aomj
 p = aomj.load_problem(sys.argv[1])
-for k, delay in enumerate((0.3, 0.45, 0.6, 0.75)):
-    threading.Timer(delay, os.kill, (os.getpid(), signal.SIGINT)).start()
-    r = aomj.plan(p, "ao-rrt" if k % 2 == 0 else "ao-est", time_limit=20, seed=k, nthread=1)
+for k, delay in enumerate((0.1, 0.25, 0.4, 0.55)):
+    armed = []
+
+    def arm(event, delay=delay):  # the signal comes a while after planning has started
+        if not armed:
+            armed.append(threading.Timer(delay, os.kill, (os.getpid(), signal.SIGINT)))
+            armed[0].start()
+
+    r = aomj.plan(p, "ao-rrt" if k % 2 == 0 else "ao-est", time_limit=20, seed=k, nthread=1, listeners=[arm])
     assert r.stop_reason == "interrupted" and r.diverged > 0, r.to_json()
     print("interrupted", k, flush=True)
 """

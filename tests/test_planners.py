@@ -211,7 +211,7 @@ def test_est_tournament_keeps_the_lowest_f_source(problems, monkeypatch):
 
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
-    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3, "cost_levels": 0.0})
+    r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1, settings={"tournament": 3, "cost_levels": 0.0, "split_edges": 0.0})
     assert len(drawn) == len(used) > 0
     bounded = 0
     for d, (src, f, bound) in zip(drawn, used):
@@ -255,7 +255,7 @@ def test_est_cost_levels_draw_the_lowest_f_near_a_cost_level(problems, monkeypat
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
     w = 3
     r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1,
-                  settings={"cost_levels": 1.0, "level_window": w})
+                  settings={"cost_levels": 1.0, "level_window": w, "split_edges": 0.0})
     bounded = [src for src, bound in used if np.isfinite(bound)]
     assert len(calls) == len(bounded) > 0 and len(bounded) < len(used)
     for (rows, order, f), src in zip(calls, bounded):
@@ -292,7 +292,7 @@ def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatc
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
     noise = 0.01
     aomj.plan(p, "ao-est", iterations=400, seed=4, nthread=1,
-              settings={"reuse_control": 1.0, "control_noise": noise, "cost_levels": 0.0})
+              settings={"reuse_control": 1.0, "control_noise": noise, "cost_levels": 0.0, "split_edges": 0.0})
     own = np.concatenate([c[m] for c, m, _ in seen])
     used = np.concatenate([u[m] for _, m, u in seen])
     assert len(own) > 1000
@@ -302,6 +302,54 @@ def test_est_reuse_control_perturbs_the_sources_own_control(problems, monkeypatc
     for bad in ({"reuse_control": 1.5}, {"control_noise": -0.1}):
         with pytest.raises(SettingsError, match=next(iter(bad))):
             aomj.plan(p, "ao-est", iterations=10, settings=bad)
+
+
+def test_est_split_edges_start_candidates_inside_their_sources_edge(problems, monkeypatch):
+    """split_edges = 0.5: once a path bounds the cost (and only then), about half the candidates
+    start at a new node inside their source's incoming edge: it has the source's parent and
+    control and fewer steps, its state is that edge's own state at that step (simulated again
+    here with plain mj_step), the replaced sources are exactly the new rows, and the plan
+    replays; the setting is validated."""
+    import mujoco
+
+    from aomj.planners import est
+
+    p = problems["kink"]
+    calls: list[tuple[float, int, int]] = []  # (bound, candidates, replaced)
+    split: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []
+    orig = est.EST._split_edges
+
+    def spy(self, src, bound):
+        t = self.ctx.tree
+        n0 = t.n
+        out = orig(self, src, bound)
+        rep = np.flatnonzero(out != src)
+        assert sorted(out[rep].tolist()) == list(range(n0, t.n))
+        for r, s0 in zip(out[rep], src[rep]):
+            assert t.parent[r] == t.parent[s0] and (t.control[r] == t.control[s0]).all()
+            assert 1 <= t.steps[r] < t.steps[s0]
+            split.append((t.state[t.parent[r]].copy(), t.control[r].copy(), int(t.steps[r]), t.state[r].copy()))
+        calls.append((bound, len(src), len(rep)))
+        return out
+
+    monkeypatch.setattr(est.EST, "_split_edges", spy)
+    r = aomj.plan(p, "ao-est", iterations=600, seed=3, nthread=1, settings={"split_edges": 0.5})
+    _assert_replays(p, r)
+    assert calls and all(np.isfinite(b) for b, _, _ in calls)
+    share = sum(k for _, _, k in calls) / sum(n for _, n, _ in calls)
+    assert 0.3 < share < 0.55, share  # sources with an edge of 2+ steps, all of them on kink
+    m, d = p.model, mujoco.MjData(p.model)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    for parent_state, u, k, state in split[:: max(1, len(split) // 25)]:
+        mujoco.mj_setState(m, d, parent_state, full)
+        d.ctrl[:] = u
+        for _ in range(k):
+            mujoco.mj_step(m, d)
+        got = np.empty(mujoco.mj_stateSize(m, full))
+        mujoco.mj_getState(m, d, got, full)
+        np.testing.assert_allclose(got, state, rtol=0, atol=1e-12)
+    with pytest.raises(SettingsError, match="split_edges"):
+        aomj.plan(p, "ao-est", iterations=10, settings={"split_edges": 1.5})
 
 
 def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems, monkeypatch):
@@ -339,7 +387,7 @@ def test_est_cell_controls_take_a_direction_that_left_the_sources_cell(problems,
     monkeypatch.setattr(EST, "_cell_controls", spy)
     monkeypatch.setattr(EST, "iterate", spy_iterate)
     r = aomj.plan(p, "ao-est", iterations=2000, seed=2, nthread=1,
-                  settings={"cell_controls": 1.0, "control_noise": noise, "reuse_control": 0.0})
+                  settings={"cell_controls": 1.0, "control_noise": noise, "reuse_control": 0.0, "split_edges": 0.0})
     assert checked[0] > checked[1] > 0 and not np.isfinite(bounds[0])
     _assert_replays(p, r)
     for bad in ({"cell_controls": -0.5}, {"control_cell": 0.0}):
@@ -403,7 +451,7 @@ def test_est_picks_keeps_several_candidates_an_iteration(problems, monkeypatch):
         return insert(self, cand, which)
 
     monkeypatch.setattr(base.SearchContext, "insert", spy_insert)
-    r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"picks": 3})
+    r = aomj.plan(p, "ao-est", iterations=1600, seed=3, nthread=1, settings={"picks": 3, "split_edges": 0.0})
     per_iteration = np.concatenate([np.bincount(it) for it, _, _ in kept if len(it)])
     assert per_iteration.max() == 3 and (per_iteration > 1).mean() > 0.2
     for _, ok, which in kept:

@@ -31,6 +31,12 @@ candidates their source's own control plus noise instead of a uniform draw: in a
 few directions survive an extension, and the one that reached the source did.
 ``cell_controls`` (off by default; kink sets it too) copies, once a path bounds the cost, the
 control of an edge that left the source's state cell: the directions that survived from there.
+``split_edges`` (off by default; kink sets 0.25) starts, once a path bounds the cost, a share of
+the candidates inside their source's incoming edge: the edge's control is rolled out again from
+its parent to a random step short of its end, and that state joins the tree. A path turns only
+at nodes; on kink the paths that stayed at 0.87 had run 0.006 past the corner they had to turn
+at, and a node inside that edge lets a path turn there (24 of 24 seeds within 2 % of the
+optimum at 30 s, against 16).
 ``picks`` (5; the paper keeps 1) keeps up to that many feasible candidates of an iteration,
 drawn without replacement by the same 1 / (N + 1)^2 weights: the other feasible rollouts are
 paid for already. Every bundled problem reaches its costs sooner that way (kink's reference cost
@@ -114,6 +120,13 @@ class ESTSettings:
                 "proportional to 1 / (N + 1)^2 (an iteration whose candidates reach the goal keeps its cheapest one "
                 "there alone; candidates or more keeps every feasible one); 1 = the paper's EST, which throws away "
                 "feasible rollouts already paid for"})
+    split_edges: float = field(default=0.0, metadata={
+        "help": "once a first path bounds the cost, the share of candidates that start inside their source's "
+                "incoming edge instead of at its end: the edge is rolled out again from its parent to a random "
+                "step short of its end (the same states: a constant control's rollout is a prefix of any "
+                "longer one) and that state joins the tree as a node. A path turns only at nodes, so where "
+                "it must turn at a corner that an extension overshot, a node inside the edge lets it. Kink "
+                "sets 0.25"})
     cost_axis: str = field(default="f", metadata={
         "help": "the cost coordinate of the density grids: 'cost' = the paper's c scaled by the bound; 'f' = once "
                 "a path bounds the cost, c + h(x) scaled over [c + h of the root, the bound], so that the cells "
@@ -129,7 +142,7 @@ class ESTSettings:
         positive(self, "grid_size", "projection_dim", "grids", "min_grids", "candidates", "max_grids", "batch",
                  "tournament", "picks")
         positive(self, "control_cell")
-        in_unit(self, "goal_bias", "cost_levels", "reuse_control", "cell_controls")
+        in_unit(self, "goal_bias", "cost_levels", "reuse_control", "cell_controls", "split_edges")
         nonnegative(self, "cell_power", "level_window", "control_noise")
         one_of(self, "cost_axis", ("cost", "f"))
 
@@ -434,6 +447,29 @@ class EST(FeasiblePlanner):
         rows = order[np.clip(at[:, None] + np.arange(-w, w + 1), 0, len(order) - 1)]
         return rows[np.arange(k), np.argmin(ctx.f(rows), axis=1)]
 
+    def _split_edges(self, src: np.ndarray, bound: float) -> np.ndarray:
+        """``split_edges``: a share of the sources (those with an incoming edge of two steps or
+        more) replaced by a new node inside that edge, at a step drawn uniformly short of its
+        end. The edge's own control is rolled out again from its parent for that many steps, so
+        the state is the edge's own; the new nodes join the tree (and the grids) now."""
+        ctx = self.ctx
+        t, rng = ctx.tree, ctx.rng
+        sel = np.flatnonzero((rng.uniform(size=len(src)) < self.settings.split_edges)
+                             & (t.parent[src] >= 0) & (t.steps[src] >= 2))
+        if not len(sel):
+            return src
+        edge = src[sel]
+        at = (rng.random(len(sel)) * (t.steps[edge] - 1)).astype(np.int64) + 1  # 1 .. steps - 1
+        pre = ctx.extend(t.parent[edge], bound, controls=t.control[edge].copy(), steps=at)
+        ok = np.flatnonzero(pre.ok)
+        if not len(ok):
+            return src
+        rows = ctx.insert(pre, ok)
+        self.nodes_added(rows)
+        src = src.copy()
+        src[sel[ok]] = rows
+        return src
+
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` EST iterations; their candidates go to MuJoCo as one batch. Densities are
         those of the tree before the batch (nodes added by the batch count from the next)."""
@@ -486,6 +522,8 @@ class EST(FeasiblePlanner):
                     controls[reuse] = cs.perturb(rng, t.control[src[reuse]], s.control_noise)
             if by_cell:
                 self._cell_controls(src, controls)
+        if s.split_edges > 0 and np.isfinite(bound):
+            src = self._split_edges(src, bound)
         cand = ctx.extend(src, bound, controls=controls, truncate=s.truncate)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
