@@ -341,6 +341,22 @@ class Propagator:
                 sens[grp, g_T:] = se[:, -1:]
         return out, sens, simulated
 
+    def prefix(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray,
+               steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The states that feasible extensions passed through: member i rolled out from
+        ``states[i]`` under ``controls[i]`` for ``steps[i]`` steps, where that is a prefix of an
+        extension already found feasible (so none of :meth:`propagate`'s checks can fail, and
+        none are made). Returns the physics states, planning states, accumulated costs and
+        site features at the end, the same numbers :meth:`propagate` gives for that duration
+        (a constant control's rollout is a prefix of any longer one)."""
+        states = np.asarray(states, dtype=np.float64)
+        steps = np.asarray(steps, dtype=np.int64).reshape(-1)
+        out, sens, simulated = self._rollout_split(states, np.asarray(controls, dtype=np.float64), steps + 1)
+        self.rollout_steps += simulated
+        X, S, cum = self._trace(states, np.asarray(costs, dtype=np.float64), controls, out, sens, int(steps.max()))
+        rows = np.arange(len(states))
+        return out[rows, steps - 1], X[rows, steps], cum[rows, steps], S[rows, steps]
+
     def _empty(self, record: bool) -> Extensions:
         p = self.problem
         n, z = p.space.dim, np.zeros(0, dtype=bool)

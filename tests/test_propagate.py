@@ -244,6 +244,32 @@ def test_mixed_durations_take_exactly_their_steps(name):
             np.testing.assert_array_equal(ext.path[i, 1:k + 1], p.space.project(ref[:k]))
 
 
+@pytest.mark.parametrize("name", ["kink", "pendulum", "dubins"])
+def test_prefix_gives_the_states_and_costs_propagate_gives(name):
+    """prefix (the states a feasible extension passed through, without the checks) returns
+    bit for bit what propagate returns for the shorter duration: physics state, planning
+    state, cost and sites."""
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(3)
+    B = 12
+    u = p.controls.sample(rng, B)
+    full = np.full(B, p.controls.max_steps)
+    states = np.repeat(p.start_state[None], B, axis=0)
+    costs = rng.uniform(0, 1, B)
+    with Propagator(p, nthread=1) as pr:
+        ext = pr.propagate(states, costs, u, full)
+        ok = ext.feasible & (ext.steps > 1)
+        assert ok.sum() >= 4
+        j = (rng.random(int(ok.sum())) * (ext.steps[ok] - 1)).astype(np.int64) + 1
+        state, x, cost, sites = pr.prefix(states[ok], costs[ok], u[ok], j)
+        short = pr.propagate(states[ok], costs[ok], u[ok], j)
+        assert short.feasible.all()
+        np.testing.assert_array_equal(state, short.state)
+        np.testing.assert_array_equal(x, short.x)
+        np.testing.assert_array_equal(cost, short.cost)
+        np.testing.assert_array_equal(sites, short.sites)
+
+
 def test_bad_arguments(kink, kprop):
     with pytest.raises(ValueError):
         kprop.propagate(kink.start_state[None], np.zeros(1), np.zeros((1, 2)), np.array([0]))

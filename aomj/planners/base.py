@@ -152,6 +152,40 @@ class SearchContext:
             ok &= under
         return Candidates(np.asarray(parents), controls, ext, ok, f)
 
+    def split(self, rows: np.ndarray, steps: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
+        """New nodes inside the edges into ``rows``: edge i's own control rolled out again from
+        its parent for ``steps[i]`` steps (fewer than the edge's), so each is a state that edge
+        passed through, with its cost. Those with c + h(x) < ``bound`` (the test :meth:`extend`
+        applies; a node kept on the best path can lie above the bound) are appended as children
+        of the edges' parents. Returns the indices into ``rows`` that got one, and their rows."""
+        t = self.tree
+        rows = np.asarray(rows, dtype=np.int64)
+        steps = np.asarray(steps, dtype=np.int64)
+        none = np.empty(0, dtype=np.int64)
+        if len(rows) == 0:
+            return none, none
+        if (steps < 1).any() or (steps >= t.steps[rows]).any() or (t.parent[rows] < 0).any():
+            raise ValueError("split: each step count must lie inside a non-root node's edge")
+        parents = t.parent[rows]
+        controls = t.control[rows].copy()
+        before = self.propagator.rollout_steps
+        t_start = time.perf_counter()
+        state, x, cost, sites = self.propagator.prefix(t.state[parents], t.cost[parents], controls, steps)
+        self.counters.physics_time += time.perf_counter() - t_start
+        self.counters.rollout_steps += self.propagator.rollout_steps - before
+        keep = np.flatnonzero(cost + self.heuristic(x, sites) < bound)
+        if not len(keep):
+            return none, none
+        parents = parents[keep]
+        new = t.add(parents, state[keep], x[keep], cost[keep], controls[keep], steps[keep], sites[keep])
+        if self.emit is not None:
+            self.emit(ExtensionsAdded(self.iteration, time.perf_counter() - self.t0, t.uid[new].copy(),
+                                      t.uid[parents].copy(), x[keep].copy(), cost[keep].copy(),
+                                      np.stack([t.x[parents], x[keep]], axis=1),
+                                      np.stack([t.cost[parents], cost[keep]], axis=1),
+                                      np.ones(len(new), dtype=np.int64)))
+        return keep, new
+
     def insert(self, cand: Candidates, which: np.ndarray) -> np.ndarray:
         """Add candidates ``which`` (indices into the batch) as children of their parents."""
         if len(which) == 0:

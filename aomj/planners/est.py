@@ -450,8 +450,9 @@ class EST(FeasiblePlanner):
     def _split_edges(self, src: np.ndarray, bound: float) -> np.ndarray:
         """``split_edges``: a share of the sources (those with an incoming edge of two steps or
         more) replaced by a new node inside that edge, at a step drawn uniformly short of its
-        end. The edge's own control is rolled out again from its parent for that many steps, so
-        the state is the edge's own; the new nodes join the tree (and the grids) now."""
+        end (:meth:`SearchContext.split`: the edge's own control rolled out again from its
+        parent, a state the edge passed through, without the feasibility checks it passed
+        already); the new nodes join the tree (and the grids) now."""
         ctx = self.ctx
         t, rng = ctx.tree, ctx.rng
         sel = np.flatnonzero((rng.uniform(size=len(src)) < self.settings.split_edges)
@@ -460,14 +461,12 @@ class EST(FeasiblePlanner):
             return src
         edge = src[sel]
         at = (rng.random(len(sel)) * (t.steps[edge] - 1)).astype(np.int64) + 1  # 1 .. steps - 1
-        pre = ctx.extend(t.parent[edge], bound, controls=t.control[edge].copy(), steps=at)
-        ok = np.flatnonzero(pre.ok)
-        if not len(ok):
+        which, rows = ctx.split(edge, at, bound)
+        if not len(rows):
             return src
-        rows = ctx.insert(pre, ok)
         self.nodes_added(rows)
         src = src.copy()
-        src[sel[ok]] = rows
+        src[sel[which]] = rows
         return src
 
     def iterate(self, bound: float) -> np.ndarray:
