@@ -316,16 +316,21 @@ class EST(FeasiblePlanner):
         new_g: list[int] = []  # grid of each new cell (level 1)
         up_g: list[int] = []  # grid and old level of each cell moved up one level
         up_m: list[int] = []
-        for r, row_keys in zip(rows.tolist(), keys.tolist()):
-            for g, key in enumerate(row_keys):
-                levels = level[g]
+        # grid by grid (each grid's cells, levels and positions are its own, so the order of the
+        # grids does not matter; within a grid the rows go in order), which keeps the grid's
+        # lists in local names for the inner loop
+        rows_list = rows.tolist()
+        for g, grid_keys in enumerate(keys.T.tolist()):
+            levels = level[g]
+            level1 = levels[1]
+            for r, key in zip(rows_list, grid_keys):
                 cid = cell.get(key)
                 if cid is None:
                     cid = cell[key] = len(cnt)
                     cnt.append(1)
                     members.append(array("q", (r,)))
-                    pos.append(len(levels[1]))
-                    levels[1].append(cid)
+                    pos.append(len(level1))
+                    level1.append(cid)
                     new_g.append(g)
                     continue
                 m = cnt[cid]
