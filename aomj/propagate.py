@@ -350,8 +350,9 @@ class Propagator:
         site features at the end, the same numbers :meth:`propagate` gives for that duration
         (a constant control's rollout is a prefix of any longer one)."""
         states = np.asarray(states, dtype=np.float64)
+        controls = np.asarray(controls, dtype=np.float64)
         steps = np.asarray(steps, dtype=np.int64).reshape(-1)
-        out, sens, simulated = self._rollout_split(states, np.asarray(controls, dtype=np.float64), steps + 1)
+        out, sens, simulated = self._rollout_split(states, controls, steps + 1)
         self.rollout_steps += simulated
         X, S, cum = self._trace(states, np.asarray(costs, dtype=np.float64), controls, out, sens, int(steps.max()))
         rows = np.arange(len(states))

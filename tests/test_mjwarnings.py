@@ -12,6 +12,7 @@ import mujoco
 import pytest
 
 from aomj.mjwarnings import MujocoWarning, collect, kind
+from models_for_tests import BLOWUP_TOML, BLOWUP_XML
 
 UNSTABLE_MSG = "Nan, Inf or huge value in QACC at DOF 1. The simulation is unstable. Time = 0.0100."
 
@@ -95,8 +96,6 @@ def test_ctrl_c_on_a_blowing_up_model_returns_the_best_so_far(tmp_path):
     Python function as MuJoCo's warning handler, Python delivered the KeyboardInterrupt inside
     it, the exception could not unwind through MuJoCo's C, and the process aborted (7 of 8
     timed SIGINTs); the handler is now a list append, which never sees the signal."""
-    from models_for_tests import BLOWUP_TOML, BLOWUP_XML
-
     (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
     (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
     (tmp_path / "run.py").write_text(CTRL_C_SCRIPT)

@@ -179,11 +179,7 @@ class SearchContext:
         parents = parents[keep]
         new = t.add(parents, state[keep], x[keep], cost[keep], controls[keep], steps[keep], sites[keep])
         if self.emit is not None:
-            self.emit(ExtensionsAdded(self.iteration, time.perf_counter() - self.t0, t.uid[new].copy(),
-                                      t.uid[parents].copy(), x[keep].copy(), cost[keep].copy(),
-                                      np.stack([t.x[parents], x[keep]], axis=1),
-                                      np.stack([t.cost[parents], cost[keep]], axis=1),
-                                      np.ones(len(new), dtype=np.int64)))
+            self._announce(new, parents)
         return keep, new
 
     def insert(self, cand: Candidates, which: np.ndarray) -> np.ndarray:
@@ -197,15 +193,24 @@ class SearchContext:
                      cand.controls[which], ext.steps[which], ext.sites[which])
         if self.emit is not None:
             if ext.path is not None and ext.path_cost is not None:
-                paths, pcost = ext.path[which], ext.path_cost[which]
+                self._announce(rows, parents, ext.path[which], ext.path_cost[which], ext.steps[which])
             else:
-                paths = np.stack([t.x[parents], ext.x[which]], axis=1)
-                pcost = np.stack([t.cost[parents], ext.cost[which]], axis=1)
-            lengths = ext.steps[which] if ext.path is not None else np.ones(len(which), dtype=np.int64)
-            self.emit(ExtensionsAdded(self.iteration, time.perf_counter() - self.t0, t.uid[rows].copy(),
-                                      t.uid[parents].copy(), ext.x[which].copy(), ext.cost[which].copy(),
-                                      paths, pcost, lengths.copy()))
+                self._announce(rows, parents)
         return rows
+
+    def _announce(self, rows: np.ndarray, parents: np.ndarray, paths: np.ndarray | None = None,
+                  path_cost: np.ndarray | None = None, lengths: np.ndarray | None = None) -> None:
+        """Tell the listeners about new tree rows: each edge's rolled-out path where it was
+        recorded, else the segment from its parent."""
+        assert self.emit is not None
+        t = self.tree
+        if paths is None or path_cost is None or lengths is None:
+            paths = np.stack([t.x[parents], t.x[rows]], axis=1)
+            path_cost = np.stack([t.cost[parents], t.cost[rows]], axis=1)
+            lengths = np.ones(len(rows), dtype=np.int64)
+        self.emit(ExtensionsAdded(self.iteration, time.perf_counter() - self.t0, t.uid[rows].copy(),
+                                  t.uid[parents].copy(), t.x[rows].copy(), t.cost[rows].copy(),
+                                  paths, path_cost, lengths))
 
 
 class FeasiblePlanner(ABC):
