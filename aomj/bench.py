@@ -39,7 +39,7 @@ import sys
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -292,7 +292,7 @@ def _worker_init() -> None:
 # executors: each yields records as runs finish, and stops its workers when closed early
 
 
-def execute_inline(specs: Sequence[RunSpec], runner: Runner | None = None) -> Iterator[Record]:
+def execute_inline(specs: Sequence[RunSpec], runner: Runner | None = None) -> Generator[Record, None, None]:
     """Run in this process, one after another (``workers=0``: debugging, tests)."""
     run = runner or run_one
     for s in specs:
@@ -304,7 +304,7 @@ def _mp_context() -> Any:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def execute_local(specs: Sequence[RunSpec], workers: int, runner: Runner | None = None) -> Iterator[Record]:
+def execute_local(specs: Sequence[RunSpec], workers: int, runner: Runner | None = None) -> Generator[Record, None, None]:
     """Run over ``workers`` local processes (forkserver, or spawn where there is none)."""
     if not specs:
         return
@@ -343,7 +343,7 @@ def dask_client(scheduler: Any) -> tuple[Any, bool]:
         raise AomjError(f"cannot connect to the Dask scheduler at {scheduler!r}: {e}") from None
 
 
-def execute_dask(specs: Sequence[RunSpec], client: Any, runner: Runner | None = None) -> Iterator[Record]:
+def execute_dask(specs: Sequence[RunSpec], client: Any, runner: Runner | None = None) -> Generator[Record, None, None]:
     """Run on a Dask distributed cluster (the workers need aomj installed)."""
     import distributed
 
@@ -553,7 +553,7 @@ def _verified(r: Record) -> bool:
     from aomj.trajectory import report_verified
 
     rep = r.get("replay")
-    return bool(rep) and report_verified(rep)
+    return isinstance(rep, dict) and bool(rep) and report_verified(rep)
 
 
 def _csv_value(v: Any) -> Any:
@@ -905,7 +905,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int | None = Non
             interrupted = True
         finally:
             bar.close()
-            if own_client:
+            if own_client and client is not None:
                 with contextlib.suppress(Exception):
                     client.close()
     all_records = list(latest(log.read()).values())

@@ -243,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="aomj", description="Asymptotically-optimal kinodynamic planning over MuJoCo")
     ap.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     # --debug is accepted after the subcommand too (`aomj plan kink --time 5 --debug`)
-    debug = argparse.ArgumentParser(add_help=False)
+    debug = _Parser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks for errors")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 

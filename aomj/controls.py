@@ -51,8 +51,9 @@ class ControlSpace:
             return "discrete " + " ".join(np.array2string(v, separator=",") for v in self.values)
         parts = []
         for i, a in enumerate(self.actuators):
-            if self.discrete[i] is not None:
-                parts.append(f"{a} in {{{', '.join(f'{v:g}' for v in self.discrete[i])}}}")
+            d = self.discrete[i]
+            if d is not None:
+                parts.append(f"{a} in {{{', '.join(f'{v:g}' for v in d)}}}")
             else:
                 parts.append(f"{a} in [{self.lower[i]:g}, {self.upper[i]:g}]")
         s = "box " + ", ".join(parts)

@@ -51,7 +51,9 @@ class Goal:
             return np.linalg.norm(sites[..., self.columns] - self.center, axis=-1) <= self.radius
         d = self._delta(x)
         if self.kind == "box":
+            assert self.half is not None
             return np.all(np.abs(d) <= self.half, axis=-1)
+        assert self.weights is not None
         return np.einsum("...i,i,...i->...", d, self.weights, d) <= self.radius**2
 
     def distance(self, v: np.ndarray, sub: np.ndarray) -> np.ndarray:
@@ -62,7 +64,9 @@ class Goal:
             return np.maximum(np.linalg.norm(v[..., self.columns] - self.center, axis=-1) - self.radius, 0.0)
         d = self._delta(v)[..., sub]
         if self.kind == "box":
+            assert self.half is not None
             return np.linalg.norm(np.maximum(np.abs(d) - self.half[sub], 0.0), axis=-1)
+        assert self.weights is not None
         # a ball point has sum_sub w_i d_i^2 <= r^2, so its Euclidean offset over sub is <= r / sqrt(min w)
         reach = self.radius / np.sqrt(np.min(self.weights[sub]))
         return np.maximum(np.linalg.norm(d, axis=-1) - reach, 0.0)
@@ -75,8 +79,10 @@ class Goal:
             return x
         k = len(self.columns)
         if self.kind == "box":
+            assert self.half is not None
             off = uniform(rng, -self.half, self.half, (n, k))
         else:
+            assert self.weights is not None
             g = rng.standard_normal((n, k))
             g /= np.linalg.norm(g, axis=1, keepdims=True)
             r = self.radius * rng.uniform(size=(n, 1)) ** (1.0 / k)

@@ -105,7 +105,7 @@ def plan(
         raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
     if stop is not None and not callable(stop):
         raise PlannerError(f"stop must be a callable returning True to stop, got {stop!r}")
-    s = make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **(settings or {})})
+    s: Any = make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **(settings or {})})
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)

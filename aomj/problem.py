@@ -566,12 +566,12 @@ class _Loader:
         hi = self.named_values(g.get("upper"), "goal.upper", space)
         if set(lo) != set(hi):
             raise self.err(f"goal.lower names {sorted(lo)} but goal.upper names {sorted(hi)}", "goal.upper")
-        for k in lo:
-            if hi[k] < lo[k]:
-                raise self.err(f"inverted range for {k}: [{lo[k]:g}, {hi[k]:g}]", "goal.upper")
-        cols = np.array([space.index(k) for k in lo])
-        l = np.array([lo[k] for k in lo])
-        h = np.array([hi[k] for k in lo])
+        for name in lo:
+            if hi[name] < lo[name]:
+                raise self.err(f"inverted range for {name}: [{lo[name]:g}, {hi[name]:g}]", "goal.upper")
+        cols = np.array([space.index(name) for name in lo])
+        l = np.array([lo[name] for name in lo])
+        h = np.array([hi[name] for name in lo])
         return Goal("box", cols, (l + h) / 2, half=(h - l) / 2, wrap=space.wrap[cols])
 
     def build_controls(self) -> ControlSpace:
@@ -601,9 +601,10 @@ class _Loader:
             for k, v in self.table("discrete", c, "controls.discrete").items():
                 if k not in acts:
                     raise UnknownNameError("actuator", k, acts, file=self.file, field="controls.discrete")
-                discrete[acts.index(k)] = self.numbers(v, f"controls.discrete.{k}")
-                if not len(discrete[acts.index(k)]):
+                vals = self.numbers(v, f"controls.discrete.{k}")
+                if not len(vals):
                     raise self.err("empty list of values", f"controls.discrete.{k}")
+                discrete[acts.index(k)] = vals
             for i in range(m.nu):
                 if discrete[i] is None and not (np.isfinite(lower[i]) and np.isfinite(upper[i])):
                     raise self.err(f"actuator {acts[i]!r} has no ctrlrange; give controls.lower/upper",
@@ -626,8 +627,9 @@ class _Loader:
                 check_range(values[:, i], i, "controls.values")
         else:
             for i in range(m.nu):
-                if discrete[i] is not None:
-                    check_range(discrete[i], i, f"controls.discrete.{acts[i]}")
+                d_i = discrete[i]
+                if d_i is not None:
+                    check_range(d_i, i, f"controls.discrete.{acts[i]}")
                 else:
                     check_range(np.array([lower[i], upper[i]]), i,
                                 "controls.lower" if "lower" in c else "controls.upper")
@@ -862,8 +864,10 @@ class _Loader:
         sp = p.space
         lo, hi = sp.lower[g.columns], sp.upper[g.columns]
         if g.kind == "box":
+            assert g.half is not None
             ext = g.half
         else:  # a ball reaches radius / sqrt(w_i) along coordinate i
+            assert g.weights is not None
             with np.errstate(divide="ignore"):
                 ext = np.where(g.weights > 0, g.radius / np.sqrt(g.weights), np.inf)
         for i, col in enumerate(g.columns):

@@ -220,8 +220,12 @@ class FeasiblePlanner(ABC):
     """
 
     Settings: ClassVar[type]
-    #: how many of the planner's own iterations one :meth:`iterate` call performs at most
-    iterations_per_call: int = 1
+    @property
+    def iterations_per_call(self) -> int:
+        """How many of the planner's own iterations one :meth:`iterate` call performs at most
+        (1 here; a batching planner overrides it)."""
+        return 1
+
     #: set by the meta-planner before a call when fewer iterations remain in the budget; a
     #: batching planner does at most this many iterations in that call
     call_limit: int | None = None

@@ -107,6 +107,8 @@ class BaselinePlanner:
     changed, which are checked against the goal).
     """
 
+    best_traj: Trajectory | None  # the best path's trajectory (set by run, built on improvement)
+
     def __init__(self, problem: Problem, name: str, settings: Any, rng: np.random.Generator,
                  nthread: int | None = None):
         self.problem = problem
@@ -190,7 +192,7 @@ class BaselinePlanner:
         self.seed = seed
         self.on_improve = on_improve
         self.history: list[tuple[float, int, float]] = []
-        self.best_traj: Trajectory | None = None
+        self.best_traj = None
         self.best_path = np.empty(0, dtype=np.int64)
         self.it = 0
         stop = "iterations"

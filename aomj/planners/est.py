@@ -174,6 +174,7 @@ class EST(FeasiblePlanner):
     """Kinodynamic EST over state-cost space."""
 
     Settings = ESTSettings
+    cscale: float  # the cost scale of the grids' cost axis, set at each recount (iterate)
 
     @property
     def iterations_per_call(self) -> int:

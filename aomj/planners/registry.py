@@ -7,6 +7,7 @@ ones; settings are parsed strictly by :func:`aomj.settings.make_settings`.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -119,7 +120,7 @@ def _load_builtins() -> None:
     register_feasible("ao-rrt", RRT, "AO-RRT: kinodynamic RRT in state-cost space under a shrinking cost bound")
     register_feasible("ao-est", EST, "AO-EST: kinodynamic EST in state-cost space under a shrinking cost bound")
     try:
-        from aomj.planners import baselines  # noqa: F401  (registers the paper's baselines)
+        importlib.import_module("aomj.planners.baselines")  # registers the paper's baselines
     except ImportError as e:  # pragma: no cover - only while baselines are absent
         if "baselines" not in str(e):
             raise

@@ -99,8 +99,11 @@ class RRT(FeasiblePlanner):
         are made at once for every rejected target, so it is two vectorised rounds, not eight."""
         sp, h, rng = self.ctx.problem.space, self.ctx.problem.cost.h, self.ctx.rng
 
+        g = self.g
+        assert g is not None  # _informed runs only where the problem gives g
+
         def inside(x: np.ndarray) -> np.ndarray:
-            return self.g(x) + h(x, np.zeros((len(x), 0))) < bound
+            return g(x) + h(x, np.zeros((len(x), 0))) < bound
 
         x = sp.sample(rng, m)
         redo = np.flatnonzero(~inside(x))
@@ -140,6 +143,7 @@ class RRT(FeasiblePlanner):
         cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
         tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
         if shaped and self.settings.low_cost_targets > 0:
+            assert self.g is not None
             low = rng.uniform(size=m) < self.settings.low_cost_targets
             tc[low] = rng.uniform(size=int(low.sum())) * self.g(targets[low])
         near, _ = self.nn.nearest(self._embed(targets, tc))

@@ -105,7 +105,7 @@ def _time_panel(timeline: str, play_state: str) -> rrb.TimePanel:
     (``"following"`` while planning, ``"playing"`` for a replay); 0.46 moved the play state out of
     the blueprint (it is the live viewer's to set), so it is passed only where accepted."""
     try:
-        return rrb.TimePanel(timeline=timeline, play_state=play_state)
+        return rrb.TimePanel(timeline=timeline, play_state=play_state)  # type: ignore[call-arg]
     except TypeError:
         return rrb.TimePanel(timeline=timeline)
 

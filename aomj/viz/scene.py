@@ -207,7 +207,7 @@ def log_scene(
         else:
             path = f"{body_path(model, b, root)}/{name}"
             pose = rr.Transform3D(
-                translation=model.geom_pos[g].copy(), quaternion=_quat_xyzw(model.geom_quat[g])
+                translation=model.geom_pos[g].copy(), quaternion=rr.Quaternion(xyzw=_quat_xyzw(model.geom_quat[g]))
             )
         rec.log(path, pose, shape, static=static)
 
