@@ -513,20 +513,22 @@ def test_est_cost_axis_f_scales_c_plus_h_into_the_unit_interval(problems):
         aomj.plan(p, "ao-est", iterations=10, settings={"cost_axis": "c+h"})
 
 
-def _cell_table(est) -> dict[int, tuple[int, list[int]]]:
-    """key -> (count, sorted member rows) of an EST's density grids, after checking that each
-    cell sits at its recorded place in the level list of its count."""
+def _cell_table(est) -> dict[int, tuple[int, int, list[int]]]:
+    """key -> (grid, count, sorted member rows) of an EST's density grids, after checking that
+    the ids are numbered densely from 1 and each cell's count is its number of members."""
     table = {}
+    assert sorted(est.cell.values()) == list(range(1, est._ncell))
+    assert est.cnt[0] == 0 and not est.cnt[est._ncell:].any()
     for key, cid in est.cell.items():
-        g, m = key % len(est.proj), est.cnt[cid]
+        m = int(est.cnt[cid])
         assert m == len(est.members[cid]) >= 1
-        assert est.level[g][m][est.pos[cid]] == cid
-        table[key] = (m, sorted(est.members[cid]))
-    for g, levels in enumerate(est.level):
-        assert [len(b) for b in levels] == est.hist[g, : len(levels)].tolist()
-        assert not est.hist[g, len(levels):].any() and not levels[0]
-    assert sum(len(b) for levels in est.level for b in levels) == len(est.cell)
+        table[key] = (int(est.grid_of[cid]), m, sorted(est.members[cid]))
     return table
+
+
+def _grid_cells(est, g: int) -> list[int]:
+    """The ids of grid g's cells."""
+    return np.flatnonzero(est.grid_of[: est._ncell] == g).tolist()
 
 
 def test_est_goal_bias_source_is_the_node_nearest_the_goal(problems, monkeypatch):
@@ -550,7 +552,7 @@ def test_est_goal_bias_source_is_the_node_nearest_the_goal(problems, monkeypatch
 
 
 def test_est_cell_counts_stay_exact_as_the_tree_grows_and_is_pruned(problems, monkeypatch):
-    """The incremental cell counts and count levels equal a recount from the tree after
+    """The incremental cell counts, grids and members equal a recount from the tree after
     every batch, across new best paths (pruning, a new cost scale)."""
     import copy
 
@@ -605,8 +607,9 @@ def test_est_draws_cells_in_proportion_to_a_power_of_their_count(problems, power
     100k draws match that distribution and not the other powers'; nodes within a cell are
     drawn alike."""
     est = _est_after(problems["kink"], iterations=1500, seed=5, settings={"cell_power": power, "grids": 1})
-    cells = [cid for levels in est.level[0] for cid in levels]
-    counts = np.array([est.cnt[c] for c in cells], dtype=float)
+    cells = _grid_cells(est, 0)
+    assert len(cells) == est._ncell - 1  # one grid: every cell is its
+    counts = est.cnt[cells].astype(float)
     assert counts.max() >= 5  # the powers give clearly different distributions
     of_node = np.empty(est.ctx.tree.n, dtype=np.int64)
     for i, c in enumerate(cells):
@@ -641,8 +644,8 @@ def test_est_draws_over_several_grids_follow_the_mixture_of_their_distributions(
     per_grid = []
     for g in range(4):
         p_g = np.zeros(n)
-        cells = [cid for levels in est.level[g] for cid in levels]
-        w = np.array([est.cnt[c] for c in cells], dtype=float) ** -1.0
+        cells = _grid_cells(est, g)
+        w = est.cnt[cells].astype(float) ** -1.0
         for c, wc in zip(cells, w / w.sum()):
             p_g[np.asarray(est.members[c])] = wc / est.cnt[c]
         assert abs(p_g.sum() - 1) < 1e-9
@@ -678,7 +681,7 @@ def test_est_keys_of_different_grids_never_coincide(problems):
     per_grid = [len(set(keys[:, g].tolist())) for g in range(70)]
     assert len(set(keys.ravel().tolist())) == sum(per_grid)
     _cell_table(est)
-    assert all(sum(len(b) for b in est.level[g]) == per_grid[g] for g in range(70))
+    assert all(len(_grid_cells(est, g)) == per_grid[g] for g in range(70))
 
 
 def test_rrt_shapes_its_targets_by_the_cost_bound(problems, monkeypatch):

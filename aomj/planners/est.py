@@ -275,100 +275,73 @@ class EST(FeasiblePlanner):
         """Recount every grid from the tree (after pruning or a cost rescale), vectorised per
         grid: Python work is per occupied cell, not per node.
 
-        Cells are numbered from 1 (id 0 is the empty cell, count 0). ``level[g][m]`` lists the
-        ids of grid g's cells that hold m nodes, and ``hist[g, m]`` is its length: drawing a
-        cell with probability proportional to a function of its count picks a level, then a
-        cell uniformly within it, and an insertion moves one cell per grid up one level."""
+        All grids' cells share one numbering, from 1 (id 0 is the empty cell, count 0):
+        ``cell`` maps a key to its id, ``cnt[id]`` is the cell's node count, ``grid_of[id]`` its
+        grid and ``members[id]`` its node rows in insertion order. A grid of cell size 0.1 over
+        a 3-D projection of [0, 1]^(n+1) has at most a few thousand cells however many nodes
+        there are (kink: 154 a grid at 39k nodes), so drawing a cell works on the whole count
+        array (:meth:`_draw_sources`) and an insertion only counts."""
         t = self.ctx.tree
         keys = self._keys(t.x[: t.n], t.cost[: t.n], t.sites[: t.n])
         ng = keys.shape[1]
         self.cell: dict[int, int] = {}
-        self.cnt: list[int] = [0]
         # node rows per cell as int64 arrays: 8 bytes a member, where a list holds a pointer to
         # an int object of its own (36 bytes) for every row it got from numpy
         self.members: list[array[int]] = [array("q")]
-        self.pos: list[int] = [0]
-        self.level: list[list[list[int]]] = []
-        top = 1
+        cnts, grids = [np.zeros(1, dtype=np.int64)], [np.full(1, -1, dtype=np.int64)]
         for g in range(ng):
             order = np.argsort(keys[:, g], kind="stable")
             cells, starts, counts = np.unique(keys[order, g], return_index=True, return_counts=True)
-            first = len(self.cnt)
-            ids = range(first, first + len(cells))
-            self.cell.update(zip(cells.tolist(), ids))
-            self.cnt.extend(counts.tolist())
+            first = len(self.members)
+            self.cell.update(zip(cells.tolist(), range(first, first + len(cells))))
             self.members.extend(array("q", m.tobytes()) for m in np.split(order, starts[1:]))
-            self.pos.extend([0] * len(cells))
-            levels: list[list[int]] = [[] for _ in range(int(counts.max(initial=0)) + 2)]
-            for cid, m in zip(ids, counts.tolist()):
-                self.pos[cid] = len(levels[m])
-                levels[m].append(cid)
-            self.level.append(levels)
-            top = max(top, len(levels))
-        self.hist = np.zeros((ng, max(2 * top, 16)), dtype=np.int64)
-        self._level_w = np.zeros(0)  # weight of each level (count m): m^-cell_power, grown on demand
-        for g, levels in enumerate(self.level):
-            self.hist[g, : len(levels)] = [len(b) for b in levels]
+            cnts.append(counts.astype(np.int64))
+            grids.append(np.full(len(cells), g, dtype=np.int64))
+        self._ncell = len(self.members)
+        cap = max(2 * self._ncell, 256)
+        self.cnt = np.zeros(cap, dtype=np.int64)
+        self.cnt[: self._ncell] = np.concatenate(cnts)
+        self.grid_of = np.full(cap, -1, dtype=np.int64)
+        self.grid_of[: self._ncell] = np.concatenate(grids)
+
+    def _cell_ids(self, keys: np.ndarray, default: int) -> np.ndarray:
+        """The ids of cell keys (any shape, flattened), ``default`` for keys with no cell."""
+        flat = keys.ravel().tolist()
+        return np.fromiter(map(self.cell.get, flat, repeat(default, len(flat))), dtype=np.int64, count=len(flat))
 
     def _insert(self, rows: np.ndarray, keys: np.ndarray) -> None:
-        cell, cnt, members, pos, level = self.cell, self.cnt, self.members, self.pos, self.level
-        # hist's updates are collected and applied at the end in two array operations: one
-        # numpy scalar update costs as much as the rest of a cell's move
-        new_g: list[int] = []  # grid of each new cell (level 1)
-        up_g: list[int] = []  # grid and old level of each cell moved up one level
-        up_m: list[int] = []
-        # grid by grid (each grid's cells, levels and positions are its own, so the order of the
-        # grids does not matter; within a grid the rows go in order), which keeps the grid's
-        # lists in local names for the inner loop
-        rows_list = rows.tolist()
-        for g, grid_keys in enumerate(keys.T.tolist()):
-            levels = level[g]
-            level1 = levels[1]
-            for r, key in zip(rows_list, grid_keys):
-                cid = cell.get(key)
-                if cid is None:
-                    cid = cell[key] = len(cnt)
-                    cnt.append(1)
-                    members.append(array("q", (r,)))
-                    pos.append(len(level1))
-                    level1.append(cid)
-                    new_g.append(g)
-                    continue
-                m = cnt[cid]
-                cnt[cid] = m + 1
-                members[cid].append(r)
-                here = levels[m]  # move the cell from level m to m + 1 (swap-remove)
-                last = here.pop()
-                if last != cid:
-                    here[pos[cid]] = last
-                    pos[last] = pos[cid]
-                if m + 1 == len(levels):
-                    levels.append([])
-                up = levels[m + 1]
-                pos[cid] = len(up)
-                up.append(cid)
-                up_g.append(g)
-                up_m.append(m)
-        hist = self.hist
-        top = max(up_m, default=0) + 1  # the highest level written below
-        if top >= hist.shape[1]:
-            width = hist.shape[1]
-            while top >= width:
-                width *= 2
-            self.hist = hist = np.pad(hist, ((0, 0), (0, width - hist.shape[1])))
-        if new_g:
-            np.add.at(hist[:, 1], new_g, 1)
-        if up_m:
-            g_up, m_up = np.array(up_g), np.array(up_m)
-            np.add.at(hist, (g_up, m_up), -1)
-            np.add.at(hist, (g_up, m_up + 1), 1)
+        """Count ``rows`` (their keys ``(len(rows), G)``) into their cells, creating the cells
+        that are new (numbered in the order the rows and grids first reach them)."""
+        G = keys.shape[1]
+        flat = keys.ravel()
+        ids = self._cell_ids(flat, -1)
+        new = ids < 0
+        if new.any():
+            nk = flat[new]
+            uk, first, inv = np.unique(nk, return_index=True, return_inverse=True)
+            rank = np.empty(len(uk), dtype=np.int64)
+            rank[np.argsort(first, kind="stable")] = np.arange(len(uk))  # first reached, first numbered
+            start = self._ncell
+            ids[new] = start + rank[inv.reshape(-1)]
+            n_new = len(uk)
+            end = start + n_new
+            if end > len(self.cnt):
+                cap = max(2 * len(self.cnt), end)
+                self.cnt = np.concatenate([self.cnt, np.zeros(cap - len(self.cnt), dtype=np.int64)])
+                self.grid_of = np.concatenate([self.grid_of, np.full(cap - len(self.grid_of), -1, dtype=np.int64)])
+            by_first = np.argsort(first, kind="stable")
+            self.cell.update(zip(uk[by_first].tolist(), range(start, end)))
+            self.grid_of[start:end] = np.flatnonzero(new)[first[by_first]] % G  # a key's column is its grid
+            self.members.extend(array("q") for _ in range(n_new))
+            self._ncell = end
+        np.add.at(self.cnt, ids, 1)
+        members = self.members
+        for cid, r in zip(ids.tolist(), np.repeat(rows, G).tolist()):
+            members[cid].append(r)
 
     def density(self, keys: np.ndarray) -> np.ndarray:
         """N(x): nodes sharing a cell with each point, summed over grids."""
-        flat = keys.ravel().tolist()
-        ids = map(self.cell.get, flat, repeat(0, len(flat)))
-        per_grid = np.fromiter(map(self.cnt.__getitem__, ids), dtype=float, count=len(flat))
-        return per_grid.reshape(keys.shape).sum(axis=1)
+        return self.cnt[self._cell_ids(keys, 0)].reshape(keys.shape).sum(axis=1).astype(float)
 
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
@@ -404,35 +377,32 @@ class EST(FeasiblePlanner):
     def _draw_sources(self, k: int) -> np.ndarray:
         """``k`` source rows: each from a random grid's occupied cell, drawn with probability
         proportional to N(cell)^-cell_power (uniformly for 0), and a node drawn uniformly within
-        that cell."""
+        that cell.
+
+        A grid uniform, then a cell in proportion to its weight within the grid, is a cell in
+        proportion to its weight over the grid's total weight, drawn from all grids' cells at
+        once: one cumulative sum over the count array (a few thousand cells) and a bisection."""
         rng = self.ctx.rng
         G = len(self.proj)
-        grids = rng.integers(G, size=k)
-        hist = self.hist
-        W = hist.shape[1]
-        if len(self._level_w) < W:
-            m = np.arange(1, W, dtype=float)
-            self._level_w = np.concatenate([[0.0], m ** -self.settings.cell_power])  # level 0: no nodes
-        # one running sum over all grids' occupied levels (hist is sparse: a few dozen distinct
-        # counts in thousands of levels), grid after grid; each draw is a point in its grid's
-        # stretch of it, found by bisection
-        nz = np.flatnonzero(hist != 0)
-        at = nz % W
-        cum = np.cumsum(hist.ravel()[nz] * self._level_w[at])
-        end = np.searchsorted(nz, np.arange(1, G + 1) * W)  # one past each grid's last entry
-        total = cum[end - 1]
-        before = np.concatenate([[0.0], total[:-1]])
-        target = before[grids] + rng.random(k) * (total - before)[grids]
-        # never past the grid's last occupied level (rounding can put a draw on its total)
-        j = np.minimum(np.searchsorted(cum, target, side="right"), end[grids] - 1)
-        lv = at[j]
-        # a cell uniformly among the hist[g, m] cells of level m, then one of its m nodes (a
-        # cell's level is its count); the same draws as picking by len() inside the loop
-        cell_pick = (rng.random(k) * hist[grids, lv]).astype(np.int64)
-        node_pick = (rng.random(k) * lv).astype(np.int64)
-        level, members = self.level, self.members
-        return np.fromiter((members[level[g][m][c]][i] for g, m, c, i in
-                            zip(grids.tolist(), lv.tolist(), cell_pick.tolist(), node_pick.tolist())),
+        n = self._ncell
+        cnt = self.cnt[1:n]
+        p = self.settings.cell_power
+        gof = self.grid_of[1:n]
+        if p == 0:
+            w = np.ones(len(cnt))
+        elif p == 1:
+            w = 1.0 / cnt
+        else:  # relative to the grid's sparsest cell, so that a large power cannot underflow to all zeros
+            least = np.full(G, np.iinfo(np.int64).max)
+            np.minimum.at(least, gof, cnt)
+            w = (cnt / least[gof]) ** -p
+        w /= np.bincount(gof, weights=w, minlength=G)[gof]
+        cum = np.cumsum(w)
+        # each grid's weights sum to 1, so the total is G (up to rounding: clip the last index)
+        cells = np.minimum(np.searchsorted(cum, rng.random(k) * cum[-1], side="right"), n - 2) + 1
+        node_pick = (rng.random(k) * self.cnt[cells]).astype(np.int64)
+        members = self.members
+        return np.fromiter(map(lambda c, i: members[c][i], cells.tolist(), node_pick.tolist()),
                            dtype=np.int64, count=k)
 
     def _level_sources(self, k: int) -> np.ndarray:
