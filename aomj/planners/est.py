@@ -319,8 +319,9 @@ class EST(FeasiblePlanner):
         if new.any():
             nk = flat[new]
             uk, first, inv = np.unique(nk, return_index=True, return_inverse=True)
+            by_first = np.argsort(first, kind="stable")  # first reached, first numbered
             rank = np.empty(len(uk), dtype=np.int64)
-            rank[np.argsort(first, kind="stable")] = np.arange(len(uk))  # first reached, first numbered
+            rank[by_first] = np.arange(len(uk))
             start = self._ncell
             ids[new] = start + rank[inv.reshape(-1)]
             n_new = len(uk)
@@ -329,7 +330,6 @@ class EST(FeasiblePlanner):
                 cap = max(2 * len(self.cnt), end)
                 self.cnt = np.concatenate([self.cnt, np.zeros(cap - len(self.cnt), dtype=np.int64)])
                 self.grid_of = np.concatenate([self.grid_of, np.full(cap - len(self.grid_of), -1, dtype=np.int64)])
-            by_first = np.argsort(first, kind="stable")
             self.cell.update(zip(uk[by_first].tolist(), range(start, end)))
             self.grid_of[start:end] = np.flatnonzero(new)[first[by_first]] % G  # a key's column is its grid
             self.members.extend(array("q") for _ in range(n_new))
