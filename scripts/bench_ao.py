@@ -4,7 +4,8 @@
 For each problem and planner, N seeds (default 5) each run for a budget; every result is
 replay-verified through plain MuJoCo. Reported per (problem, planner), medians over seeds:
 cost at 3 s and at the end of the budget, time to reach the paper's reference implementation's
-30-s median cost, iterations per second, the share of wall time inside ``mujoco.rollout``, and
+30-s median cost (and, for the pendulum's AO-EST, the same implementation's 30-s median on
+MuJoCo's integrator: REFERENCE_30S_SAME_DYNAMICS), iterations per second, the share of wall time inside ``mujoco.rollout``, and
 per-iteration Python overhead vs physics. For kink and box the optimal cost is computed exactly
 with a visibility graph, for the pendulum the best known by scripts/pendulum_optimum.py (5.43 s;
 the reference implementation integrates explicit Euler, whose optimum is 5.16 s), and the final
@@ -45,6 +46,14 @@ REFERENCE_30S = {
     ("pendulum", "ao-rrt"): 5.86, ("pendulum", "ao-est"): 5.47,
     ("flappy", "ao-rrt"): 1195.0,
 }
+# The same implementation on the pendulum integrated as MuJoCo's default integrator does
+# (semi-implicit Euler: omega += dt * (tau - 9.8 sin theta), then theta += dt * omega), everything
+# else as it ships: median best cost after 30 s over seeds 0-4, measured on this machine on
+# 2026-12-18 with the authors' code (commit aae590b of krishauser/pyOptimalMotionPlanning, ported to
+# Python 3 for the measurement, two runs at a time). As shipped, with explicit Euler, the same runs
+# gave 5.54 for AO-EST (issue 3: 5.47). Its AO-RRT found no path in 30 s on most seeds in that
+# port, so there is no like-for-like AO-RRT number.
+REFERENCE_30S_SAME_DYNAMICS = {("pendulum", "ao-est"): 5.96}
 BUDGET = {"kink": 30.0, "box": 30.0}  # others: --time
 
 
@@ -212,6 +221,7 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
         recs = list(recs)
         res = [r["result"] for r in recs]
         ref = REFERENCE_30S.get((name, planner))
+        same = REFERENCE_30S_SAME_DYNAMICS.get((name, planner))
         budget = recs[0]["budget"]
         # solved runs whose trajectory, replayed through plain MuJoCo, reaches the goal, touches no
         # obstacle and costs what the planner said (equal to "solved" when every one checks out)
@@ -229,6 +239,9 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
             "median_cost_at_end": statistics.median([x["cost"] if x["cost"] is not None else math.inf for x in res]),
             "reference_30s": ref,
             "median_time_to_reference_s": statistics.median([time_to_reach(x["history"], ref) for x in res]) if ref else None,
+            "reference_30s_same_dynamics": same,
+            "median_time_to_same_dynamics_s":
+                statistics.median([time_to_reach(x["history"], same) for x in res]) if same else None,
             "iterations_per_s": statistics.median(it_s),
             "mujoco_share": statistics.median(mj),
             "physics_us_per_iter": statistics.median(phys_it),
@@ -349,7 +362,8 @@ def main() -> int:
     rows = summarize(records, optimum)
     (out / "summary.json").write_text(json.dumps(rows, indent=1))
     keys = ["problem", "planner", "solved", "replay_verified", "median_time_to_first_s", "median_cost_at_3s",
-            "median_cost_at_end", "reference_30s", "median_time_to_reference_s", "iterations_per_s",
+            "median_cost_at_end", "reference_30s", "median_time_to_reference_s", "reference_30s_same_dynamics",
+            "median_time_to_same_dynamics_s", "iterations_per_s",
             "mujoco_share", "physics_us_per_iter", "python_us_per_iter", "optimum", "gap_at_end_pct"]
     print("| " + " | ".join(keys) + " |")
     print("|" + "---|" * len(keys))
