@@ -298,11 +298,8 @@ class EST(FeasiblePlanner):
             cnts.append(counts.astype(np.int64))
             grids.append(np.full(len(cells), g, dtype=np.int64))
         self._ncell = len(self.members)
-        cap = max(2 * self._ncell, 256)
-        self.cnt = np.zeros(cap, dtype=np.int64)
-        self.cnt[: self._ncell] = np.concatenate(cnts)
-        self.grid_of = np.full(cap, -1, dtype=np.int64)
-        self.grid_of[: self._ncell] = np.concatenate(grids)
+        self.cnt = np.concatenate(cnts)  # grown by _insert, doubling, when new cells come
+        self.grid_of = np.concatenate(grids)
 
     def _cell_ids(self, keys: np.ndarray, default: int) -> np.ndarray:
         """The ids of cell keys (any shape, flattened), ``default`` for keys with no cell."""
