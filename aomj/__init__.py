@@ -9,7 +9,7 @@ Quick tour::
     print(aomj.replay(problem, result.trajectory).report())
 """
 
-from aomj.errors import (AomjError, ListenerError, PlannerError, ProblemError, SettingsError, TrajectoryError,
+from aomj.errors import (AomjError, ListenerError, OutputError, PlannerError, ProblemError, SettingsError, TrajectoryError,
                          UnknownNameError)
 from aomj.problem import Problem, bundled_problems, load_problem
 from aomj.propagate import Extensions, Propagator
@@ -22,7 +22,7 @@ from aomj.planners.base import FeasiblePlanner, SearchContext
 __version__ = "0.1.0"
 
 __all__ = [
-    "AomjError", "ListenerError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError",
+    "AomjError", "ListenerError", "OutputError", "PlannerError", "ProblemError", "SettingsError", "TrajectoryError",
     "UnknownNameError",
     "Problem", "bundled_problems", "load_problem", "Extensions", "Propagator", "Replay", "Trajectory",
     "replay", "__version__", "PlanResult", "plan", "get_planner", "planners", "register",

@@ -39,7 +39,7 @@ import sys
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -49,10 +49,13 @@ from typing import Any, TextIO
 import numpy as np
 
 from aomj.errors import AomjError, PlannerError, SettingsError
+from aomj.exitcodes import EXIT_FAILED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM
+from aomj.fileio import atomic_write_bytes, atomic_write_text
+from aomj.signals import Signals
 
 RECORD_FORMAT = "aomj-bench-run/1"
 CHECKPOINTS = (0.10, 0.25, 0.50, 1.00)
-EXIT_OK, EXIT_RUN_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
+EXIT_RUN_ERRORS = EXIT_FAILED
 
 Record = dict[str, Any]
 Runner = Callable[["RunSpec"], Record]
@@ -564,7 +567,6 @@ def _csv_value(v: Any) -> Any:
 
 def write_summary_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     """Write the summary rows as CSV, atomically (undefined statistics are empty cells)."""
-    from aomj.trajectory import atomic_write_text
 
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=summary_columns(), lineterminator="\n")
@@ -588,24 +590,6 @@ def require_matplotlib() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to a temporary file beside ``path``, fsync, and rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
-    try:
-        with open(tmp, "xb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if tmp.exists():
-            tmp.unlink()
-        raise
-    return path
 
 
 def save_figure(fig: Any, path: str | Path, dpi: int = 110) -> Path:
@@ -768,34 +752,6 @@ class Progress:
             self.stream.flush()
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised as an interrupt so the bench stops the same way as on Ctrl-C."""
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[list[int]]:
-    got: list[int] = []
-    if sys.platform == "win32" or not _in_main_thread():
-        yield got
-        return
-
-    def on_term(signum: int, frame: Any) -> None:
-        got.append(signum)
-        raise _Terminated()
-
-    old = signal.signal(signal.SIGTERM, on_term)
-    try:
-        yield got
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-def _in_main_thread() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
-
-
 @dataclass
 class BenchOutcome:
     """What :func:`run_bench` did: the records of the requested runs, the summary rows of the
@@ -842,8 +798,6 @@ def _check_compatible(existing: Iterable[Record], specs: Sequence[RunSpec], path
 def _store(out: Path, log: RunLog, rec: Record) -> None:
     traj = rec.pop("trajectory", None)
     if traj is not None:
-        from aomj.trajectory import atomic_write_text
-
         rel = Path("trajectories") / rec["problem"] / f"{rec['planner'].replace('*', 'star')}-seed{rec['seed']}.json"
         atomic_write_text(out / rel, json.dumps(traj, indent=1) + "\n")
         rec["trajectory_file"] = str(rel)
@@ -887,7 +841,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int | None = Non
                        f"already done\n")
     interrupted = False
     ran = 0
-    with _sigterm_as_interrupt() as got:
+    with Signals() as sig:
         try:
             if client is not None:
                 gen = execute_dask(todo, client, runner)
@@ -921,7 +875,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int | None = Non
                                             log_time=log_time, planner_order=[*planner_order, *(p.strip() for p in config.planners)]))
     errors = [r for r in mine if r.get("error") is not None]
     return BenchOutcome(out, mine, rows, errors, ran, len(specs) - len(todo), len(specs), interrupted,
-                        got[0] if got else None, figures, summary)
+                        sig.received, figures, summary)
 
 
 # --------------------------------------------------------------------------------------------

@@ -14,79 +14,15 @@ import os
 import signal
 import sys
 import tempfile
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from aomj.errors import AomjError, PlannerError, SettingsError
+from aomj.exitcodes import EXIT_FAILED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
+from aomj.signals import HoldSignals, Signals
 
-EXIT_OK, EXIT_NO_SOLUTION, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, delivered as an interrupt so planners stop the same way as on Ctrl-C."""
-
-
-class _Signals:
-    """While a command runs, turn SIGTERM into :class:`Terminated` and SIGINT into
-    KeyboardInterrupt (SIGINT only where Python's default handler is in place: a background job
-    that ignores it goes on ignoring it), and remember what arrived. :meth:`stopped` tells a
-    planner's ``stop`` the same, so a stop requested by a signal holds even where the exception
-    is swallowed (raised inside a finalizer, it is only printed)."""
-
-    def __init__(self) -> None:
-        self.received: int | None = None
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> "_Signals":
-        def on_signal(signum: int, frame: Any) -> None:
-            self.received = signum
-            raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-        self._old[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_signal)
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            self._old[signal.SIGINT] = signal.signal(signal.SIGINT, on_signal)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-    def stopped(self) -> bool:
-        return self.received is not None
-
-    def exit_code(self, interrupted: bool) -> int | None:
-        if self.received == signal.SIGTERM:
-            return EXIT_SIGTERM
-        return EXIT_SIGINT if interrupted else None
-
-
-class _HoldSignals:
-    """While the outputs are written, hold a first SIGINT/SIGTERM until they are (a second one
-    interrupts, for a write that hangs): a Ctrl-C pressed twice to stop a long plan must not
-    throw away its trajectory. A no-op outside the main thread (signals cannot be set there)."""
-
-    def __init__(self) -> None:
-        self.received: int | None = None
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> "_HoldSignals":
-        if threading.current_thread() is not threading.main_thread():
-            return self
-
-        def hold(signum: int, frame: Any) -> None:
-            if self.received is not None:
-                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-            self.received = signum
-
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, hold)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
+EXIT_NO_SOLUTION = EXIT_FAILED
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
@@ -136,7 +72,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         recorder = PlanRecorder(problem, recording.rec)
     progress = _ProgressLine(not args.quiet and not args.json)
     failure: aomj.ListenerError | None = None
-    with _Signals() as sig:
+    with Signals() as sig:
         try:
             result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
                                seed=args.seed, settings=settings, listeners=[progress], recorder=recorder,
@@ -147,7 +83,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             result, failure = e.result, e
     progress.close()
     # outputs are written whatever stopped the run; a Ctrl-C/SIGTERM meanwhile waits for them
-    with _HoldSignals() as held:
+    with HoldSignals() as held:
         if result.trajectory is not None and args.out:
             result.trajectory.save(args.out)
         if recorder is not None and recording is not None:

@@ -49,6 +49,15 @@ class UnknownNameError(ProblemError):
         super().__init__(f"unknown {kind} {name!r}; valid: {shown}", file=file, field=field)
 
 
+class OutputError(AomjError):
+    """An output file (trajectory, recording, bench record) could not be written: a full disk,
+    no permission, a read-only filesystem. The previous file, if any, is left intact."""
+
+    def __init__(self, message: str, *, path: str | None = None):
+        self.path = path
+        super().__init__(message)
+
+
 class PlannerError(AomjError):
     """A planner name, setting or budget is invalid."""
 

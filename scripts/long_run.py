@@ -28,7 +28,7 @@ from typing import Any
 
 import aomj
 from aomj.events import ExtensionsAdded, NodesPruned, Progress
-from aomj.trajectory import atomic_write_text
+from aomj.fileio import atomic_write_text
 
 COLUMNS = ["time", "iterations", "it_per_s", "nodes", "added", "pruned", "best", "rss_mb", "peak_rss_mb",
            "py_heap_mb", "py_heap_peak_mb"]

@@ -91,7 +91,7 @@ def test_atomic_write_leaves_no_temp_files(tmp_path, kink_traj, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", fail)
-    with pytest.raises(OSError):
+    with pytest.raises(aomj.AomjError, match="t.json: cannot write: disk full"):
         kink_traj.save(path)
     monkeypatch.undo()
     assert sorted(os.listdir(tmp_path)) == ["t.json"] and path.read_bytes() == before

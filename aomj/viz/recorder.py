@@ -74,6 +74,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from aomj.errors import AomjError
+from aomj.fileio import output_error
 from aomj.events import BoundChanged, ExtensionsAdded, NewBest, NodesPruned, Progress
 from aomj.problem import STATE_SPEC, Problem
 from aomj.space import TWO_PI
@@ -153,7 +154,11 @@ class Recording:
             warnings.warn(f"aomj.viz: rerun flush: {e}", stacklevel=2)
         self.rec.disconnect()
         if self.tmp is not None and self.path is not None:
-            os.replace(self.tmp, self.path)
+            try:
+                os.replace(self.tmp, self.path)
+            except OSError as e:
+                self.tmp.unlink(missing_ok=True)
+                raise output_error(self.path, e) from None
         return self.path
 
     def abort(self) -> None:
