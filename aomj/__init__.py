@@ -18,6 +18,11 @@ from aomj.result import PlanResult
 from aomj.plan import plan
 from aomj.planners.registry import get_planner, planners, register, register_feasible
 from aomj.planners.base import FeasiblePlanner, SearchContext
+from aomj.spec.planners import use_planner_catalog
+
+# problem files check their [planners.NAME] tables against the registry's settings (the loader
+# itself does not import the planners, which import it)
+use_planner_catalog(lambda: {info.name: info.settings for info in planners()})
 
 __version__ = "0.1.0"
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aomj.errors import ProblemError
+from aomj.goal import Goal
 from aomj.space import wrap_angle
 
 
@@ -37,7 +38,8 @@ class Steps:
 
     Attributes:
         x0, x1: planning states ``(B, T, n)``.
-        s0, s1: site features ``(B, T, 3 * nsites)`` (empty last axis when no site is used).
+        s0, s1: features ``(B, T, nfeatures)`` (:mod:`aomj.features`; an empty last axis
+            when none are recorded).
         u: the constant control of each extension ``(B, nu)``.
         dt: the model timestep.
     """
@@ -80,7 +82,8 @@ class TimeCost(StepCost):
 
 @dataclass
 class PathLengthCost(StepCost):
-    """Euclidean path length over planning coordinates (angles the short way) or a site."""
+    """Euclidean path length over planning coordinates (angles the short way), or of an
+    entity's position (``use_sites``: ``columns`` index the features)."""
 
     columns: np.ndarray
     wrap: np.ndarray
@@ -158,9 +161,9 @@ class Heuristic:
 
 @dataclass
 class StraightLineHeuristic(Heuristic):
-    """scale * Euclidean distance from coordinates (or the goal site) to the goal region."""
+    """scale * Euclidean distance from coordinates (or the goal's entity) to the goal region."""
 
-    goal: object  # aomj.goal.Goal
+    goal: Goal
     sub: np.ndarray
     scale: float
     use_sites: bool
@@ -172,19 +175,19 @@ class StraightLineHeuristic(Heuristic):
 
     def __call__(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         v = sites if self.use_sites else x
-        return self.scale * self.goal.distance(v, self.sub)  # type: ignore[attr-defined]
+        return self.scale * self.goal.distance(v, self.sub)
 
     def from_start(self, x0: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
         """g(x): scale * the Euclidean distance from planning state ``x0`` to each ``x`` over
         the heuristic's coordinates (angles by the shorter way round): a lower bound on the cost
         of reaching x from x0 by the argument that makes h admissible (no path moves those
         coordinates a distance d for less than scale * d). None for a site heuristic, whose
-        value needs the site's position, which a sampled planning state does not give."""
+        value needs the entity's position, which a sampled planning state does not give."""
         if self.use_sites:
             return None
         goal = self.goal
-        cols = np.asarray(goal.columns)[self.sub]  # type: ignore[attr-defined]
-        wrap = np.zeros(len(cols), dtype=bool) if goal.wrap is None else np.asarray(goal.wrap)[self.sub]  # type: ignore[attr-defined]
+        cols = np.asarray(goal.columns)[self.sub]
+        wrap = np.zeros(len(cols), dtype=bool) if goal.wrap is None else np.asarray(goal.wrap)[self.sub]
         start = np.asarray(x0, dtype=float)[cols]
         scale = self.scale
 
@@ -275,8 +278,8 @@ class Cost:
             return False
         goal = h.goal
         if h.use_sites:  # the same site (the parser requires a site goal on the heuristic's site)
-            return bool(np.array_equal(step.columns, goal.columns))  # type: ignore[attr-defined]
-        cols = np.asarray(goal.columns)[h.sub]  # type: ignore[attr-defined]
+            return bool(np.array_equal(step.columns, goal.columns))
+        cols = np.asarray(goal.columns)[h.sub]
         return bool(np.isin(cols, step.columns).all())
 
     def from_start(self, x0: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:

@@ -34,7 +34,8 @@ from mujoco import rollout
 
 from aomj.cost import Steps
 from aomj.mjwarnings import drain
-from aomj.problem import Problem, geoms_can_collide
+from aomj.problem import Problem
+from aomj.spec.obstacles import geoms_can_collide
 
 
 @dataclass
@@ -47,7 +48,7 @@ class Extensions:
         state: (B, nstate) end physics states.
         x: (B, n) end planning states.
         cost: (B,) accumulated cost c at the end (start cost + extension cost).
-        sites: (B, 3 * nsites) site features at the end.
+        sites: (B, nfeatures) features at the end (:mod:`aomj.features`).
         in_goal: (B,) end state lies in the goal region.
         first_bad: (B,) first step index whose state is infeasible (0 if none within the asked
             duration): the rollout "stops" there.
@@ -82,15 +83,17 @@ class Extensions:
     rollout_steps: int
 
 
-def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> bool:
+def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray,
+                      forbidden: np.ndarray | None = None) -> bool:
     """Whether a rollout cut into chunks, each continued from the last physics state, gives the
     same numbers as one rollout for as long as no obstacle is touched.
 
     A continued rollout starts with a zero solver warm start (rollout's default), which
     changes results only when the model has active constraints. So this holds when the only
-    constraints the model can produce are obstacle contacts, which end an extension anyway: no
-    equality constraints, joint or tendon limits, friction loss or flexes, and no pair of geoms
-    that can collide unless one of them is an obstacle.
+    constraints the model can produce are infeasible contacts, which end an extension anyway:
+    no equality constraints, joint or tendon limits, friction loss or flexes, and no pair of
+    geoms that can collide unless their contact is infeasible (``forbidden``, (ngeom, ngeom);
+    by default any contact with one of ``obstacle_geoms``).
     """
     m = model
     if m.neq or m.nflex or m.jnt_limited.any() or m.dof_frictionloss.any():
@@ -99,12 +102,13 @@ def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray) -> bool
         return False
     if m.opt.disableflags & (mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_CONTACT):
         return True
-    obstacle = np.zeros(m.ngeom, dtype=bool)
-    obstacle[np.asarray(obstacle_geoms, dtype=int)] = True
-    if m.npair and not (obstacle[m.pair_geom1] | obstacle[m.pair_geom2]).all():
+    if forbidden is None:
+        obstacle = np.zeros(m.ngeom, dtype=bool)
+        obstacle[np.asarray(obstacle_geoms, dtype=int)] = True
+        forbidden = obstacle[:, None] | obstacle[None, :]
+    if m.npair and not forbidden[m.pair_geom1, m.pair_geom2].all():
         return False
-    can = geoms_can_collide(m) & ~(obstacle[:, None] | obstacle[None, :])
-    return not can.any()
+    return not (geoms_can_collide(m) & ~forbidden).any()
 
 
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
@@ -143,7 +147,7 @@ class Propagator:
         self._sensors = self.model.nsensordata > 0
         # rollouts are cut into chunks so that members which collide or leave the bounds stop
         # early, where that gives exactly the same numbers (see `chunking_is_exact`)
-        self.chunks = 4 if chunking_is_exact(self.model, problem.obstacle_geoms) else 1
+        self.chunks = 4 if chunking_is_exact(self.model, problem.obstacle_geoms, problem.obstacle_pairs) else 1
         self._monotone = problem.cost.monotone
         self.rollout_steps = 0
         self.rollout_time = 0.0  # seconds inside mujoco.rollout
@@ -363,7 +367,7 @@ class Propagator:
         n, z = p.space.dim, np.zeros(0, dtype=bool)
         return Extensions(
             feasible=z, steps=np.zeros(0, np.int64), state=np.zeros((0, p.nstate)), x=np.zeros((0, n)),
-            cost=np.zeros(0), sites=np.zeros((0, 3 * len(p.sites))), in_goal=z, first_bad=np.zeros(0, np.int64),
+            cost=np.zeros(0), sites=np.zeros((0, p.nfeatures)), in_goal=z, first_bad=np.zeros(0, np.int64),
             collided=z, out_of_bounds=z, diverged=z, truncated=z, over_bound=z,
             path=np.zeros((0, 1, n)) if record else None, path_cost=np.zeros((0, 1)) if record else None,
             rollout_steps=0)

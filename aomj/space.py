@@ -13,6 +13,9 @@ import numpy as np
 
 TWO_PI = 2.0 * np.pi
 
+#: the physics state a node keeps and a rollout starts from: time, qpos, qvel, act, ...
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
 
 def coordinate_names(model: mujoco.MjModel) -> tuple[list[str], list[str]]:
     """Names of every qpos and qvel coordinate of ``model`` (see the problem-format doc)."""

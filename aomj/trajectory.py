@@ -228,25 +228,19 @@ def replay(problem: Problem | str, traj: Trajectory) -> Replay:
     d = mujoco.MjData(m)
     mujoco.mj_setState(m, d, traj.start_state, STATE_SPEC)
     mujoco.mj_forward(m, d)
-    obstacles = set(problem.obstacle_geoms.tolist())
-    site_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in problem.sites]
     n = int(traj.steps.sum())
     full = np.empty((n + 1, problem.nstate))
-    sites = np.empty((n + 1, 3 * len(site_ids)))
+    sites = np.empty((n + 1, problem.nfeatures))
     ctrl = np.empty((n + 1, m.nu))
     contacts = 0
     seg_err = 0.0
 
     def obstacle_contact() -> bool:
-        for i in range(d.ncon):
-            if int(d.contact.geom1[i]) in obstacles or int(d.contact.geom2[i]) in obstacles:
-                return True
-        return False
+        return problem.obstacle_contacts(d) > 0
 
     def record(j: int) -> None:
         mujoco.mj_getState(m, d, full[j], STATE_SPEC)
-        if site_ids:
-            sites[j] = d.site_xpos[site_ids].ravel()
+        sites[j] = problem.features_of(d)
 
     record(0)
     j = 0
@@ -263,13 +257,11 @@ def replay(problem: Problem | str, traj: Trajectory) -> Replay:
             contacts += obstacle_contact()
             j += 1
             mujoco.mj_getState(m, d, full[j], STATE_SPEC)
-            if site_ids:
-                sites[j - 1] = d.site_xpos[site_ids].ravel()
+            sites[j - 1] = problem.features_of(d)
         seg_err = max(seg_err, float(np.max(np.abs(full[j, 1:] - traj.states[s, 1:]))) if problem.nstate > 1 else 0.0)
-    mujoco.mj_forward(m, d)  # the final state's contacts and sites
+    mujoco.mj_forward(m, d)  # the final state's contacts and features
     contacts += obstacle_contact()
-    if site_ids:
-        sites[n] = d.site_xpos[site_ids].ravel()
+    sites[n] = problem.features_of(d)
     ctrl[:n] = seg_ctrl
     ctrl[n] = seg_ctrl[-1] if n else 0.0
     sp = problem.space

@@ -14,7 +14,7 @@ import aomj
 from aomj.cost import (CallableCost, CallableHeuristic, ControlEffortCost, Cost, PathLengthCost, Steps,
                        SumCost, TimeCost)
 from aomj.errors import ProblemError
-from aomj.goal import Goal
+from aomj.goal import BallGoal, BoxGoal
 from aomj.space import wrap_angle
 
 
@@ -105,11 +105,11 @@ def test_goal_distance_is_a_lower_bound(x, off, kind):
     cols = np.array([0, 1, 2])
     center = np.array([0.3, -0.2, 0.5])
     if kind == "box":
-        g = Goal("box", cols, center, half=np.array([0.2, 0.1, 0.3]), wrap=np.zeros(3, bool))
+        g = BoxGoal(cols, center, half=np.array([0.2, 0.1, 0.3]), wrap=np.zeros(3, bool))
         inside = center + 0.999 * np.asarray(off) * g.half
     else:
         w = np.array([1.0, 4.0, 0.25])
-        g = Goal("ball", cols, center, radius=0.3, weights=w, wrap=np.zeros(3, bool))
+        g = BallGoal(cols, center, radius=0.3, weights=w, wrap=np.zeros(3, bool))
         o = np.asarray(off)
         n = math.sqrt(float(np.sum(w * o * o)))
         inside = center + (o / n * 0.299 if n > 1e-9 else 0 * o)
@@ -200,7 +200,7 @@ def test_from_start_is_the_straight_line_bound_from_the_start():
     assert aomj.load_problem("pendulum").cost.from_start(np.zeros(2)) is None  # a callable heuristic
     # over an angle, the shorter way round
     from aomj.cost import StraightLineHeuristic
-    goal = Goal("box", np.array([0]), np.array([math.pi]), half=np.array([0.1]), wrap=np.array([True]))
+    goal = BoxGoal(np.array([0]), np.array([math.pi]), half=np.array([0.1]), wrap=np.array([True]))
     ga = StraightLineHeuristic(goal, np.array([0]), 2.0, False, "a").from_start(np.array([3.0]))
     np.testing.assert_allclose(ga(np.array([[-3.0], [2.0]])), [2.0 * (2 * math.pi - 6.0), 2.0], atol=1e-12)
 
