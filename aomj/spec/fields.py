@@ -192,7 +192,7 @@ class Field:
         if not self.present:
             raise self._missing("a list of numbers" if n is None else f"a list of {n} numbers")
         if not isinstance(self.value, list):
-            raise self._got("a list of numbers")
+            raise self._got("a list of numbers" if n is None else f"a list of {n} numbers")
         arr = np.array([f.number() for f in self.items()], dtype=float)
         if n is not None and len(arr) != n:
             raise self.err(f"expected {n} numbers, got {len(arr)}")
