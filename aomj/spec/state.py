@@ -91,7 +91,7 @@ def read_state(state: Field, metric: Field, names: ModelNames) -> StateSpec:
         lower.append(lo)
         upper.append(hi)
     # feasibility: the spec's bounds, and joint ranges MuJoCo does not enforce; never a wrapped angle
-    feasible = {**joint_range, **explicit}
+    feasible = dict(explicit) if limits_enforced(m) else {**joint_range, **explicit}
     checked = [n for n in (list(joint_range) + [k for k in explicit if k not in joint_range])
                if n in feasible and n not in wrap]
 
