@@ -555,3 +555,17 @@ def test_planner_defaults_must_be_tables(tmp_path):
     assert e.field == "planners.ao-est" and "expected a table" in str(e)
     e = load_err(tmp_path, edited(planners=3))
     assert e.field == "planners" and "expected a table" in str(e)
+
+
+# ---- state.wrap: only hinge angles wrap ------------------------------------------------------
+@pytest.mark.parametrize("base, wrap, bad", [("pendulum", ["hinge", "hinge.vel"], "hinge.vel"),
+                                             ("kink", ["x"], "x"), ("kink", ["y.vel"], "y.vel")])
+def test_wrap_on_anything_but_a_hinge_angle_names_it(tmp_path, base, wrap, bad):
+    e = load_err(tmp_path, edited(base, state__wrap=wrap), base=base)
+    assert f"{bad!r} is not a hinge angle" in str(e) and "state.wrap" in str(e), str(e)
+    assert ("hinge angles: hinge" if base == "pendulum" else "(none)") in str(e)
+
+
+def test_wrap_on_a_hinge_angle_loads(tmp_path):
+    p = aomj.load_problem(write_spec(tmp_path, edited("pendulum", state__wrap=["hinge"]), base="pendulum"))
+    assert p.space.wrap.tolist() == [True, False]
