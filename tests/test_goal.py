@@ -332,3 +332,29 @@ def test_path_length_over_a_body_and_a_geom(tmp_path):
             assert rep.cost == pytest.approx(length, rel=1e-9)
     e = error(tmp_path, goal, UnknownNameError, tail=TAIL.replace('type = "time"', 'type = "path_length"\nentity = "geom:nope"'))
     assert e.field == "cost.entity" and "pointer" in e.valid
+
+
+# ---- what the planners see -----------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["kink", "pendulum", "arm", "quadrotor"])
+def test_distance_to_is_the_search_contexts_goal_distance(name):
+    """Goal.distance_to gives, on the goal types that existed before it, exactly the numbers
+    SearchContext.goal_distance computes from Goal.distance (so switching to it changes no tree)."""
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(0)
+    x = p.space.sample(rng, 50)
+    sites = rng.uniform(-1, 1, (50, p.nfeatures))
+    g = p.goal
+    v = sites if g.kind == "site" else x
+    legacy = g.distance(v, np.arange(3 if g.kind == "site" else len(g.columns)))
+    np.testing.assert_array_equal(g.distance_to(x, sites), legacy)
+    assert (g.distance_to(x, sites) > 0).any()
+
+
+def test_entity_goals_sample_uniformly_in_the_box(tmp_path):
+    """An entity goal says nothing about the planning coordinates it is reached at: RRT's goal
+    bias draws uniform targets for it."""
+    p = aomj.load_problem(MODELS / "chase.toml")
+    lo, hi = p.space.lower, p.space.upper
+    a = p.goal.sample(np.random.default_rng(3), 400, lo, hi)
+    b = p.space.sample(np.random.default_rng(3), 400)
+    np.testing.assert_array_equal(a, b)

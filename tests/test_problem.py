@@ -569,3 +569,12 @@ def test_wrap_on_anything_but_a_hinge_angle_names_it(tmp_path, base, wrap, bad):
 def test_wrap_on_a_hinge_angle_loads(tmp_path):
     p = aomj.load_problem(write_spec(tmp_path, edited("pendulum", state__wrap=["hinge"]), base="pendulum"))
     assert p.space.wrap.tolist() == [True, False]
+
+
+def test_cost_weight_is_read_once_and_validated(tmp_path):
+    p = aomj.load_problem(write_spec(tmp_path, edited(metric={"cost_weight": 0.25})))
+    assert p.cost_weight == 0.25
+    p.spec["metric"]["cost_weight"] = 7.0  # the raw spec is not read again
+    assert p.cost_weight == 0.25
+    assert aomj.load_problem("kink").cost_weight == 1.0
+    assert "metric.cost_weight" in str(load_err(tmp_path, edited(metric={"cost_weight": -1.0})))
