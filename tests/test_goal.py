@@ -57,7 +57,6 @@ def solve(p: aomj.Problem, planner: str = "ao-est", iterations: int = 600, seed:
 def final_data(p: aomj.Problem, rep: aomj.Replay) -> mujoco.MjData:
     """MjData at the replay's last state (positions and velocities forwarded)."""
     d = mujoco.MjData(p.model)
-    state = np.empty(p.nstate)
     d.qpos[:] = rep.qpos[-1]
     mujoco.mj_forward(p.model, d)
     return d

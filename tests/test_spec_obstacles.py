@@ -4,7 +4,6 @@ may touch the wall's bumper, and pushes a puck that may touch anything)."""
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import mujoco

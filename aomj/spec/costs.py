@@ -79,7 +79,6 @@ class CostReader:
             raise terms.err("sum needs terms = [{type = ..., weight = ...}, ...]")
         parts, weights = [], []
         for sub in terms.items():
-            sub.table()
             if not isinstance(sub.value, dict):
                 raise sub.err("expected a table")
             parts.append(self.step(sub))
