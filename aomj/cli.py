@@ -1,4 +1,4 @@
-"""The ``aomj`` command line: plan, replay, problems, planners, bench.
+"""The ``aomj`` command line: plan, replay, problems, planners, init, check, bench.
 
 Exit status: 0 success; 1 no solution found; 2 bad input (one line on stderr naming the file,
 field and fix; ``--debug`` shows the traceback); 130 interrupted by Ctrl-C and 143 by SIGTERM,
@@ -125,8 +125,13 @@ class _ProgressLine:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     import aomj
+    from aomj import scaffold
 
-    problem = aomj.load_problem(args.problem)
+    if scaffold.is_bare_model(args.problem):  # an MJCF without a spec: plan between its keyframes
+        problem, inferred = scaffold.load_bare(args.problem)
+        print(inferred, file=sys.stderr)
+    else:
+        problem = aomj.load_problem(args.problem)
     settings = _parse_sets(args.set)
     recorder = recording = None
     if args.rrd or args.spawn:
@@ -248,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("plan", parents=[debug], help="plan on a bundled problem or a problem file")
-    p.add_argument("problem", help="bundled problem name (see `aomj problems`) or path to a .toml spec")
+    p.add_argument("problem", help="bundled problem name (see `aomj problems`), path to a .toml spec, or an MJCF "
+                   "with keyframes start and goal")
     p.add_argument("--planner", default="ao-rrt", help="planner name (see `aomj planners`)")
     p.add_argument("--time", type=float, default=None, help="time budget in seconds")
     p.add_argument("--iterations", type=int, default=None, help="iteration budget")
@@ -275,6 +281,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("planners", parents=[debug], help="list the registered planners and their settings")
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=cmd_planners)
+
+    from aomj import probe, scaffold
+
+    scaffold.add_parser(sub, [debug])
+    probe.add_parser(sub, [debug])
 
     try:
         from aomj import bench

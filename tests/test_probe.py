@@ -1,0 +1,155 @@
+"""``aomj check``: the breakdown of random extensions on models built to fail one way."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj import probe
+from aomj.cli import main
+from models_for_tests import BLOWUP_TOML, BLOWUP_XML
+
+# A planar two-link arm (hinges about z, so gravity does no work) and two walls: "wall" stands
+# where only the second link's far end passes (0.8 m from the shoulder), "far_wall" out of reach.
+ARM_XML = """<mujoco model="twolink">
+  <compiler angle="radian"/>
+  <option timestep="0.01" integrator="implicitfast"/>
+  <default>
+    <joint type="hinge" axis="0 0 1" damping="0.2"/>
+    <geom contype="1" conaffinity="0"/>
+  </default>
+  <worldbody>
+    <geom name="wall" type="box" pos="0 0.85 0" size="0.5 0.02 0.1" group="3" contype="0" conaffinity="1"/>
+    <geom name="far_wall" type="box" pos="0 -3 0" size="0.3 0.02 0.1" group="3" contype="0" conaffinity="1"/>
+    <body name="link1">
+      <joint name="shoulder" range="-3 3"/>
+      <geom name="link1" type="capsule" fromto="0 0 0 0.45 0 0" size="0.02" mass="1"/>
+      <body name="link2" pos="0.45 0 0">
+        <joint name="elbow" range="-2.8 2.8"/>
+        <geom name="link2" type="capsule" fromto="0 0 0 0.45 0 0" size="0.02" mass="0.5"/>
+        <site name="tip" pos="0.45 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="tau_shoulder" joint="shoulder" ctrlrange="-3 3"/>
+    <motor name="tau_elbow" joint="elbow" ctrlrange="-1.5 1.5"/>
+  </actuator>
+  <keyframe>
+    <key name="start" qpos="0.9 0.2" qvel="0 0"/>
+  </keyframe>
+</mujoco>
+"""
+
+ARM_TOML = """name = "twolink"
+model = "twolink.xml"
+[state]
+coordinates = ["shoulder", "elbow", "shoulder.vel", "elbow.vel"]
+[state.bounds]
+shoulder = [-3.1, 3.1]
+elbow = [-2.9, 2.9]
+"shoulder.vel" = [-30.0, 30.0]
+"elbow.vel" = [{elbow_vel}]
+[goal]
+type = "site"
+site = "tip"
+position = [-0.6, 0.0, 0.0]
+radius = 0.05
+{obstacles}
+[controls]
+duration = [0.05, 0.5]
+[cost]
+type = "time"
+"""
+
+
+def arm(tmp_path: Path, elbow_vel: str = "-30.0, 30.0", obstacles: str = "") -> aomj.Problem:
+    (tmp_path / "twolink.xml").write_text(ARM_XML)
+    spec = tmp_path / "twolink.toml"
+    spec.write_text(ARM_TOML.format(elbow_vel=elbow_vel, obstacles=obstacles))
+    return aomj.load_problem(spec)
+
+
+def test_a_tight_bound_is_named_with_its_field(tmp_path):
+    r = probe.check(arm(tmp_path, elbow_vel="-0.3, 0.3"), samples=200)
+    s = r.start
+    assert s.share(s.out_of_bounds) > 0.3
+    assert max(s.coordinates, key=lambda k: s.coordinates[k]) == "elbow.vel"
+    # every out-of-bounds extension is put down to a coordinate, and each coordinate only to those
+    assert max(s.coordinates.values()) <= s.out_of_bounds <= sum(s.coordinates.values())
+    lo, hi = s.excursion["elbow.vel"]
+    assert lo < -0.3 or hi > 0.3
+    tip = [a for a in r.advice if a.startswith("elbow.vel leaves its bound")]
+    assert len(tip) == 1 and 'state.bounds."elbow.vel"' in tip[0], r.advice
+    assert "elbow.vel" in r.text()
+
+
+def test_a_loose_bound_is_not_named(tmp_path):
+    r = probe.check(arm(tmp_path), samples=200)
+    assert r.start.out_of_bounds == 0 and r.start.coordinates == {}
+    assert not any("leaves its bound" in a for a in r.advice)
+
+
+def test_the_pair_that_collides_is_named(tmp_path):
+    p = arm(tmp_path, obstacles='[obstacles]\nnames = ["wall", "far_wall"]')
+    r = probe.check(p, samples=200)
+    s = r.start
+    assert s.share(s.collided) > 0.05
+    # only the second link reaches the wall; nothing reaches the far wall
+    assert set(s.pairs) == {"link2 - wall"}
+    assert s.pairs["link2 - wall"] == s.collided
+    assert any(a.startswith("geom link2 touches obstacle wall") and "[obstacles]" in a for a in r.advice), r.advice
+    assert "link2 - wall" in r.text()
+
+
+def test_divergence_share(tmp_path):
+    (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
+    (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
+    r = probe.check(aomj.load_problem(tmp_path / "blowup.toml"), samples=200)
+    # half the control set pushes along y with gear 1e30: every such extension diverges
+    assert 0.35 < r.start.share(r.start.diverged) < 0.65
+    assert any("diverge" in a and "timestep" in a for a in r.advice)
+
+
+def test_same_seed_same_report(tmp_path):
+    p = arm(tmp_path, elbow_vel="-0.3, 0.3")
+    a, b = probe.check(p, samples=64, seed=3), probe.check(p, samples=64, seed=3)
+    assert a.to_json() == b.to_json()
+    assert probe.check(p, samples=64, seed=4).to_json() != a.to_json()
+    rng = np.random.default_rng(3)
+    assert probe.check(p, samples=64, rng=rng).to_json() == a.to_json()
+
+
+def test_random_states_stay_in_bounds_and_off_obstacles(tmp_path):
+    p = arm(tmp_path, obstacles='[obstacles]\nnames = ["wall"]')
+    states, dropped = probe.random_states(p, np.random.default_rng(0), 300)
+    assert len(states) + dropped == 300 and dropped > 0  # the wall crosses the box
+    assert p.space.in_bounds(states).all()
+
+
+def test_cli_check_json_is_one_object(tmp_path, capsys):
+    arm(tmp_path, elbow_vel="-0.3, 0.3")
+    assert main(["check", str(tmp_path / "twolink.toml"), "--json", "--samples", "50"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1
+    rep = json.loads(out[0])
+    assert rep["problem"] == "twolink" and rep["from_start"]["extensions"] == 50
+    assert "elbow.vel" in rep["from_start"]["out_of_bounds_by_coordinate"]
+    assert rep["advice"] and isinstance(rep["advice"][0], str)
+
+
+def test_cli_check_text_and_bad_input(tmp_path, capsys):
+    arm(tmp_path)
+    assert main(["check", str(tmp_path / "twolink.toml"), "--samples", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "from start" in out and "feasible" in out
+    with pytest.raises(SystemExit) as e:
+        main(["check", str(tmp_path / "twolink.toml"), "--samples", "0"])
+    assert e.value.code == 2
+    assert main(["check", str(tmp_path / "missing.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err[-1:]) == 1 and "missing.toml" in err[-1]
