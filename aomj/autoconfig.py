@@ -18,8 +18,8 @@ The rules (each documented where it is computed):
   for rotations); a damped one at most twice its terminal speed (force / damping); a
   velocity-servoed one 1.5 times its fastest command. Unpowered ones take the fastest bound of
   their kind (translation, rotation).
-* **durations**: the longest extension is ``DURATION_SHARE`` of the median time a degree of
-  freedom takes to cross its position box at its speed bound; the shortest a tenth of it
+* **durations**: the longest extension is ``DURATION_SHARE`` of the median time a powered
+  degree of freedom takes to cross its position box at its speed bound; the shortest a tenth of it
   (whole timesteps, at least one).
 * **metric weights**: every coordinate's box has the same size in the metric,
   ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1).
@@ -98,6 +98,8 @@ class Guess:
         duration: (shortest, longest) extension in seconds, whole timesteps.
         cost_weight: w_c (1, the paper's; see :func:`matched_cost_weight`).
         crossing_time: per degree of freedom, seconds to cross its position box at its speed bound.
+        median_crossing: the median of ``crossing_time`` over the powered degrees of freedom,
+            which sets the durations.
         acceleration: per degree of freedom, the acceleration bound used.
         timestep: the model's timestep.
     """
@@ -106,6 +108,7 @@ class Guess:
     duration: tuple[float, float]
     cost_weight: float
     crossing_time: np.ndarray
+    median_crossing: float
     acceleration: np.ndarray
     timestep: float
 
@@ -241,8 +244,8 @@ def _position_boxes(model: mujoco.MjModel) -> list[tuple[float, float, bool, str
         elif t == _HINGE:
             out[a] = (-math.pi, math.pi, True, "unlimited hinge: an angle, wrapped")
         elif t == _SLIDE:
-            # the slide moves its body along the axis from where it sits at qpos0
-            off = float(np.dot(centre - d.xanchor[j], d.xaxis[j]))
+            # the slide moves its body along the axis from where it sits at qpos0 (its ref)
+            off = float(m.qpos0[a]) + float(np.dot(centre - d.xanchor[j], d.xaxis[j]))
             out[a] = (off - half, off + half, False, f"unlimited slide: the model's size ({2 * half:.3g}) "
                       "around its centre")
         elif t == _FREE:
@@ -288,6 +291,9 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
     boxes = _position_boxes(m)
     width, rot = _dof_widths(m, boxes)
     a_act, a_grav, force = accelerations(m, qpos)
+    # round-off through a transmission (a tendon's coupling) is no actuation
+    for arr in (a_act, a_grav, force):
+        arr[arr <= 1e-9 * max(float(arr.max(initial=0.0)), 1.0)] = 0.0
     acc = a_act + a_grav
     mom = _moment(m, _data_at(m, start_qpos(m) if qpos is None else qpos))
     servo = _velocity_servo_speed(m, mom)
@@ -304,9 +310,10 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
         if servo[i] > 0:
             speed[i] = SERVO_SPEED_MARGIN * servo[i]
             why[i] = f"{SERVO_SPEED_MARGIN:g} x the velocity servo's fastest command {servo[i]:.3g}"
+    unpowered = speed <= 0
     for kind in (False, True):  # unpowered ones: the fastest of their kind
         mask = rot == kind
-        powered = mask & (speed > 0)
+        powered = mask & ~unpowered
         fill = float(speed[powered].max()) if powered.any() else (2 * math.pi if kind else float(m.stat.extent))
         for u in np.flatnonzero(mask & (speed <= 0)):
             speed[u] = fill
@@ -315,7 +322,10 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
     speed = np.array([round_sig(v) for v in speed])
     crossing = width / speed
     dt = float(m.opt.timestep)
-    dmax = DURATION_SHARE * float(np.median(crossing)) if m.nv else dt
+    # the median over the powered degrees of freedom (an unpowered one's bound is borrowed)
+    timed = crossing[~unpowered] if (~unpowered).any() else crossing
+    median = float(np.median(timed)) if m.nv else dt / DURATION_SHARE
+    dmax = DURATION_SHARE * median
     dmax = max(dt, round(round_sig(dmax) / dt) * dt)
     dmin = max(dt, round(round_sig(MIN_DURATION_SHARE * dmax) / dt) * dt)
     if dmin > dmax:
@@ -328,7 +338,6 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
     metric_w = np.array([math.pi if q else hi - lo for (lo, hi, _, _), q in zip(boxes, quat)])
     ref = float(metric_w[~quat].min()) if (~quat).any() else math.pi
     jtype = {_HINGE: "hinge", _SLIDE: "slide", _BALL: "ball", _FREE: "free"}
-    q_dof = np.zeros(m.nq, dtype=int)  # the degree of freedom whose speed moves each qpos coordinate
     q_jnt = np.zeros(m.nq, dtype=int)
     v_jnt = np.zeros(m.nv, dtype=int)
     rate_q = np.zeros(m.nq)
@@ -356,7 +365,7 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
         coords.append(Coordinate(qvel_names[i], _joint_name(m, j), jtype[int(m.jnt_type[j])], True, -top, top, False,
                                  round_sig((ref / (2 * top)) ** 2), float(acc[i]), why[i]))
     return Guess(coordinates=tuple(coords), duration=(round_sig(dmin, 3), round_sig(dmax, 3)), cost_weight=1.0,
-                 crossing_time=crossing, acceleration=acc, timestep=dt)
+                 crossing_time=crossing, median_crossing=median, acceleration=acc, timestep=dt)
 
 
 def _data_at(model: mujoco.MjModel, qpos: np.ndarray) -> mujoco.MjData:
@@ -399,4 +408,4 @@ def contain(g: Guess, qpos: np.ndarray, qvel: np.ndarray, what: str, share: floa
             lo = -hi
         out.append(Coordinate(c.name, c.joint, c.kind, c.velocity, round_sig(lo, 4), round_sig(hi, 4), False,
                               c.weight, c.rate, f"{c.why}; widened to hold {what} ({v:.4g})"))
-    return Guess(tuple(out), g.duration, g.cost_weight, g.crossing_time, g.acceleration, g.timestep)
+    return Guess(tuple(out), g.duration, g.cost_weight, g.crossing_time, g.median_crossing, g.acceleration, g.timestep)

@@ -237,7 +237,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
     L.append("")
-    med = float(np.median(g.crossing_time)) if len(g.crossing_time) else 0.0
+    med = g.median_crossing
     L += ["[metric]   # every coordinate's box the same size: w = (narrowest box / its box)^2",
           "weights = { " + ", ".join(f"{toml_key(c.name)} = {toml_value(c.weight)}" for c in coords) + " }",
           f"cost_weight = {toml_value(g.cost_weight)}   # w_c in sqrt(d^2 + w_c (c1 - c2)^2): the paper's value", ""]
@@ -275,7 +275,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     else:
         L.append('type = "box"   # every actuator over its ctrlrange')
     L += [f"duration = {toml_value(list(g.duration))}   # seconds: the longest {autoconfig.DURATION_SHARE:g} x the "
-          f"median time ({med:.3g} s) a joint takes", f"# to cross its box at its speed bound, the shortest "
+          f"median time ({med:.3g} s) a powered joint", f"# takes to cross its box at its speed bound, the shortest "
           f"{autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of {g.timestep:g} s)", ""]
     L += ["[cost]", 'type = "time"   # minimum time; others: path_length, control_effort, sum, callable', ""]
     ws = [c.name for c in coords if not c.velocity and not c.wrap and c.kind != "ball"
@@ -327,12 +327,14 @@ def bare_toml(model_path: str | Path) -> str:
 
 def load_bare(model_path: str | Path) -> tuple[Problem, str]:
     """Load the problem :func:`bare_toml` infers, through :func:`aomj.load_problem` (from a
-    temporary file, removed afterwards). Returns the problem and the spec's text."""
+    temporary file, removed afterwards). Returns the problem and the spec's text. The
+    problem's ``spec_path`` is the model itself, so a trajectory planned on it names the model."""
     text = bare_toml(model_path)
     with tempfile.TemporaryDirectory(prefix="aomj-bare-") as tmp:
         spec = Path(tmp) / (Path(model_path).stem + ".toml")
         spec.write_text(text)
         problem = load_problem(spec)
+    problem.spec_path = Path(model_path).resolve()
     return problem, text
 
 
