@@ -46,6 +46,11 @@ class Population:
         goal_motion: (feasible,) the same over the goal's coordinates only (a site goal: how
             far its site moved, in metres): what compares with the goal's size.
         step_motion: (feasible,) ``goal_motion`` per timestep of the extension.
+        step_share: (feasible,) one timestep's motion as a share of the goal's size: a box's
+            largest share over its coordinates (each against its half-width), else the metric
+            (or the site's) motion against the radius. Above 1, a rollout can pass the goal
+            between two states.
+        step_worst: for a box goal, per coordinate, in how many extensions it had that largest share.
         skipped: random states dropped before rolling out (they began out of bounds or
             touching an obstacle).
     """
@@ -62,6 +67,8 @@ class Population:
     motion: np.ndarray
     goal_motion: np.ndarray
     step_motion: np.ndarray
+    step_share: np.ndarray
+    step_worst: dict[str, int]
     skipped: int = 0
 
     def share(self, count: int) -> float:
@@ -83,7 +90,8 @@ class Population:
             "collided_by_pair": {k: self.share(v) for k, v in self.pairs.items()},
             "motion_median": med(self.motion), "motion_p90": p90(self.motion),
             "goal_motion_median": med(self.goal_motion), "goal_motion_p90": p90(self.goal_motion),
-            "step_motion_p90": p90(self.step_motion),
+            "step_motion_p90": p90(self.step_motion), "step_share_p90": p90(self.step_share),
+            "step_worst": dict(self.step_worst),
         }
 
 
@@ -228,7 +236,7 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
     p = problem
     n = len(states)
     if n == 0:
-        return Population(label, 0, 0, 0, 0, 0, {}, {}, {}, np.zeros(0), np.zeros(0), np.zeros(0), skipped)
+        return Population(label, 0, 0, 0, 0, 0, {}, {}, {}, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), {}, skipped)
     controls = p.controls.sample(rng, n)
     steps = p.controls.sample_steps(rng, n)
     ext: Extensions = prop.propagate(states, np.zeros(n), controls, steps)
@@ -263,9 +271,21 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
     else:  # the metric over the goal's coordinates only
         dx = p.space.difference(ext.x[ok], x0)[:, g.columns]
         goal_motion = np.sqrt(np.einsum("ni,i,ni->n", dx, p.space.weights[g.columns], dx))
+    nsteps = np.maximum(ext.steps[ok], 1)
+    step_worst: dict[str, int] = {}
+    if g.kind == "box":
+        assert g.half is not None
+        dx = np.abs(p.space.difference(ext.x[ok], x0)[:, g.columns]) / nsteps[:, None]
+        shares = dx / np.where(g.half > 0, g.half, np.inf)
+        step_share = shares.max(axis=1) if len(shares) else np.zeros(0)
+        for i in (np.argmax(shares, axis=1) if len(shares) else []):
+            k = p.space.names[g.columns[int(i)]]
+            step_worst[k] = step_worst.get(k, 0) + 1
+    else:
+        step_share = goal_motion / nsteps / g.radius
     return Population(label, n, int(ok.sum()), int(ext.collided.sum()), int(ext.out_of_bounds.sum()),
                       int(ext.diverged.sum()), dict(sorted(coords.items())), excursion, dict(sorted(pairs.items())),
-                      motion, goal_motion, goal_motion / np.maximum(ext.steps[ok], 1), skipped)
+                      motion, goal_motion, goal_motion / nsteps, step_share, step_worst, skipped)
 
 
 def goal_size(problem: Problem) -> tuple[float, str]:
@@ -372,11 +392,13 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
     m = s.goal_motion
     if len(m):
         med = float(np.median(m))
-        step = float(np.percentile(s.step_motion, 90))
-        if step > r.goal_size:
-            out.append(f"one timestep moves {r.goal_motion_what} by up to {step:.3g} (90 %), more than the goal's "
-                       f"{r.goal_size_what} {r.goal_size:.3g}: a rollout can pass the goal between two states; widen "
-                       "the goal or take a smaller timestep")
+        share = float(np.percentile(s.step_share, 90))
+        if share > 1:
+            what = (max(s.step_worst.items(), key=lambda kv: kv[1])[0] + " (against its half-width in the goal box)"
+                    if s.step_worst else f"{r.goal_motion_what} (against the goal's radius)")
+            out.append(f"one timestep moves {what} by up to {share:.3g} times the goal's size (90 % of extensions "
+                       "from the start): a rollout can pass the goal between two states; widen the goal there or "
+                       "take a smaller timestep")
         elif med < 0.1 * r.goal_size and float(np.median(s.motion)) < 0.005 * _box_diagonal(p):
             out.append(f"one extension moves {float(np.median(s.motion)):.3g} (median), under 0.5 % of the state box's diagonal "
                        f"({_box_diagonal(p):.3g} in the metric): lengthen controls.duration so that the tree spreads")

@@ -54,11 +54,7 @@ shoulder = [-3.1, 3.1]
 elbow = [-2.9, 2.9]
 "shoulder.vel" = [-30.0, 30.0]
 "elbow.vel" = [{elbow_vel}]
-[goal]
-type = "site"
-site = "tip"
-position = [-0.6, 0.0, 0.0]
-radius = 0.05
+{goal}
 {obstacles}
 [controls]
 duration = [0.05, 0.5]
@@ -67,10 +63,17 @@ type = "time"
 """
 
 
-def arm(tmp_path: Path, elbow_vel: str = "-30.0, 30.0", obstacles: str = "") -> aomj.Problem:
+SITE_GOAL = """[goal]
+type = "site"
+site = "tip"
+position = [-0.6, 0.0, 0.0]
+radius = 0.05"""
+
+
+def arm(tmp_path: Path, elbow_vel: str = "-30.0, 30.0", obstacles: str = "", goal: str = SITE_GOAL) -> aomj.Problem:
     (tmp_path / "twolink.xml").write_text(ARM_XML)
     spec = tmp_path / "twolink.toml"
-    spec.write_text(ARM_TOML.format(elbow_vel=elbow_vel, obstacles=obstacles))
+    spec.write_text(ARM_TOML.format(elbow_vel=elbow_vel, obstacles=obstacles, goal=goal))
     return aomj.load_problem(spec)
 
 
@@ -104,6 +107,19 @@ def test_the_pair_that_collides_is_named(tmp_path):
     assert s.pairs["link2 - wall"] == s.collided
     assert any(a.startswith("geom link2 touches obstacle wall") and "[obstacles]" in a for a in r.advice), r.advice
     assert "link2 - wall" in r.text()
+
+
+@pytest.mark.parametrize("half, named", [(0.01, True), (10.0, False)])
+def test_a_goal_thinner_than_one_timestep_is_named(tmp_path, half, named):
+    goal = (f'[goal]\ntype = "box"\nlower = {{ shoulder = 2.0, "shoulder.vel" = {-half} }}\n'
+            f'upper = {{ shoulder = 2.5, "shoulder.vel" = {half} }}')
+    r = probe.check(arm(tmp_path, goal=goal), samples=100)
+    tips = [a for a in r.advice if a.startswith("one timestep moves")]
+    if named:
+        assert len(tips) == 1 and tips[0].startswith("one timestep moves shoulder.vel"), r.advice
+        assert max(r.start.step_worst, key=lambda k: r.start.step_worst[k]) == "shoulder.vel"
+    else:
+        assert tips == []
 
 
 def test_divergence_share(tmp_path):
