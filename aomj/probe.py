@@ -394,11 +394,13 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         med = float(np.median(m))
         share = float(np.percentile(s.step_share, 90))
         if share > 1:
-            what = (max(s.step_worst.items(), key=lambda kv: kv[1])[0] + " (against its half-width in the goal box)"
-                    if s.step_worst else f"{r.goal_motion_what} (against the goal's radius)")
-            out.append(f"one timestep moves {what} by up to {share:.3g} times the goal's size (90 % of extensions "
-                       "from the start): a rollout can pass the goal between two states; widen the goal there or "
-                       "take a smaller timestep")
+            if s.step_worst:
+                k = max(s.step_worst.items(), key=lambda kv: kv[1])[0]
+                what = f"{k} by up to {share:.3g} times its half-width in the goal box"
+            else:
+                what = f"{r.goal_motion_what} by up to {share:.3g} times the goal's radius"
+            out.append(f"one timestep moves {what} (90 % of extensions from the start): a rollout can pass the goal "
+                       "between two states; widen the goal there or take a smaller timestep")
         elif med < 0.1 * r.goal_size and float(np.median(s.motion)) < 0.005 * _box_diagonal(p):
             out.append(f"one extension moves {float(np.median(s.motion)):.3g} (median), under 0.5 % of the state box's diagonal "
                        f"({_box_diagonal(p):.3g} in the metric): lengthen controls.duration so that the tree spreads")
