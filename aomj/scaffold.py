@@ -29,6 +29,7 @@ import numpy as np
 
 from aomj import autoconfig
 from aomj.errors import ProblemError
+from aomj.fileio import atomic_write_text
 from aomj.problem import Problem, load_problem
 from aomj.space import wrap_angle
 
@@ -311,10 +312,7 @@ def write_init(model_path: str | Path, out: str | Path | None = None, force: boo
     dest = Path(out) if out is not None else mp.with_suffix(".toml")
     if dest.exists() and not force:
         raise ProblemError("exists already; give another --out or --force to overwrite it", file=str(dest))
-    text = init_toml(mp, dest)
-    from aomj.trajectory import atomic_write_text
-
-    return atomic_write_text(dest, text)
+    return atomic_write_text(dest, init_toml(mp, dest))
 
 
 def bare_toml(model_path: str | Path) -> str:
@@ -339,9 +337,10 @@ def load_bare(model_path: str | Path) -> tuple[Problem, str]:
 
 
 def is_bare_model(arg: str) -> bool:
-    """Whether a ``plan`` argument names an MJCF file with no spec of the same stem beside it."""
+    """Whether a ``plan`` argument names an MJCF file with no spec of the same stem beside it
+    (a missing one too: loading it then says the model file is missing)."""
     p = Path(arg)
-    return p.suffix == ".xml" and p.is_file() and not p.with_suffix(".toml").exists()
+    return p.suffix == ".xml" and not p.with_suffix(".toml").exists()
 
 
 def load_any(arg: str) -> Problem:

@@ -279,6 +279,14 @@ def test_bare_model_without_keyframes_says_what_to_add(tmp_path, capsys, keys, m
         assert '<key name="start"' not in err[0]
 
 
+def test_a_missing_model_is_one_line_naming_it(tmp_path, capsys):
+    missing = tmp_path / "nope.xml"
+    for argv in (["plan", str(missing), "--time", "1"], ["check", str(missing)], ["init", str(missing)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "nope.xml" in err[0] and "no such model file" in err[0], err
+
+
 def test_a_model_with_a_spec_beside_it_plans_that_spec(tmp_path, capsys):
     model = write(tmp_path, "rail.xml", RAIL_XML.format(goal=GOAL_KEY))
     spec = tmp_path / "rail.toml"
