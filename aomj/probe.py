@@ -112,7 +112,8 @@ class ProbeReport:
     def to_json(self) -> dict[str, Any]:
         """The object ``aomj check --json`` prints."""
         return {"problem": self.problem, "spec": self.spec, "from_start": self.start.to_json(),
-                "from_random": self.random.to_json(), "goal_size": self.goal_size,
+                "from_random": self.random.to_json(),
+                "goal_size": None if math.isnan(self.goal_size) else self.goal_size,
                 "goal_size_what": self.goal_size_what, "goal_motion_what": self.goal_motion_what,
                 "start_in_goal": self.start_in_goal,
                 "advice": list(self.advice)}
@@ -268,9 +269,11 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
     if g.kind == "site":  # how far the goal's site moves, in metres
         s0 = p.site_features(states[ok])
         goal_motion = np.linalg.norm(ext.sites[ok][:, g.columns] - s0[:, g.columns], axis=1)
-    else:  # the metric over the goal's coordinates only
+    elif g.kind in ("box", "ball"):  # the metric over the goal's coordinates only
         dx = p.space.difference(ext.x[ok], x0)[:, g.columns]
         goal_motion = np.sqrt(np.einsum("ni,i,ni->n", dx, p.space.weights[g.columns], dx))
+    else:  # another kind of goal: the whole metric
+        goal_motion = motion
     nsteps = np.maximum(ext.steps[ok], 1)
     step_worst: dict[str, int] = {}
     if g.kind == "box":
@@ -281,8 +284,10 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
         for i in (np.argmax(shares, axis=1) if len(shares) else []):
             k = p.space.names[g.columns[int(i)]]
             step_worst[k] = step_worst.get(k, 0) + 1
-    else:
+    elif g.kind in ("site", "ball") and g.radius > 0:
         step_share = goal_motion / nsteps / g.radius
+    else:  # no size to compare with
+        step_share = np.zeros(len(goal_motion))
     return Population(label, n, int(ok.sum()), int(ext.collided.sum()), int(ext.out_of_bounds.sum()),
                       int(ext.diverged.sum()), dict(sorted(coords.items())), excursion, dict(sorted(pairs.items())),
                       motion, goal_motion, goal_motion / nsteps, step_share, step_worst, skipped)
@@ -294,9 +299,10 @@ def goal_size(problem: Problem) -> tuple[float, str]:
     g = problem.goal
     if g.kind in ("site", "ball"):
         return float(g.radius), "radius"
-    assert g.half is not None
-    w = problem.space.weights[g.columns]
-    return float(np.min(g.half * np.sqrt(w))), "smallest half-width in the metric"
+    if g.kind == "box" and g.half is not None:
+        w = problem.space.weights[g.columns]
+        return float(np.min(g.half * np.sqrt(w))), "smallest half-width in the metric"
+    return math.nan, f"size (not measured for a {g.kind} goal)"
 
 
 def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None = None,
@@ -313,8 +319,12 @@ def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None 
         rand = _population(p, prop, "random", rs, rng, skipped)
     size, what = goal_size(p)
     in_goal = bool(p.goal.contains(p.start_x, p.start_sites()))
-    moved = (f"the site {p.goal.site}" if p.goal.kind == "site" else
-             "the goal's coordinates (" + ", ".join(p.space.names[i] for i in p.goal.columns) + ", in the metric)")
+    if p.goal.kind == "site":
+        moved = f"the site {p.goal.site}"
+    elif p.goal.kind in ("box", "ball"):
+        moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in p.goal.columns) + ", in the metric)"
+    else:
+        moved = "the state (in the metric)"
     report = ProbeReport(p.name, str(p.spec_path), start, rand, size, what, moved, in_goal)
     report.advice = advise(p, report)
     return report
