@@ -266,7 +266,7 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
     x0 = p.space.project(states[ok])
     motion = p.space.distance(ext.x[ok], x0)
     g = p.goal
-    if g.kind == "site":  # how far the goal's site moves, in metres
+    if g.kind in ("site", "position"):  # how far the goal's entity moves, in metres
         s0 = p.site_features(states[ok])
         goal_motion = np.linalg.norm(ext.sites[ok][:, g.columns] - s0[:, g.columns], axis=1)
     elif g.kind in ("box", "ball"):  # the metric over the goal's coordinates only
@@ -284,7 +284,7 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
         for i in (np.argmax(shares, axis=1) if len(shares) else []):
             k = p.space.names[g.columns[int(i)]]
             step_worst[k] = step_worst.get(k, 0) + 1
-    elif g.kind in ("site", "ball") and g.radius > 0:
+    elif g.kind in ("site", "position", "ball") and g.radius > 0:
         step_share = goal_motion / nsteps / g.radius
     else:  # no size to compare with
         step_share = np.zeros(len(goal_motion))
@@ -294,10 +294,10 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
 
 
 def goal_size(problem: Problem) -> tuple[float, str]:
-    """The goal region's size where one extension's motion is measured: a site goal's radius
-    (metres), a ball's radius (metric), a box's smallest half-width (metric)."""
+    """The goal region's size where one extension's motion is measured: a position goal's
+    radius (metres), a ball's radius (metric), a box's smallest half-width (metric)."""
     g = problem.goal
-    if g.kind in ("site", "ball"):
+    if g.kind in ("site", "position", "ball"):
         return float(g.radius), "radius"
     if g.kind == "box" and g.half is not None:
         w = problem.space.weights[g.columns]
@@ -319,8 +319,8 @@ def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None 
         rand = _population(p, prop, "random", rs, rng, skipped)
     size, what = goal_size(p)
     in_goal = bool(p.goal.contains(p.start_x, p.start_sites()))
-    if p.goal.kind == "site":
-        moved = f"the site {p.goal.site}"
+    if p.goal.kind in ("site", "position"):
+        moved = f"the goal's entity {getattr(p.goal, 'entity', '')}"
     elif p.goal.kind in ("box", "ball"):
         moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in p.goal.columns) + ", in the metric)"
     else:

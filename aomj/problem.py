@@ -229,7 +229,16 @@ def _code_identity(f: Callable[..., Any]) -> bytes:
 
 
 def load_problem(name_or_path: str | Path) -> Problem:
-    """Load and validate a bundled problem by name, or a problem spec by path."""
+    """Load and validate a bundled problem by name, a problem spec by path, or a bare MJCF
+    (``model.xml`` with no ``model.toml`` beside it: planned between its keyframes ``start``
+    and ``goal``, see :func:`aomj.scaffold.bare_toml`)."""
+    bare = Path(str(name_or_path))
+    if bare.suffix == ".xml" and not bare.with_suffix(".toml").exists():
+        if not bare.is_file():
+            raise ProblemError("no such model file (nor a spec of that name beside it)", file=str(bare))
+        from aomj.scaffold import load_bare  # a bare MJCF: the spec its keyframes imply
+
+        return load_bare(bare)[0]
     path = _resolve(name_or_path)
     try:
         raw = path.read_bytes()

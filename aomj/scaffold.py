@@ -8,8 +8,8 @@ keyframe ``goal`` when the model has one, else a placeholder marked TODO that st
 
 :func:`bare_toml` is the spec ``aomj plan model.xml`` infers for a model with keyframes
 ``start`` and ``goal`` and no sidecar: the same guesses, a ball goal around the goal keyframe's
-state, a time cost, controls from the ctrlranges and no obstacles. :func:`load_bare` loads it
-through :func:`aomj.load_problem` from a temporary file.
+state, a time cost, controls from the ctrlranges and no obstacles. :func:`load_bare` builds it
+(:func:`aomj.load_problem` does, for an ``.xml`` with no ``.toml`` beside it).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import json
 import math
 import os
 import re
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,7 @@ import numpy as np
 from aomj import autoconfig
 from aomj.errors import ProblemError
 from aomj.fileio import atomic_write_text
-from aomj.problem import Problem, load_problem
+from aomj.problem import Problem, build_problem, load_problem, tomllib
 from aomj.space import wrap_angle
 
 #: the keyframes a bare MJCF needs to plan without a spec
@@ -324,15 +323,12 @@ def bare_toml(model_path: str | Path) -> str:
 
 
 def load_bare(model_path: str | Path) -> tuple[Problem, str]:
-    """Load the problem :func:`bare_toml` infers, through :func:`aomj.load_problem` (from a
-    temporary file, removed afterwards). Returns the problem and the spec's text. The
+    """Build the problem :func:`bare_toml` infers. Returns the problem and the spec's text. The
     problem's ``spec_path`` is the model itself, so a trajectory planned on it names the model."""
     text = bare_toml(model_path)
-    with tempfile.TemporaryDirectory(prefix="aomj-bare-") as tmp:
-        spec = Path(tmp) / (Path(model_path).stem + ".toml")
-        spec.write_text(text)
-        problem = load_problem(spec)
-    problem.spec_path = Path(model_path).resolve()
+    mp = Path(model_path).resolve()
+    problem = build_problem(mp.with_suffix(".toml"), tomllib.loads(text))
+    problem.spec_path = mp
     return problem, text
 
 
@@ -346,7 +342,7 @@ def is_bare_model(arg: str) -> bool:
 def load_any(arg: str) -> Problem:
     """A problem from a ``plan``/``check`` argument: a bundled name, a spec, or a bare MJCF
     (:func:`load_bare`)."""
-    return load_bare(arg)[0] if is_bare_model(arg) else load_problem(arg)
+    return load_problem(arg)
 
 
 def cmd_init(args: argparse.Namespace) -> int:
