@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from aomj.goal import BoxGoal
 from aomj.problem import STATE_SPEC, Problem
 from aomj.propagate import Extensions, Propagator
 
@@ -276,8 +277,7 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
         goal_motion = motion
     nsteps = np.maximum(ext.steps[ok], 1)
     step_worst: dict[str, int] = {}
-    if g.kind == "box":
-        assert g.half is not None
+    if isinstance(g, BoxGoal):
         dx = np.abs(p.space.difference(ext.x[ok], x0)[:, g.columns]) / nsteps[:, None]
         shares = dx / np.where(g.half > 0, g.half, np.inf)
         step_share = shares.max(axis=1) if len(shares) else np.zeros(0)
@@ -299,7 +299,7 @@ def goal_size(problem: Problem) -> tuple[float, str]:
     g = problem.goal
     if g.kind in ("site", "position", "ball"):
         return float(g.radius), "radius"
-    if g.kind == "box" and g.half is not None:
+    if isinstance(g, BoxGoal):
         w = problem.space.weights[g.columns]
         return float(np.min(g.half * np.sqrt(w))), "smallest half-width in the metric"
     return math.nan, f"size (not measured for a {g.kind} goal)"
