@@ -142,8 +142,9 @@ def test_summary_matches_records(local):
 @pytest.mark.skipif(not HAVE_MPL, reason="figures need matplotlib (aomj[bench])")
 def test_figures_are_pngs(local):
     out, res = local
-    assert sorted(p.name for p in res.figures) == ["kink.png", "pendulum.png"]
-    for name in ("kink.png", "pendulum.png"):
+    names = ["kink-box.png", "kink.png", "pendulum-box.png", "pendulum.png"]
+    assert sorted(p.name for p in res.figures) == names
+    for name in names:
         data = (out / name).read_bytes()
         assert data[:8] == PNG and len(data) > 5000
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries

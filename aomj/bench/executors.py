@@ -1,0 +1,249 @@
+"""Where runs execute: in this process (:func:`execute_inline`), over local worker processes
+(:func:`execute_local`) or on a Dask cluster (:func:`execute_dask`).
+
+Each executor is a generator: it yields each run's record as the run finishes, and ``None``
+every ``tick`` seconds in which none did (so a caller can redraw its progress display), and
+hands the runs' progress messages (see :mod:`aomj.bench.worker`) to ``on_message`` in the
+calling thread. Closed early (an interrupt, an error in the caller), it stops its runs: local
+workers are asked to stop through their channel's stop event, and those still running after a
+grace period are terminated; Dask tasks are cancelled.
+
+Local workers ignore Ctrl-C (the parent decides, and stops them), and exit by themselves when
+the process that started them is gone (a killed bench leaves no workers behind).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import queue
+import signal
+import threading
+import time
+import uuid
+from collections.abc import Callable, Generator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+from aomj.bench.config import RunSpec
+from aomj.bench.worker import Record, channel, error_record, run_one, set_process_channel
+from aomj.errors import AomjError
+
+__all__ = ["Runner", "OnMessage", "dask_client", "execute_dask", "execute_inline", "execute_local"]
+
+Runner = Callable[[RunSpec], Record]
+OnMessage = Callable[[dict[str, Any]], None]
+
+#: seconds that stopped local workers get to finish before they are terminated
+STOP_GRACE = 5.0
+
+
+def execute_inline(specs: Sequence[RunSpec], runner: Runner | None = None,
+                   on_message: OnMessage | None = None) -> Generator[Record | None, None, None]:
+    """Run in this process, one after another (``workers=0``: debugging, tests). Progress
+    messages reach ``on_message`` directly, from inside the run."""
+    run = runner or run_one
+    with channel(on_message):
+        for s in specs:
+            yield run(s)
+
+
+def _mp_context() -> Any:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _watch_parent(bench_pid: int, ppid: int) -> None:
+    """End this worker once the bench that started it is gone (it was killed: nobody will
+    read this worker's results)."""
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != ppid or not _alive(bench_pid):
+            os._exit(1)
+
+
+def _worker_init(messages: Any, stop: Any, bench_pid: int) -> None:
+    """A local worker process: ignore Ctrl-C, report through ``messages``, stop on ``stop``,
+    and watch the bench process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def report(msg: dict[str, Any]) -> None:
+        messages.put(msg)
+
+    set_process_channel(report, stop)
+    report({"kind": "worker", "pid": os.getpid()})
+    threading.Thread(target=_watch_parent, args=(bench_pid, os.getppid()), daemon=True,
+                     name="aomj-bench-watch-parent").start()
+
+
+def _drain(messages: Any, on_message: OnMessage | None, pids: set[int]) -> None:
+    while True:
+        try:
+            msg = messages.get_nowait()
+        except (queue.Empty, OSError, ValueError, EOFError):
+            return
+        if not isinstance(msg, dict):
+            continue
+        if msg.get("kind") == "worker":
+            pids.add(int(msg["pid"]))
+        elif on_message is not None:
+            on_message(msg)
+
+
+def _stop_workers(pids: set[int], grace: float) -> None:
+    """Wait up to ``grace`` seconds for the workers to exit, then terminate the rest."""
+    deadline = time.monotonic() + grace
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        left = [p for p in pids if _alive(p)]
+        if not left:
+            return
+        for p in left:
+            with contextlib.suppress(OSError):
+                os.kill(p, sig)
+        end = time.monotonic() + 1.0
+        while any(_alive(p) for p in left) and time.monotonic() < end:
+            time.sleep(0.05)
+
+
+def _in_order(done: set[Future[Record]], futures: dict[Future[Record], RunSpec],
+              order: dict[RunSpec, int]) -> list[Future[Record]]:
+    return sorted(done, key=lambda f: order[futures[f]])
+
+
+def execute_local(specs: Sequence[RunSpec], workers: int, runner: Runner | None = None,
+                  on_message: OnMessage | None = None, tick: float = 1.0,
+                  grace: float = STOP_GRACE) -> Generator[Record | None, None, None]:
+    """Run over ``workers`` local processes (forkserver, or spawn where there is none)."""
+    if not specs:
+        return
+    run = runner or run_one
+    ctx = _mp_context()
+    messages = ctx.Queue()
+    stop = ctx.Event()
+    pids: set[int] = set()
+    ex = ProcessPoolExecutor(max_workers=max(1, min(workers, len(specs))), mp_context=ctx,
+                             initializer=_worker_init, initargs=(messages, stop, os.getpid()))
+    order = {s: i for i, s in enumerate(specs)}
+    finished = False
+    try:
+        futures = {ex.submit(run, s): s for s in specs}
+        pending: set[Future[Record]] = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=tick, return_when=FIRST_COMPLETED)
+            _drain(messages, on_message, pids)
+            if not done:
+                yield None
+            for f in _in_order(done, futures, order):
+                try:
+                    rec = f.result()
+                except Exception as e:  # the worker died (BrokenProcessPool) or the record would not pickle
+                    rec = error_record(futures[f], e)
+                yield rec
+        finished = True
+    finally:
+        if finished:
+            ex.shutdown(wait=True)
+        else:
+            stop.set()
+            ex.shutdown(wait=False, cancel_futures=True)
+            _drain(messages, None, pids)
+            _stop_workers(pids, grace)
+        messages.cancel_join_thread()
+        messages.close()
+
+
+def dask_client(scheduler: Any) -> tuple[Any, bool]:
+    """A ``distributed.Client`` for ``scheduler`` (address or client); (client, we_own_it)."""
+    try:
+        import distributed
+    except ImportError:
+        raise AomjError("--scheduler needs dask.distributed: pip install aomj[cluster]") from None
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, False
+    try:
+        return distributed.Client(scheduler, timeout="20s"), True
+    except (OSError, TimeoutError, ValueError) as e:
+        raise AomjError(f"cannot connect to the Dask scheduler at {scheduler!r}: {e}") from None
+
+
+def _dask_run(run: Runner, spec: RunSpec, topic: str | None) -> Record:
+    """A Dask task: one run, its progress sent to the client as worker events on ``topic``."""
+    report = None
+    if topic:
+        import distributed
+
+        try:
+            worker = distributed.get_worker()
+        except ValueError:  # not on a worker
+            worker = None
+        if worker is not None:
+            def report(msg: dict[str, Any]) -> None:
+                worker.log_event(topic, msg)
+    with channel(report):
+        return run(spec)
+
+
+def execute_dask(specs: Sequence[RunSpec], client: Any, runner: Runner | None = None,
+                 on_message: OnMessage | None = None, tick: float = 1.0) -> Generator[Record | None, None, None]:
+    """Run on a Dask distributed cluster (the workers need aomj installed). Progress comes back
+    as worker events (``Worker.log_event``) that the client subscribes to."""
+    if not specs:
+        return
+    run = runner or run_one
+    inbox: queue.Queue[dict[str, Any]] = queue.Queue()
+    topic = f"aomj-bench-{uuid.uuid4().hex}" if on_message is not None else None
+    if topic is not None:
+        client.subscribe_topic(topic, lambda ev: inbox.put(ev[1]))
+    futures: dict[Any, RunSpec] = {}
+    for s in specs:
+        key = f"aomj-bench-{s.name}-{s.planner}-{s.seed}-{uuid.uuid4().hex[:10]}"
+        futures[client.submit(_dask_run, run, s, topic, key=key, pure=False, retries=0)] = s
+    order = {s: i for i, s in enumerate(specs)}
+    pending = list(futures)
+    finished = False
+    try:
+        while pending:
+            t0 = time.monotonic()
+            done: list[Any] = []
+            while not done and time.monotonic() - t0 < tick:
+                done = [f for f in pending if f.done()]
+                if not done:
+                    time.sleep(0.05)
+            while on_message is not None:
+                try:
+                    msg = inbox.get_nowait()
+                except queue.Empty:
+                    break
+                if isinstance(msg, dict):
+                    on_message(msg)
+            if not done:
+                yield None
+                continue
+            gone = {id(f) for f in done}
+            pending = [f for f in pending if id(f) not in gone]
+            for f in sorted(done, key=lambda f: order[futures[f]]):
+                try:
+                    rec = f.result()
+                except Exception as e:  # the worker died or the task was lost
+                    rec = error_record(futures[f], e)
+                yield rec
+        finished = True
+    finally:
+        if not finished:
+            client.cancel(list(futures))
+        if topic is not None:
+            with contextlib.suppress(Exception):
+                client.unsubscribe_topic(topic)
