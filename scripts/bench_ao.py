@@ -11,6 +11,12 @@ with a visibility graph, for the pendulum the best known by scripts/pendulum_opt
 the reference implementation integrates explicit Euler, whose optimum is 5.16 s), and the final
 cost is compared with it.
 
+The runs go through ``aomj.bench`` (its worker processes, run log and progress display): their
+records are in ``OUT/runs.jsonl`` and their best trajectories under ``OUT/trajectories/``;
+``--resume`` continues an interrupted benchmark in the same ``--out``. ``OUT/runs.json`` holds
+each run as ``aomj plan --json`` prints it, with its replay; ``OUT/summary.json`` the rows of the
+table printed on stdout, ``OUT/machine.json`` the machine's speed before and after.
+
     python scripts/bench_ao.py                       # everything (about 20 min on 2 cores)
     python scripts/bench_ao.py --problems kink --planners ao-rrt --seeds 2 --time 5
     python scripts/bench_ao.py --scale               # time/iteration and memory/node at 1e3..1e5 nodes
@@ -27,13 +33,14 @@ import os
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 import aomj
+from aomj import bench
+from aomj.exitcodes import EXIT_SIGINT, EXIT_SIGTERM
 from aomj.trajectory import report_verified
 
 # The paper's reference implementation (pure Python, analytic dynamics): median best cost
@@ -190,13 +197,39 @@ def visibility_optimum(problem: aomj.Problem, robot_radius: float) -> float:
 
 # ---------------------------------------------------------------------------- runs
 
-def one_run(job: tuple[str, str, int, float]) -> dict:
-    name, planner, seed, budget = job
-    problem = aomj.load_problem(name)
-    r = aomj.plan(problem, planner, time_limit=budget, seed=seed, nthread=1)
-    rep = aomj.replay(problem, r.trajectory).report() if r.solved else None
-    return {"problem": name, "planner": planner, "seed": seed, "budget": budget, "result": r.to_json(),
-            "replay": rep}
+RESULT_KEYS = ("iterations", "nodes", "pruned", "rollout_steps", "extensions", "feasible", "collided",
+               "out_of_bounds", "diverged", "truncated", "wall_time", "physics_time", "propagate_time")
+
+
+def as_run(rec: dict) -> dict:
+    """A bench record (``aomj.bench``) as this script's run: problem, planner, seed, budget,
+    the run's ``aomj plan --json`` result and its replay report."""
+    c = rec["counters"]
+    result = {"problem": rec["problem"], "planner": rec["planner"], "seed": rec["seed"], "solved": rec["solved"],
+              "cost": rec["cost"], "time_to_first": rec["time_to_first"], **{k: c.get(k) for k in RESULT_KEYS},
+              "stop_reason": rec["stop_reason"], "history": rec["history"], "settings": rec["settings"]}
+    return {"problem": rec["problem"], "planner": rec["planner"], "seed": rec["seed"],
+            "budget": rec["budget"]["time_limit"], "result": result, "replay": rec["replay"]}
+
+
+def run_all(problems: list[str], planners: list[str], seeds: int, budgets: dict[str, float], out: Path,
+            workers: int) -> tuple[list[dict], list[dict], int]:
+    """Every (problem, planner, seed) through ``aomj.bench`` into ``out`` (its run log: resumable),
+    one bench per budget; (runs, failed records, exit status)."""
+    by_budget: dict[float, list[str]] = {}
+    for name in problems:
+        by_budget.setdefault(budgets[name], []).append(name)
+    code = 0
+    for budget, names in by_budget.items():
+        res = bench.run_bench(bench.BenchConfig(names, planners, trials=seeds, time_limit=budget), out,
+                              workers=workers, plot=False, progress=sys.stderr, show_finished=True)
+        code = max(code, res.exit_code)
+        if res.interrupted:
+            return [], [], res.exit_code
+    want = {(p, pl, s) for p in problems for pl in planners for s in range(seeds)}
+    recs = [r for r in bench.load_records(out) if bench.record_key(r) in want]
+    failed = [r for r in recs if r.get("error") is not None]
+    return [as_run(r) for r in recs if r.get("error") is None], failed, code
 
 
 def time_to_reach(history: list, target: float) -> float:
@@ -323,7 +356,8 @@ def main() -> int:
     ap.add_argument("--time", type=float, default=30.0, help="budget for problems other than kink/box")
     ap.add_argument("--kinematic-time", type=float, default=30.0, help="budget for kink and box")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", default="out/bench_ao")
+    ap.add_argument("--out", default="out/bench_ao", help="folder of the run log (aomj.bench's) and the summaries")
+    ap.add_argument("--resume", action="store_true", help="continue the runs already in --out")
     ap.add_argument("--scale", action="store_true", help="run the scale study instead")
     args = ap.parse_args()
     out = Path(args.out)
@@ -335,11 +369,10 @@ def main() -> int:
         return 0
     problems = args.problems.split(",")
     planners = args.planners.split(",")
-    jobs = []
-    for name in problems:
-        for planner in planners:
-            budget = args.kinematic_time if name in BUDGET else args.time
-            jobs += [(name, planner, seed, budget) for seed in range(args.seeds)]
+    if (out / "runs.jsonl").exists() and not args.resume:
+        ap.error(f"{out} already has runs: pass --resume to continue them, or another --out")
+    budgets = {name: args.kinematic_time if name in BUDGET else args.time for name in problems}
+    n_runs = len(problems) * len(planners) * args.seeds
     optimum = {n: visibility_optimum(aomj.load_problem(n), 1e-3) for n in problems if n in ("kink", "box")}
     if "pendulum" in problems:  # best known: grid reachable-set search on MuJoCo's integrator
         sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -349,13 +382,13 @@ def main() -> int:
     speed_before = machine_speed()
     print(f"machine before: {speed_before}", file=sys.stderr)
     t0 = time.time()
-    records = []
-    with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for rec in ex.map(one_run, jobs):
-            records.append(rec)
-            r = rec["result"]
-            print(f"  {rec['problem']:<18} {rec['planner']:<7} seed {rec['seed']}  cost {r['cost']}  "
-                  f"first {r['time_to_first']}  it {r['iterations']}", file=sys.stderr)
+    records, failed, code = run_all(problems, planners, args.seeds, budgets, out, args.workers)
+    if code in (EXIT_SIGINT, EXIT_SIGTERM):
+        print(f"interrupted: rerun with --resume to continue in {out}", file=sys.stderr)
+        return code
+    for r in failed:
+        print(f"FAILED {r['problem']} {r['planner']} seed {r['seed']}: {r['error']['type']}: "
+              f"{r['error']['message']}", file=sys.stderr)
     speed = {"before": speed_before, "after": machine_speed()}
     (out / "machine.json").write_text(json.dumps(speed, indent=1))
     (out / "runs.json").write_text(json.dumps(records))
@@ -369,10 +402,10 @@ def main() -> int:
     print("|" + "---|" * len(keys))
     for row in rows:
         print("| " + " | ".join(_fmt(row.get(k)) for k in keys) + " |")
-    print(f"\n{len(jobs)} runs in {time.time() - t0:.0f} s with {args.workers} workers; optimum: {optimum}")
+    print(f"\n{n_runs} runs in {time.time() - t0:.0f} s with {args.workers} workers; optimum: {optimum}")
     print("machine speed (python loop ns/it, mj_step us): " + ", ".join(
         f"{k} {v['python_loop_ns']:.0f} / {v['mj_step_us']:.2f}" for k, v in speed.items()))
-    return 0
+    return code
 
 
 def _fmt(v: object) -> str:

@@ -2,7 +2,8 @@
 """Benchmark AO-RRT and AO-EST on the six MuJoCo-native problems (issue 6).
 
 Every (problem, planner, seed) runs for its problem's budget (``BUDGET``) with one rollout
-thread, in ``--workers`` worker processes; every solution is replayed through plain
+thread, in ``--workers`` worker processes of ``aomj.bench`` (its run log ``OUT/runs.jsonl``
+and trajectories: ``--resume`` continues an interrupted benchmark); every solution is replayed through plain
 ``mujoco.mj_step`` (``aomj.replay``) and counts as verified when the replay reaches the goal,
 touches no obstacle and gives the planner's cost (relative 1e-6). Prints a markdown table
 (solved k/N, median time to the first solution over the solved runs, median cost at the end
@@ -21,10 +22,9 @@ import math
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import aomj
+from aomj import bench
 from aomj.trajectory import report_verified
 
 PROBLEMS = ["cartpole", "acrobot", "quadrotor", "car", "pusher", "arm"]
@@ -35,19 +35,15 @@ PLANNERS = ["ao-rrt", "ao-est"]
 BUDGET = {"cartpole": 30.0, "acrobot": 30.0, "quadrotor": 30.0, "car": 30.0, "pusher": 30.0, "arm": 30.0}
 
 
-def run_one(problem_name: str, planner: str, seed: int, budget: float) -> dict:
-    """One seeded run plus its replay check (in a worker process)."""
-    problem = aomj.load_problem(problem_name)
-    r = aomj.plan(problem, planner, time_limit=budget, seed=seed, nthread=1)
-    rep = None
-    verified = None
-    if r.solved:
-        rep = aomj.replay(problem, r.trajectory).report()
-        verified = report_verified(rep)
-    return {"problem": problem_name, "planner": planner, "seed": seed, "budget_s": budget,
-            "solved": r.solved, "cost": r.cost if r.solved else None, "time_to_first_s": r.time_to_first,
-            "iterations": r.iterations, "nodes": r.nodes, "wall_s": r.wall_time,
-            "history": [[t, it, c] for t, it, c in r.history], "replay": rep, "replay_verified": verified}
+def as_run(rec: dict) -> dict:
+    """A bench record (``aomj.bench``) as this script's run, with its replay check."""
+    c = rec["counters"]
+    rep = rec["replay"] if rec["solved"] else None
+    return {"problem": rec["problem"], "planner": rec["planner"], "seed": rec["seed"],
+            "budget_s": rec["budget"]["time_limit"], "solved": rec["solved"], "cost": rec["cost"],
+            "time_to_first_s": rec["time_to_first"], "iterations": c["iterations"], "nodes": c["nodes"],
+            "wall_s": c["wall_time"], "history": rec["history"], "replay": rep,
+            "replay_verified": report_verified(rep) if rep else None}
 
 
 def median_or_inf(vals: list[float], n: int) -> float:
@@ -103,36 +99,43 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--time", type=float, default=None, help="override every problem's budget (s)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", default="out/bench_native")
+    ap.add_argument("--out", default="out/bench_native", help="folder of the run log (aomj.bench's) and summary.json")
+    ap.add_argument("--resume", action="store_true", help="continue the runs already in --out")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
     planners = [p for p in args.planners.split(",") if p]
     for p in problems:
         if p not in BUDGET and args.time is None:
             ap.error(f"no budget for {p!r}: give --time")
-    jobs = [(prob, pl, seed, args.time if args.time is not None else BUDGET[prob])
-            for prob in problems for pl in planners for seed in range(args.seeds)]
-    # longest first, so the two workers finish together
-    jobs.sort(key=lambda j: -j[3])
+    out = Path(args.out)
+    if (out / "runs.jsonl").exists() and not args.resume:
+        ap.error(f"{out} already has runs: pass --resume to continue them, or another --out")
+    budgets = {prob: args.time if args.time is not None else BUDGET[prob] for prob in problems}
     t0 = time.perf_counter()
-    runs = []
-    with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        futs = [ex.submit(run_one, *j) for j in jobs]
-        for f in futs:
-            r = f.result()
-            runs.append(r)
-            ttf = "-" if r["time_to_first_s"] is None else f"{r['time_to_first_s']:.1f}s"
-            print(f"  {r['problem']:10s} {r['planner']:7s} seed {r['seed']}: solved={r['solved']} first={ttf} "
-                  f"cost={r['cost']} verified={r['replay_verified']} nodes={r['nodes']}", file=sys.stderr, flush=True)
+    code = 0
+    # longest budget first, so the workers finish together
+    for budget in sorted(set(budgets.values()), reverse=True):
+        names = [p for p in problems if budgets[p] == budget]
+        res = bench.run_bench(bench.BenchConfig(names, planners, trials=args.seeds, time_limit=budget), out,
+                              workers=args.workers, plot=False, progress=sys.stderr, show_finished=True)
+        code = max(code, res.exit_code)
+        if res.interrupted:
+            print(f"interrupted: rerun with --resume to continue in {out}", file=sys.stderr)
+            return res.exit_code
+    want = {(p, pl, s) for p in problems for pl in planners for s in range(args.seeds)}
+    recs = [r for r in bench.load_records(out) if bench.record_key(r) in want]
+    for r in recs:
+        if r.get("error") is not None:
+            print(f"FAILED {r['problem']} {r['planner']} seed {r['seed']}: {r['error']['type']}: "
+                  f"{r['error']['message']}", file=sys.stderr)
+    runs = [as_run(r) for r in recs if r.get("error") is None]
     rows = summarize(runs, problems, planners)
     print(table(rows))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     summary = {"command": " ".join(sys.argv), "seeds": args.seeds, "workers": args.workers,
                "wall_s": time.perf_counter() - t0, "rows": rows, "runs": runs}
     (out / "summary.json").write_text(json.dumps(_finite(summary), indent=1))
     print(f"\nwrote {out / 'summary.json'} ({summary['wall_s']:.0f} s)", file=sys.stderr)
-    return 0
+    return code
 
 
 if __name__ == "__main__":
