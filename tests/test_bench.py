@@ -156,7 +156,16 @@ def test_dask_gives_the_same_records(local, tmp_path):
                                   dashboard_address=None) as cluster:
         res = run_bench(BenchConfig(**CONFIG), tmp_path / "dask", scheduler=cluster.scheduler_address,
                         plot=False, progress=None)
+        # progress comes back from the workers as Dask events
+        specs = bench.validate(BenchConfig(["kink"], ["ao-rrt"], trials=2, iterations=40))[0]
+        with distributed.Client(cluster.scheduler_address) as client:
+            msgs = []
+            recs = [r for r in bench.execute_dask(specs, client, on_message=msgs.append, tick=0.2) if r]
+    assert sorted(m["key"][2] for m in msgs if m["kind"] == "start") == [0, 1]
+    assert [r["seed"] for r in recs] == [0, 1] and all(r["error"] is None for r in recs)
     assert res.exit_code == 0
+    assert [(r["problem"], r["planner"]) for r in res.rows] == [(p, pl) for p in CONFIG["problems"]
+                                                                for pl in CONFIG["planners"]]
     ref = {key(r): r for r in lines(local[0] / "runs.jsonl")}
     got = {key(r): r for r in lines(tmp_path / "dask" / "runs.jsonl")}
     assert set(got) == set(ref)
@@ -339,3 +348,145 @@ def test_optional_extras_missing(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(AomjError, match=r"pip install aomj\[cluster\]"):
         bench.dask_client("tcp://127.0.0.1:1")
+
+
+# --------------------------------------------------------------------------------------------
+# OMPL's benchmark database, --report-only, --json, --debug, configuration order
+
+
+OMPL_EXPERIMENT_COLUMNS = ["id", "name", "totaltime", "timelimit", "memorylimit", "runcount", "version",
+                           "hostname", "cpuinfo", "date", "seed", "setup"]
+
+
+def _table(conn, name):
+    cur = conn.execute(f"SELECT * FROM {name}")
+    cols = [d[0] for d in cur.description]
+    return cols, [dict(zip(cols, row)) for row in cur.fetchall()]
+
+
+def test_ompl_database_matches_the_records(local, tmp_path, capsys):
+    """`--report-only --db`: OMPL's benchmark database of the folder's runs, read back with
+    sqlite3 and checked against runs.jsonl; nothing is rerun."""
+    import shutil
+    import sqlite3
+
+    out = tmp_path / "b"
+    shutil.copytree(local[0], out)
+    before = (out / "runs.jsonl").read_bytes()
+    db = tmp_path / "ompl.db"
+    assert main(["bench", "--out", str(out), "--report-only", "--db", str(db), "--no-plot", "--quiet"]) == 0
+    assert (out / "runs.jsonl").read_bytes() == before
+    assert str(db) in capsys.readouterr().out
+    recs = {key(r): r for r in lines(out / "runs.jsonl")}
+    conn = sqlite3.connect(db)
+    cols, exps = _table(conn, "experiments")
+    assert cols == OMPL_EXPERIMENT_COLUMNS  # Planner Arena reads the 12 columns of OMPL's script
+    assert [e["name"] for e in exps] == ["kink", "pendulum"]
+    for e in exps:
+        assert e["version"] == f"aomj {aomj.__version__}" and e["runcount"] == 2 and e["seed"] == 0
+        assert e["timelimit"] is None and "iteration limit = 160" in e["setup"] and e["totaltime"] > 0
+    _, enums = _table(conn, "enums")
+    assert [(x["name"], x["value"]) for x in enums] == [("status", i) for i in range(10)]
+    assert enums[6]["description"] == "Exact solution" and enums[4]["description"] == "Timeout"
+    _, configs = _table(conn, "plannerConfigs")
+    assert {c["name"] for c in configs} == {"control_ao-rrt", "control_ao-est"}
+    cols, runs = _table(conn, "runs")
+    assert cols[:3] == ["id", "experimentid", "plannerid"]
+    for prop in ("time", "status", "solved", "best_cost", "graph_states", "graph_motions", "iterations",
+                 "correct_solution", "time_to_first_solution"):
+        assert prop in cols
+    exp_name = {e["id"]: e["name"] for e in exps}
+    cfg = {c["id"]: c for c in configs}
+    assert len(runs) == len(recs) == 8
+    by_key = {}
+    for row in runs:
+        k = (exp_name[row["experimentid"]], cfg[row["plannerid"]]["name"].removeprefix("control_"), row["seed"])
+        r = by_key[k] = recs[k]
+        assert row["solved"] == int(r["solved"]) and row["status"] == (6 if r["solved"] else 4)
+        assert row["best_cost"] == r["cost"] and row["time_to_first_solution"] == r["time_to_first"]
+        assert row["iterations"] == r["counters"]["iterations"] == 160
+        assert row["graph_states"] == r["counters"]["nodes"] and row["time"] == r["counters"]["wall_time"]
+        assert row["correct_solution"] == (1 if r["solved"] else None)
+        settings = cfg[row["plannerid"]]["settings"]
+        assert all(f"{n} = {v}\n;" in settings for n, v in r["settings"].items())
+    assert set(by_key) == set(recs)
+    _, prog = _table(conn, "progress")
+    for row in runs:
+        k = (exp_name[row["experimentid"]], cfg[row["plannerid"]]["name"].removeprefix("control_"), row["seed"])
+        r, mine = recs[k], sorted((p for p in prog if p["runid"] == row["id"]), key=lambda p: p["time"])
+        assert len(mine) >= 100 and mine[-1]["time"] <= r["counters"]["wall_time"] + 1e-9
+        at = {p["time"]: p for p in mine}
+        for t, it, c in r["history"]:  # every improvement, exactly
+            assert at[t]["best_cost"] == c and at[t]["iterations"] == it
+        for p in mine:  # between them the best cost so far, NULL before the first solution
+            best = min((c for t, _, c in r["history"] if t <= p["time"]), default=None)
+            assert p["best_cost"] == best
+        if r["solved"]:
+            assert mine[-1]["best_cost"] == r["cost"]
+    conn.close()
+
+
+def test_json_prints_one_object(tmp_path, capsys):
+    out = tmp_path / "j"
+    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "2", "--iterations", "130",
+            "--out", str(out), "--workers", "0", "--no-plot", "--json"]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    obj = json.loads(cap.out)  # the whole of stdout
+    assert obj["exit_code"] == 0 and obj["total"] == obj["ran"] == 2 and obj["skipped"] == 0
+    recs = lines(out / "runs.jsonl")
+    assert obj["outcomes"] == {"solved": sum(r["solved"] for r in recs), "unsolved": sum(not r["solved"] for r in recs),
+                               "failed": 0, "not_run": 0}
+    assert set(obj["files"]) == {str(out / "runs.jsonl"), str(out / "summary.csv")}
+    with open(out / "summary.csv") as f:
+        row = next(csv.DictReader(f))
+    (got,) = obj["rows"]
+    assert (got["problem"], got["planner"], got["runs"]) == ("kink", "ao-rrt", 2)
+    assert got["success_rate"] == float(row["success_rate"]) and got["median_cost_100"] == float(row["median_cost_100"])
+    assert got["median_cost_10"] is None and row["median_cost_10"] == ""  # NaN in the CSV is null here
+    assert main([*argv, "--report-only"]) == 0  # --report-only prints the same kind of object
+    again = json.loads(capsys.readouterr().out)
+    assert again["ran"] == 0 and again["rows"] == obj["rows"]
+
+
+def test_debug_shows_tracebacks(tmp_path, monkeypatch, capsys):
+    real_plan = aomj.plan
+
+    def plan(problem, planner, **kw):
+        raise RuntimeError("boom in the planner")
+
+    argv = ["bench", "--problems", "kink", "--planners", "ao-rrt", "--trials", "1", "--iterations", "20",
+            "--out", str(tmp_path / "d"), "--workers", "0", "--no-plot", "--quiet"]
+    monkeypatch.setattr(aomj, "plan", plan)
+    assert main(argv) == 1
+    assert "Traceback" not in capsys.readouterr().err
+    assert main([*argv, "--debug"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and "RuntimeError: boom in the planner" in err
+    monkeypatch.setattr(aomj, "plan", real_plan)
+    with pytest.raises(PlannerError, match="unknown planner"):  # a bad-input error, raised as it is
+        main(["bench", "--problems", "kink", "--planners", "nope", "--iterations", "5", "--out",
+              str(tmp_path / "x"), "--debug"])
+    assert main(["bench", "--out", str(tmp_path / "x")]) == 2
+    assert "give --problems and --planners" in capsys.readouterr().err
+
+
+def test_summary_in_the_order_of_the_configuration(tmp_path):
+    """Rows (and records) follow the configuration, not the order in which runs finished or
+    were first written to runs.jsonl."""
+    out = tmp_path / "o"
+    run_bench(BenchConfig(["pendulum"], ["ao-rrt"], trials=1, iterations=20), out, workers=0, plot=False,
+              progress=None)
+    run_bench(BenchConfig(["kink"], ["ao-est", "ao-rrt"], trials=1, iterations=20), out, workers=0, plot=False,
+              progress=None)
+    res = run_bench(BenchConfig(["kink", "pendulum"], ["ao-est", "ao-rrt"], trials=1, iterations=20), out,
+                    workers=0, plot=False, progress=None, runner=Counting())
+    assert [key(r) for r in lines(out / "runs.jsonl")][0][0] == "pendulum"
+    order = [("kink", "ao-est"), ("kink", "ao-rrt"), ("pendulum", "ao-est"), ("pendulum", "ao-rrt")]
+    assert [(r["problem"], r["planner"]) for r in res.rows] == order
+    assert [(r["problem"], r["planner"]) for r in res.records] == order
+    with open(out / "summary.csv") as f:
+        assert [(r["problem"], r["planner"]) for r in csv.DictReader(f)] == order
+    scrambled = list(reversed(lines(out / "runs.jsonl")))
+    assert [(r["problem"], r["planner"]) for r in bench.summarize(scrambled, ["kink", "pendulum"],
+                                                                   ["ao-est", "ao-rrt"])] == order
