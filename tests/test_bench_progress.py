@@ -106,25 +106,6 @@ def _specs(time_limit, trials=2):
     return validate(BenchConfig(["kink"], ["ao-rrt"], trials=trials, time_limit=time_limit))[0]
 
 
-def test_local_workers_report_progress_while_running():
-    """Runs in worker processes send start and progress messages (best cost so far) while they
-    plan, and the executor ticks every `tick` seconds in between, so a display can redraw."""
-    msgs, items = [], []
-    for item in execute_local(_specs(1.0), 2, on_message=msgs.append, tick=0.25):
-        items.append(item)
-    recs = [x for x in items if x is not None]
-    assert len(recs) == 2 and all(r["error"] is None for r in recs)
-    assert items.index(recs[0]) > 0  # ticks came before the first run finished
-    for r in recs:
-        key = [r["problem"], r["planner"], r["seed"]]
-        mine = [m for m in msgs if m["key"] == key]
-        assert mine[0]["kind"] == "start" and mine[0]["pid"] != os.getpid()
-        prog = [m for m in mine if m["kind"] == "progress"]
-        assert prog and all(0 <= m["time"] <= 1.1 for m in prog)
-        assert any(m["best"] is not None for m in prog)  # kink ao-rrt solves within 1 s
-        assert all(m["best"] >= r["cost"] - 1e-12 for m in prog if m["best"] is not None)
-
-
 def _alive(pid):
     try:
         os.kill(pid, 0)
@@ -133,14 +114,31 @@ def _alive(pid):
     return True
 
 
-def test_closing_the_executor_stops_its_workers():
-    """An interrupted bench closes its executor: the workers stop their 30-s runs through the
-    stop event (no private access to the pool) and are gone soon after."""
-    msgs = []
+def test_local_workers_report_progress_and_stop_when_closed():
+    """Runs in worker processes send start and progress messages (time, iterations, best cost
+    so far) while they plan, and the executor ticks every `tick` seconds in between, so a
+    display can redraw with no run finished. Closed (an interrupted bench), the executor stops
+    its workers' 30-s runs through the stop event (no private access to the pool): they are
+    gone well within the grace period."""
+    msgs, ticks = [], 0
     gen = execute_local(_specs(30.0), 2, on_message=msgs.append, tick=0.2)
+
+    def solved_keys():
+        return {tuple(m["key"]) for m in msgs if m["kind"] == "progress" and m["best"] is not None}
+
     t_end = time.monotonic() + 60
-    while len({tuple(m["key"]) for m in msgs if m["kind"] == "progress"}) < 2 and time.monotonic() < t_end:
-        assert next(gen) is None
+    while len(solved_keys()) < 2 and time.monotonic() < t_end:
+        assert next(gen) is None  # a tick: no 30-s run has finished
+        ticks += 1
+    assert ticks >= 2 and solved_keys() == {("kink", "ao-rrt", 0), ("kink", "ao-rrt", 1)}
+    for seed in (0, 1):
+        mine = [m for m in msgs if m["key"] == ["kink", "ao-rrt", seed]]
+        assert mine[0]["kind"] == "start" and mine[0]["pid"] != os.getpid()
+        prog = [m for m in mine if m["kind"] == "progress"]
+        assert [m["time"] for m in prog] == sorted(m["time"] for m in prog)
+        assert [m["iteration"] for m in prog] == sorted(m["iteration"] for m in prog)
+        bests = [m["best"] for m in prog if m["best"] is not None]
+        assert bests == sorted(bests, reverse=True)
     pids = {m["pid"] for m in msgs if m["kind"] == "start"}
     assert len(pids) == 2 and all(_alive(p) for p in pids)
     t0 = time.monotonic()
