@@ -242,8 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         "clean_run_s": round(clean_wall, 1), "window_s": round(window, 2), "wall_s": round(time.monotonic() - t_start, 1),
         "finished_at_each_kill": [k["finished_after"] for k in kills], "problems": problems, "attempts_detail": kills,
     }
-    (out / "kill_soak.json").write_text(json.dumps(figures, indent=1) + "\n")
     figures["kills_with_runs_left"] = sum(k["killed"] and k["finished_after"] < len(want) for k in kills)
+    (out / "kill_soak.json").write_text(json.dumps(figures, indent=1) + "\n")
     for k in ("kills", "kills_with_runs_left", "runs", "log_lines", "runs_lost", "runs_duplicated", "kills_that_cut_a_line",
               "log_lines_repaired", "stale_locks_taken_over", "temporary_files_removed", "processes_left_behind",
               "clean_run_s", "wall_s", "finished_at_each_kill"):
