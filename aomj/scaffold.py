@@ -249,7 +249,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             v = float(np.concatenate([goal[0], goal[1]])[i])
             centre[c.name] = float(wrap_angle(np.array(v))) if c.wrap else v
         L += [f'# a ball around the keyframe "goal": within {radius:g} in the metric above, so each coordinate',
-              f"# alone within a tenth of its box. TODO: keep only the coordinates the task cares about",
+              "# alone within a tenth of its box. TODO: keep only the coordinates the task cares about",
               'type = "ball"', f"center = {toml_value(centre)}", f"radius = {toml_value(radius)}"]
     else:
         cn, cv, sv = _placeholder_goal(g, q0)

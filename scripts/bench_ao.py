@@ -341,7 +341,7 @@ def scale_study(name: str, sizes: list[int], planner: str = "ao-rrt") -> dict:
                           "physics_us_per_iteration": (p1 - p0) / its * 1e6,
                           "python_us_per_iteration": ((t1 - t0) - (p1 - p0)) / its * 1e6,
                           "nodes_per_s": (n1 - n0) / max(t1 - t0, 1e-9)})
-    per_node = (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1 + 3 * len(problem.sites) + 1) * 8
+    per_node = (problem.nstate + problem.space.dim + 1 + 1 + problem.model.nu + 1 + problem.nfeatures + 1) * 8
     return {"problem": name, "planner": planner, "final_nodes": r.nodes, "iterations": r.iterations,
             "wall_s": r.wall_time, "bytes_per_node_tree_arrays": per_node,
             "peak_traced_MiB": peak / 2**20, "peak_traced_bytes_per_node": peak / max(r.nodes, 1),

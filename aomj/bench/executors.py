@@ -24,6 +24,7 @@ import time
 import uuid
 from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from functools import partial
 from typing import Any
 
 from aomj.bench.config import RunSpec
@@ -181,7 +182,7 @@ def dask_client(scheduler: Any) -> tuple[Any, bool]:
 
 def _dask_run(run: Runner, spec: RunSpec, topic: str | None) -> Record:
     """A Dask task: one run, its progress sent to the client as worker events on ``topic``."""
-    report = None
+    report: Callable[[dict[str, Any]], None] | None = None
     if topic:
         import distributed
 
@@ -190,8 +191,7 @@ def _dask_run(run: Runner, spec: RunSpec, topic: str | None) -> Record:
         except ValueError:  # not on a worker
             worker = None
         if worker is not None:
-            def report(msg: dict[str, Any]) -> None:
-                worker.log_event(topic, msg)
+            report = partial(worker.log_event, topic)
     with channel(report):
         return run(spec)
 
