@@ -235,6 +235,12 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     for c in coords:
         if c.wrap:
             continue
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, c.joint)
+        if not c.velocity and c.kind in ("hinge", "slide") and j >= 0 and m.jnt_limited[j]:
+            lo, hi = (float(v) for v in m.jnt_range[j])
+            L.append(f"# {toml_key(c.name)} = {toml_value([lo, hi])}   # the joint's range, which MuJoCo enforces: by "
+                     "default the sampling box only (a bound here makes leaving it infeasible)")
+            continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
     L.append("")
     med = g.median_crossing

@@ -89,14 +89,19 @@ def test_init_spec_loads_for_every_bundled_model(tmp_path, xml):
     text = spec.read_text()
     p = aomj.load_problem(spec)
     m = p.model
-    # every joint coordinate is planned, every unwrapped one with a bound and a comment saying why
+    # every joint coordinate is planned, every unwrapped one with a bound and a comment saying why;
+    # an enforced joint range is written as a comment only, so it stays a sampling box (not a
+    # feasibility bound: MuJoCo's limits are soft)
     assert p.space.dim == m.nq + m.nv
     raw = tomllib.loads(text)
     for name in p.space.names:
         if name in raw["state"]["wrap"]:
             continue
-        line = next(ln for ln in text.splitlines() if ln.startswith((name + " =", f'"{name}" =')))
+        line = next(ln for ln in text.splitlines()
+                    if ln.lstrip("# ").startswith((name + " =", f'"{name}" =')))
         assert "#" in line, line
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        assert line.startswith("#") == bool(j >= 0 and m.jnt_limited[j]), line
     # the comments list what the model has
     for obj, n in ((mujoco.mjtObj.mjOBJ_JOINT, m.njnt), (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu),
                    (mujoco.mjtObj.mjOBJ_SITE, m.nsite), (mujoco.mjtObj.mjOBJ_KEY, m.nkey)):
@@ -160,13 +165,15 @@ def test_init_a_model_without_actuators_is_one_clear_error(tmp_path):
 
 def test_init_a_joint_at_its_limit_extends_freely(tmp_path):
     """MuJoCo's joint limits are soft: the shoulder, starting at its lower limit with gravity
-    pushing it down, passes it a little. init's bounds leave room for that; the exact range
-    (today's loader default) makes most extensions from the start infeasible."""
+    pushing it down, passes it a little. init leaves enforced ranges as sampling boxes only
+    (commented out); the same ranges written as bounds make most extensions from the start
+    infeasible."""
     model = write(tmp_path, "at_limit.xml", AT_LIMIT_XML)
     spec = init_into(tmp_path, model)
+    text = spec.read_text()
+    assert "# shoulder = [0.0, 1.5]" in text and "# elbow = [-2.0, 2.0]" in text
     exact = tmp_path / "exact.toml"
-    exact.write_text(spec.read_text().replace("shoulder = [", "shoulder = [0.0, 1.5]  # was [")
-                     .replace("elbow = [", "elbow = [-2.0, 2.0]  # was ["))
+    exact.write_text(text.replace("# shoulder = [", "shoulder = [").replace("# elbow = [", "elbow = ["))
 
     def feasible_share(path: Path) -> float:
         p = aomj.load_problem(path)
