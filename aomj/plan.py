@@ -13,7 +13,7 @@ from threadpoolctl import threadpool_limits
 from aomj.errors import PlannerError
 from aomj.events import Event
 from aomj.mjwarnings import collect
-from aomj.planners.ao import Budget
+from aomj.planners.anytime import Budget
 from aomj.planners.registry import get_planner
 from aomj.problem import Problem, load_problem
 from aomj.result import PlanResult
@@ -51,9 +51,9 @@ def plan(
             them or ``stop``).
         seed: seeds a fresh ``numpy.random.Generator`` (ignored when ``rng`` is given).
         rng: the generator to draw from; the same seed gives the same tree.
-        settings: planner settings by name (strings are parsed); they override the problem's
-            own defaults for this planner (its spec's ``[planners.NAME]``), which override the
-            planner's.
+        settings: planner settings by name (strings are parsed; strategies as described in
+            :mod:`aomj.settings`); they override the problem's own defaults for this planner
+            (its spec's ``[planners.NAME]``), which override the planner's.
         on_improve: called as ``on_improve(wall_seconds, iteration, best_cost)``.
         listeners: event callbacks (see :mod:`aomj.events`).
         recorder: an event listener that wants the rolled-out edge paths (e.g. the rerun
@@ -62,8 +62,7 @@ def plan(
         blas_threads: BLAS threads while planning (restored afterwards; None: leave the
             process's setting alone). The planners' matrix products are small and many, so a
             multithreaded BLAS gains nothing on them, and its idle threads spin on the cores the
-            rollouts and other processes use: two runs side by side on 2 cores each took twice
-            as long with OpenBLAS's default threads as with one.
+            rollouts and other processes use.
         stop: asked once per iteration; when it returns True planning ends as on Ctrl-C
             (``stop_reason`` "interrupted") with the best result so far. E.g. a
             ``threading.Event``'s ``is_set``, to stop a plan running in another thread.
@@ -105,7 +104,7 @@ def plan(
         raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
     if stop is not None and not callable(stop):
         raise PlannerError(f"stop must be a callable returning True to stop, got {stop!r}")
-    s: Any = make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **(settings or {})})
+    s: Any = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)

@@ -34,7 +34,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -43,6 +43,16 @@ from aomj.events import Event, ExtensionsAdded
 from aomj.problem import Problem
 from aomj.propagate import Extensions, Propagator
 from aomj.tree import Tree
+
+#: candidate rollouts one planner call prepares at most: a larger batch (many iterations, or
+#: one iteration of many candidates) is split, so that the time budget is checked between parts
+MAX_CALL_CANDIDATES = 4096
+
+#: with a deadline, a batch is rolled out in chunks of about this many seconds (judged by the
+#: run's own rollouts so far), and one that passes the deadline ends the batch there
+CHUNK_SECONDS = 0.05
+#: member-steps (members x steps) of the first chunk, before any rollout has been timed
+FIRST_CHUNK_STEPS = 4096
 
 
 @dataclass
@@ -59,20 +69,72 @@ class Counters:
     over_bound: int = 0
     pruned: int = 0
     rollout_steps: int = 0
-    physics_time: float = 0.0
+    propagate_time: float = 0.0  # seconds in the propagator (rollouts and their checks)
+    member_steps: int = 0  # members x (steps + 1) asked of the propagator, to time a chunk
 
 
 @dataclass
 class Candidates:
     """A batch of rolled-out candidate extensions: parent rows, controls, outcomes, which are
     useful (feasible, and c + h(x) < bound), and their c + h(x) where the bound test computed it
-    (None before a first path bounds the cost)."""
+    (None before a first path bounds the cost). ``rolled``: members ``[0, rolled)`` were rolled
+    out; the rest were not (the deadline passed first) and are not ``ok``."""
 
     parents: np.ndarray
     controls: np.ndarray
     ext: Extensions
     ok: np.ndarray
     f: np.ndarray | None = None
+    rolled: int = -1
+
+    def __post_init__(self) -> None:
+        if self.rolled < 0:
+            self.rolled = len(self.parents)
+
+    def resized(self, size: int) -> Candidates:
+        """The first ``size`` members, padded where there are fewer with members that are not
+        ``ok`` (copies of the last one)."""
+        n = len(self.parents)
+        idx = np.arange(size) if n >= size else np.concatenate([np.arange(n), np.full(size - n, n - 1)])
+        ext = replace(self.ext, **{f.name: getattr(self.ext, f.name)[idx] for f in fields(Extensions)
+                                   if f.name != "rollout_steps" and getattr(self.ext, f.name) is not None})
+        ok = self.ok[idx]
+        ok[n:] = False
+        return Candidates(self.parents[idx], self.controls[idx], ext, ok, None if self.f is None else self.f[idx],
+                          min(self.rolled, size))
+
+    @staticmethod
+    def concat(parts: list[Candidates]) -> Candidates:
+        """One batch from consecutive batches (the rolled members of all but the last must be
+        all of them)."""
+        if len(parts) == 1:
+            return parts[0]
+        f = None
+        if any(p.f is not None for p in parts):
+            f = np.concatenate([p.f if p.f is not None else np.full(len(p.parents), np.inf) for p in parts])
+        return Candidates(np.concatenate([p.parents for p in parts]), np.concatenate([p.controls for p in parts]),
+                          _concat_extensions([p.ext for p in parts]), np.concatenate([p.ok for p in parts]), f,
+                          sum(p.rolled for p in parts))
+
+
+def _concat_extensions(parts: list[Extensions]) -> Extensions:
+    """Consecutive batches' outcomes as one (recorded paths padded by their last column)."""
+    if len(parts) == 1:
+        return parts[0]
+    out: dict[str, Any] = {}
+    for f in fields(Extensions):
+        vals = [getattr(p, f.name) for p in parts]
+        if f.name == "rollout_steps":
+            out[f.name] = sum(vals)
+        elif vals[0] is None:
+            out[f.name] = None
+        elif f.name in ("path", "path_cost"):
+            width = max(v.shape[1] for v in vals)
+            out[f.name] = np.concatenate([np.concatenate([v, np.repeat(v[:, -1:], width - v.shape[1], axis=1)],
+                                                         axis=1) if v.shape[1] < width else v for v in vals])
+        else:
+            out[f.name] = np.concatenate(vals)
+    return Extensions(**out)
 
 
 @dataclass
@@ -87,6 +149,7 @@ class SearchContext:
         emit: event sink (None when nobody listens, so planners build no events).
         record_paths: whether extension events carry the rolled-out intermediate states.
         iteration, t0: current iteration and the run's start time (perf_counter).
+        deadline: the perf_counter time the run's time budget ends (None: no time budget).
     """
 
     problem: Problem
@@ -98,6 +161,11 @@ class SearchContext:
     record_paths: bool = False
     iteration: int = 0
     t0: float = 0.0
+    deadline: float | None = None
+
+    def out_of_time(self) -> bool:
+        """Whether the run's time budget is spent."""
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def heuristic(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         return self.problem.cost.h(x, sites)
@@ -115,49 +183,113 @@ class SearchContext:
         v = sites if g.kind == "site" else x
         return g.distance(v, np.arange(3 if g.kind == "site" else len(g.columns)))
 
+    def _chunk(self, n: int, steps: int) -> int:
+        """Members per rollout call for ``n`` members of up to ``steps`` steps: all of them
+        without a deadline; with one, about ``CHUNK_SECONDS`` worth at the run's rate so far."""
+        if self.deadline is None:
+            return n
+        per = steps + 1
+        c = self.counters
+        if c.member_steps == 0 or c.propagate_time <= 0:
+            return max(1, min(n, FIRST_CHUNK_STEPS // per))
+        rate = c.propagate_time / c.member_steps
+        return max(16, min(n, int(CHUNK_SECONDS / (rate * per))))
+
+    def _propagate(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray,
+                   **kw: Any) -> tuple[Extensions, int]:
+        """:meth:`Propagator.propagate` from tree rows, in chunks of members when a deadline is
+        set (the same outcome per member: a rollout does not depend on the others in its batch);
+        a chunk that ends past the deadline is the last. Returns the outcomes (members not
+        rolled out are infeasible, ending at their parent) and how many were rolled out."""
+        t = self.tree
+        n = len(parents)
+        c = self.counters
+        size = self._chunk(n, int(steps.max()) if n else 0)
+        parts: list[Extensions] = []
+        done = 0
+        while True:
+            sl = slice(done, min(n, done + size))
+            t_start = time.perf_counter()
+            ext = self.propagator.propagate(t.state[parents[sl]], t.cost[parents[sl]], controls[sl], steps[sl],
+                                            record=self.record_paths, **kw)
+            c.propagate_time += time.perf_counter() - t_start
+            c.member_steps += int((steps[sl] + 1).sum())
+            parts.append(ext)
+            done = sl.stop
+            if done >= n:
+                break
+            if self.out_of_time():
+                parts.append(self._not_rolled(parents[done:]))
+                break
+            size = self._chunk(n - done, int(steps[done:].max()))
+        return _concat_extensions(parts), done
+
+    def _not_rolled(self, parents: np.ndarray) -> Extensions:
+        """Outcomes for members never rolled out: infeasible, where they started."""
+        t = self.tree
+        n = len(parents)
+        z = np.zeros(n, dtype=bool)
+        path = path_cost = None
+        if self.record_paths:
+            path, path_cost = t.x[parents][:, None, :].copy(), t.cost[parents][:, None].copy()
+        return Extensions(feasible=z, steps=np.zeros(n, np.int64), state=t.state[parents].copy(),
+                          x=t.x[parents].copy(), cost=t.cost[parents].copy(), sites=t.sites[parents].copy(),
+                          in_goal=z, first_bad=np.zeros(n, np.int64), collided=z, out_of_bounds=z, diverged=z,
+                          truncated=z, over_bound=z, path=path, path_cost=path_cost, rollout_steps=0)
+
+    def _count(self, ext: Extensions, rolled: int) -> None:
+        c = self.counters
+        c.rollout_steps += ext.rollout_steps
+        c.extensions += rolled
+        c.collided += int(ext.collided.sum())
+        c.out_of_bounds += int(ext.out_of_bounds.sum())
+        c.diverged += int(ext.diverged.sum())
+        c.truncated += int(ext.truncated.sum())
+        c.feasible += int(ext.feasible.sum())
+        c.over_bound += int(ext.over_bound.sum())
+
     def extend(self, parents: np.ndarray, bound: float, controls: np.ndarray | None = None,
                steps: np.ndarray | None = None, truncate: bool = False) -> Candidates:
         """Roll out one extension from each parent row (random controls/durations unless given).
 
         Returns the extensions and the mask of useful ones: feasible and with
         c + h(x) < bound (anything else can never lead to a path cheaper than the bound).
+        Past the deadline the members not yet rolled out are left out (``Candidates.rolled``).
         """
-        t = self.tree
         cs = self.problem.controls
+        parents = np.asarray(parents)
         n = len(parents)
         if controls is None:
             controls = cs.sample(self.rng, n)
         if steps is None:
             steps = cs.sample_steps(self.rng, n)
-        t_start = time.perf_counter()
-        ext = self.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
-                                        record=self.record_paths, stop_at_goal=True, cost_bound=bound,
-                                        truncate=truncate, stop_over_bound=True)
-        c = self.counters
-        c.physics_time += time.perf_counter() - t_start
-        c.rollout_steps += ext.rollout_steps
-        c.extensions += n
-        c.collided += int(ext.collided.sum())
-        c.out_of_bounds += int(ext.out_of_bounds.sum())
-        c.diverged += int(ext.diverged.sum())
-        c.truncated += int(ext.truncated.sum())
+        ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
+                                      truncate=truncate, stop_over_bound=True)
+        self._count(ext, rolled)
         ok = ext.feasible.copy()
-        c.feasible += int(ok.sum())
-        c.over_bound += int(ext.over_bound.sum())
         f = None
         if np.isfinite(bound) and ok.any():
             f = ext.cost + self.heuristic(ext.x, ext.sites)
             under = f < bound
-            c.over_bound += int((ok & ~under).sum())
+            self.counters.over_bound += int((ok & ~under).sum())
             ok &= under
-        return Candidates(np.asarray(parents), controls, ext, ok, f)
+        return Candidates(parents, controls, ext, ok, f, rolled)
+
+    def roll(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray) -> Candidates:
+        """Roll out given controls and durations from tree rows to their full length (no goal
+        stop, no bound), counted like :meth:`extend`; ``ok`` is feasibility."""
+        parents = np.asarray(parents)
+        ext, rolled = self._propagate(parents, controls, steps)
+        self._count(ext, rolled)
+        return Candidates(parents, controls, ext, ext.feasible.copy(), None, rolled)
 
     def split(self, rows: np.ndarray, steps: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
         """New nodes inside the edges into ``rows``: edge i's own control rolled out again from
         its parent for ``steps[i]`` steps (fewer than the edge's), so each is a state that edge
         passed through, with its cost. Those with c + h(x) < ``bound`` (the test :meth:`extend`
         applies; a node kept on the best path can lie above the bound) are appended as children
-        of the edges' parents. Returns the indices into ``rows`` that got one, and their rows."""
+        of the edges' parents. Returns the indices into ``rows`` that got one, and their rows.
+        Past the deadline the edges not yet rolled out get none."""
         t = self.tree
         rows = np.asarray(rows, dtype=np.int64)
         steps = np.asarray(steps, dtype=np.int64)
@@ -168,15 +300,32 @@ class SearchContext:
             raise ValueError("split: each step count must lie inside a non-root node's edge")
         parents = t.parent[rows]
         controls = t.control[rows].copy()
-        before = self.propagator.rollout_steps
-        t_start = time.perf_counter()
-        state, x, cost, sites = self.propagator.prefix(t.state[parents], t.cost[parents], controls, steps)
-        self.counters.physics_time += time.perf_counter() - t_start
-        self.counters.rollout_steps += self.propagator.rollout_steps - before
+        c = self.counters
+        n = len(rows)
+        size = self._chunk(n, int(steps.max()))
+        parts = []
+        done = 0
+        while done < n:
+            sl = slice(done, min(n, done + size))
+            before = self.propagator.rollout_steps
+            t_start = time.perf_counter()
+            parts.append(self.propagator.prefix(t.state[parents[sl]], t.cost[parents[sl]], controls[sl], steps[sl]))
+            c.propagate_time += time.perf_counter() - t_start
+            c.member_steps += int((steps[sl] + 1).sum())
+            c.rollout_steps += self.propagator.rollout_steps - before
+            done = sl.stop
+            if done < n:
+                if self.out_of_time():
+                    break
+                size = self._chunk(n - done, int(steps[done:].max()))
+        if len(parts) == 1:
+            state, x, cost, sites = parts[0]
+        else:
+            state, x, cost, sites = (np.concatenate([p[i] for p in parts]) for i in range(4))
         keep = np.flatnonzero(cost + self.heuristic(x, sites) < bound)
         if not len(keep):
             return none, none
-        parents = parents[keep]
+        parents = parents[:done][keep]
         new = t.add(parents, state[keep], x[keep], cost[keep], controls[keep], steps[keep], sites[keep])
         if self.emit is not None:
             self._announce(new, parents)
@@ -220,6 +369,7 @@ class FeasiblePlanner(ABC):
     """
 
     Settings: ClassVar[type]
+
     @property
     def iterations_per_call(self) -> int:
         """How many of the planner's own iterations one :meth:`iterate` call performs at most
@@ -229,6 +379,8 @@ class FeasiblePlanner(ABC):
     #: set by the meta-planner before a call when fewer iterations remain in the budget; a
     #: batching planner does at most this many iterations in that call
     call_limit: int | None = None
+    #: set by a call that ended early (its batch passed the deadline): the iterations it did
+    iterations_done: int | None = None
 
     def __init__(self, ctx: SearchContext, settings: Any):
         self.ctx = ctx

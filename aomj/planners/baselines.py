@@ -27,54 +27,21 @@ from typing import Any
 
 import numpy as np
 
-from aomj.errors import ListenerError, PlannerError, SettingsError
-from aomj.events import Dispatch, ExtensionsAdded, NewBest, NodesPruned, Progress, notify_improve
+from aomj.errors import PlannerError, SettingsError
+from aomj.events import ExtensionsAdded, NodesPruned
 from aomj.nn import NearestNeighbors
-from aomj.planners.ao import Budget
-from aomj.planners.base import Candidates, SearchContext
+from aomj.planners.anytime import AnytimeSearch
+from aomj.planners.base import MAX_CALL_CANDIDATES, Candidates
 from aomj.planners.est import EST
 from aomj.planners.registry import register, register_feasible
 from aomj.planners.rrt import RRT
 from aomj.problem import Problem
-from aomj.propagate import Propagator
-from aomj.result import PlanResult
 from aomj.settings import in_unit, positive
 from aomj.trajectory import Trajectory
-from aomj.tree import Tree
 
 
 # ----------------------------------------------------------------------------------------------
 # shared machinery
-
-
-def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.ndarray, cost: float,
-                         seed: int | None) -> Trajectory:
-    """The trajectory along tree rows ``path`` (root first), as MetaPlanner builds it."""
-    r = path[1:]
-    return Trajectory(
-        problem=problem.name, spec=str(problem.spec_path), digest=problem.digest,
-        start_state=tree.state[0].copy(), controls=tree.control[r].copy(), steps=tree.steps[r].copy(),
-        states=tree.state[r].copy(), costs=tree.cost[r].copy(), cost=cost, timestep=problem.dt,
-        meta={"planner": planner, "seed": seed},
-    )
-
-
-def _roll(ctx: SearchContext, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray) -> Candidates:
-    """Roll out given controls/durations from tree rows to their full length (no goal stop),
-    counted like :meth:`SearchContext.extend`; ``ok`` is feasibility."""
-    t = ctx.tree
-    t_start = time.perf_counter()
-    ext = ctx.propagator.propagate(t.state[parents], t.cost[parents], controls, steps,
-                                   record=ctx.record_paths)
-    c = ctx.counters
-    c.physics_time += time.perf_counter() - t_start
-    c.rollout_steps += ext.rollout_steps
-    c.extensions += len(parents)
-    c.collided += int(ext.collided.sum())
-    c.out_of_bounds += int(ext.out_of_bounds.sum())
-    c.diverged += int(ext.diverged.sum())
-    c.feasible += int(ext.feasible.sum())
-    return Candidates(np.asarray(parents), controls, ext, ext.feasible.copy())
 
 
 def problems_with_steering() -> list[str]:
@@ -99,41 +66,9 @@ def _period(problem: Problem) -> np.ndarray:
     return np.where(sp.wrap, 2 * np.pi * np.sqrt(sp.weights), 0.0)
 
 
-class BaselinePlanner:
-    """The anytime loop shared by the non-meta baselines: budget, best path, history, events.
-
-    Subclasses implement :meth:`setup` (called once the context exists) and :meth:`step`
-    (one or more iterations; returns the iterations done and the rows whose cost is new or
-    changed, which are checked against the goal).
-    """
-
-    best_traj: Trajectory | None  # the best path's trajectory (set by run, built on improvement)
-
-    def __init__(self, problem: Problem, name: str, settings: Any, rng: np.random.Generator,
-                 nthread: int | None = None):
-        self.problem = problem
-        self.name = name
-        self.settings = settings
-        self.rng = rng
-        self.nthread = nthread
-        self.best = np.inf
-        self.best_row = -1
-
-    # -- hooks -----------------------------------------------------------------------------
-    def setup(self) -> None:
-        """Build planner state over ``self.ctx`` (a tree holding the root only)."""
-
-    def step(self) -> tuple[int, np.ndarray]:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def final_trajectory(self) -> tuple[Trajectory | None, float]:
-        """The trajectory to return and its cost (default: the one built at the last improvement)."""
-        return self.best_traj, self.best
-
-    # -- helpers ---------------------------------------------------------------------------
-    def new_tree(self) -> Tree:
-        p = self.problem
-        return Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu)
+class BaselinePlanner(AnytimeSearch):
+    """A non-meta baseline in the shared anytime loop (:class:`aomj.planners.anytime.AnytimeSearch`):
+    subclasses implement :meth:`setup` and :meth:`step`."""
 
     def reset_tree(self) -> None:
         """Start a fresh tree (restarting planners); the old nodes count as pruned."""
@@ -143,109 +78,6 @@ class BaselinePlanner:
         ctx.counters.pruned += old.n - 1
         if ctx.emit is not None and old.n > 1:
             ctx.emit(NodesPruned(ctx.iteration, time.perf_counter() - ctx.t0, old.uid[1: old.n].copy()))
-
-    def offer(self, rows: np.ndarray) -> bool:
-        """Check ``rows`` against the goal; record an improvement of the best path."""
-        if len(rows) == 0:
-            return False
-        p = self.problem
-        t = self.ctx.tree
-        rows = np.asarray(rows, dtype=np.int64)
-        goal_rows = rows[p.goal.contains(t.x[rows], t.sites[rows])]
-        if len(goal_rows) == 0:
-            return False
-        total = t.cost[goal_rows] + p.cost.phi(t.x[goal_rows])
-        j = int(np.argmin(total))
-        if not total[j] < self.best:
-            return False
-        self.best = float(total[j])
-        self.best_row = int(goal_rows[j])
-        path = t.path_to(self.best_row)
-        self.best_path = path
-        if self.build_on_improve:
-            self.best_traj = trajectory_from_rows(p, self.name, t, path, self.best, self.seed)
-        tnow = time.perf_counter() - self.ctx.t0
-        self.history.append((tnow, self.it, self.best))
-        if self.ctx.emit is not None:
-            self.ctx.emit(NewBest(self.it, tnow, self.best, t.uid[path].copy(), t.x[path].copy(),
-                                  t.cost[path].copy()))
-        if self.on_improve is not None:
-            notify_improve(self.on_improve, tnow, self.it, self.best)
-        self.improved()
-        return True
-
-    def improved(self) -> None:
-        """Called after each improvement of the best path."""
-
-    #: build the trajectory at every improvement (False: only at the end, see final_trajectory)
-    build_on_improve = True
-
-    # -- the loop --------------------------------------------------------------------------
-    def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
-            seed: int | None = None) -> PlanResult:
-        p = self.problem
-        emit = Dispatch(listeners) if listeners else None
-        failure: ListenerError | None = None
-        prop = Propagator(p, self.nthread)
-        self.ctx = ctx = SearchContext(problem=p, propagator=prop, tree=self.new_tree(), rng=self.rng,
-                                       emit=emit, record_paths=record_paths)
-        self.seed = seed
-        self.on_improve = on_improve
-        self.history: list[tuple[float, int, float]] = []
-        self.best_traj = None
-        self.best_path = np.empty(0, dtype=np.int64)
-        self.it = 0
-        stop = "iterations"
-        ctx.t0 = t0 = time.perf_counter()
-        last_progress = t0
-        try:
-            self.setup()
-            while True:
-                now = time.perf_counter()
-                spent = budget.exhausted(self.it, now - t0)
-                if spent is not None:
-                    stop = spent
-                    break
-                if emit is not None and now - last_progress > 0.2:
-                    last_progress = now
-                    emit(Progress(self.it, now - t0, ctx.tree.n, self.best, self.current_bound(), prop.rollout_time))
-                ctx.iteration = self.it
-                done, rows = self.step()
-                self.it += done
-                ctx.counters.iterations = self.it
-                self.offer(rows)
-        except KeyboardInterrupt:
-            stop = "interrupted"
-        except ListenerError as e:
-            stop, failure = "listener failed", e
-        try:
-            traj, cost = self.final_trajectory()
-        finally:
-            prop.close()
-        if traj is not None and self.history and cost != self.history[-1][2]:
-            t_, i_, _ = self.history[-1]
-            self.history[-1] = (t_, i_, cost)
-        wall = time.perf_counter() - t0
-        c = ctx.counters
-        result = PlanResult(
-            problem=p.name, planner=self.name, seed=seed, solved=traj is not None,
-            cost=cost if traj is not None else math.inf, trajectory=traj, history=self.history,
-            time_to_first=self.history[0][0] if self.history else None, iterations=self.it,
-            nodes=self.node_count(), pruned=c.pruned, rollout_steps=c.rollout_steps, extensions=c.extensions,
-            feasible=c.feasible, collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged,
-            wall_time=wall, physics_time=prop.rollout_time, propagate_time=c.physics_time, stop_reason=stop,
-            settings=dict(vars(self.settings)),
-        )
-        if failure is not None:
-            failure.result = result
-            raise failure
-        return result
-
-    def current_bound(self) -> float:
-        return self.best
-
-    def node_count(self) -> int:
-        return self.ctx.tree.n
 
 
 def _factory(cls: type[BaselinePlanner], name: str) -> Any:
@@ -328,7 +160,7 @@ class RRTStar(BaselinePlanner):
         scale = np.where(k * reach >= dist, dist / np.maximum(k * reach, 1e-300), 1.0)
         return u * scale[:, None], k
 
-    def step(self) -> tuple[int, np.ndarray]:
+    def step(self, limit: int | None) -> tuple[int, np.ndarray]:
         ctx = self.ctx
         p = self.problem
         sp = p.space
@@ -341,7 +173,7 @@ class RRTStar(BaselinePlanner):
         near_i, _ = self.nn.nearest(self._embed(target))
         nearest = int(near_i[0])
         u, k = self.steer(t.x[nearest][None], target)
-        first = _roll(ctx, np.array([nearest]), u, k)
+        first = ctx.roll(np.array([nearest]), u, k)
         if not first.ok[0]:
             return 1, np.empty(0, dtype=np.int64)
         x_new = first.ext.x[0]
@@ -356,7 +188,7 @@ class RRTStar(BaselinePlanner):
         best_cand, best_j = first, 0
         if len(near):
             u2, k2 = self.steer(t.x[near], np.repeat(x_new[None], len(near), axis=0))
-            cand = _roll(ctx, near, u2, k2)
+            cand = ctx.roll(near, u2, k2)
             landed = sp.distance(cand.ext.x, x_new[None]) <= self.land_tol
             good = np.flatnonzero(cand.ok & landed)
             if len(good):
@@ -378,7 +210,7 @@ class RRTStar(BaselinePlanner):
         if len(others):
             src = np.full(len(others), row)
             u3, k3 = self.steer(np.repeat(t.x[row][None], len(others), axis=0), t.x[others])
-            cand = _roll(ctx, src, u3, k3)
+            cand = ctx.roll(src, u3, k3)
             ext = cand.ext
             landed = sp.distance(ext.x, t.x[others]) <= self.land_tol
             done = []
@@ -523,13 +355,14 @@ class AnytimeRRT(BaselinePlanner):
     def current_bound(self) -> float:
         return self.bound
 
-    def improved(self) -> None:
+    def improved(self, time_s: float) -> str | None:
         s = self.settings
         self.bound = (1.0 - s.epsilon_f) * self.best
         self.d_b = max(self.d_b - s.delta_d, 0.0)
         self.c_b = min(self.c_b + s.delta_c, 1.0)
         self.runs += 1
         self.reset_tree()
+        return None
 
     def _target(self) -> np.ndarray:
         ctx = self.ctx
@@ -547,7 +380,7 @@ class AnytimeRRT(BaselinePlanner):
                 x = sp.sample(rng, 1)
         return x[0]
 
-    def step(self) -> tuple[int, np.ndarray]:
+    def step(self, limit: int | None) -> tuple[int, np.ndarray]:
         ctx = self.ctx
         p = self.problem
         sp = p.space
@@ -562,6 +395,8 @@ class AnytimeRRT(BaselinePlanner):
         for q in order.tolist():
             cand = ctx.extend(np.full(self.k, q), self.bound)
             if not cand.ok.any():
+                if ctx.out_of_time():
+                    break
                 continue
             ext = cand.ext
             d = sp.distance(ext.x, target[None])
@@ -609,6 +444,9 @@ class SSTStarSettings(SSTSettings):
             raise SettingsError(f"setting 'xi' of {type(self).__name__} must be in (0, 1), got {self.xi!r}")
 
 
+_SELECT_PAIRS = 1 << 20  # (target, node) distances SST's best-near selection computes at once
+
+
 class SST(BaselinePlanner):
     """SST: best-near selection among active nodes, one random control and duration, and a
     witness set that keeps the cheapest node per witness ball; dominated leaves are pruned."""
@@ -653,20 +491,27 @@ class SST(BaselinePlanner):
         t = self.ctx.tree
         sp = self.problem.space
         act = np.flatnonzero(self.active[: t.n])
-        d = sp.distance(t.x[act][None, :, :], targets[:, None, :])  # (m, A)
-        within = d <= self.delta_bn
-        cost = np.where(within, t.cost[act][None, :], np.inf)
-        best = np.argmin(cost, axis=1)
-        nearest = np.argmin(d, axis=1)
-        has = within.any(axis=1)
-        return act[np.where(has, best, nearest)]
+        out = np.empty(len(targets), dtype=np.int64)
+        rows = max(1, _SELECT_PAIRS // len(act))  # targets a slice: its (m, A) distances stay small
+        for a in range(0, len(targets), rows):
+            tg = targets[a: a + rows]
+            d = sp.distance(t.x[act][None, :, :], tg[:, None, :])  # (m, A)
+            within = d <= self.delta_bn
+            cost = np.where(within, t.cost[act][None, :], np.inf)
+            best = np.argmin(cost, axis=1)
+            nearest = np.argmin(d, axis=1)
+            has = within.any(axis=1)
+            out[a: a + rows] = act[np.where(has, best, nearest)]
+        return out
 
-    def step(self) -> tuple[int, np.ndarray]:
+    def step(self, limit: int | None) -> tuple[int, np.ndarray]:
         ctx = self.ctx
         p = self.problem
         sp = p.space
         rng = ctx.rng
-        m = self.settings.batch
+        m = min(self.settings.batch, MAX_CALL_CANDIDATES)
+        if limit is not None:
+            m = min(m, limit)
         targets = sp.sample(rng, m)
         biased = rng.uniform(size=m) < self.settings.goal_bias
         if biased.any():
@@ -678,7 +523,7 @@ class SST(BaselinePlanner):
             r = self._add_if_locally_best(cand, j)
             if r >= 0:
                 added.append(r)
-        return m, np.array(added, dtype=np.int64)
+        return cand.rolled, np.array(added, dtype=np.int64)
 
     def _add_if_locally_best(self, cand: Candidates, j: int) -> int:
         ctx = self.ctx
@@ -730,8 +575,8 @@ class SSTStar(SST):
         self.epoch = 0
         self.epoch_left = self.settings.initial_iterations
 
-    def step(self) -> tuple[int, np.ndarray]:
-        done, rows = super().step()
+    def step(self, limit: int | None) -> tuple[int, np.ndarray]:
+        done, rows = super().step(limit)
         self.epoch_left -= done
         if self.epoch_left <= 0:
             s = self.settings
@@ -748,16 +593,18 @@ class SSTStar(SST):
 # ----------------------------------------------------------------------------------------------
 # registration
 
+# M-x: the paper's feasible planners (no strategies, the paper's sampling), in the same batches as AO-x
+_PAPER_RRT = {"strategies": ()}
+_PAPER_EST = {"strategies": (), "cell_power": 0.0, "min_grids": 1, "picks": 1, "cost_axis": "cost"}
 register_feasible("m-rrt", RRT, "M-RRT: rerun kinodynamic RRT (state-space metric) from scratch after each "
                   "solution, keep the best path", restart=True, bounded=False, prune=False, cost_weight=0.0,
-                  informed=False, low_cost_targets=0.0)
-# the paper's baselines draw targets uniformly: no informed set, no costs below g(x)
+                  **_PAPER_RRT)
 register_feasible("m-rrt-prune", RRT, "M-RRT-Prune: M-RRT that rejects extensions costlier than the best path",
-                  restart=True, bounded=True, prune=True, cost_weight=0.0, informed=False, low_cost_targets=0.0)
+                  restart=True, bounded=True, prune=True, cost_weight=0.0, **_PAPER_RRT)
 register_feasible("m-est", EST, "M-EST: rerun kinodynamic EST from scratch after each solution, keep the best path",
-                  restart=True, bounded=False, prune=False)
+                  restart=True, bounded=False, prune=False, **_PAPER_EST)
 register_feasible("m-est-prune", EST, "M-EST-Prune: M-EST that rejects extensions costlier than the best path",
-                  restart=True, bounded=True, prune=True)
+                  restart=True, bounded=True, prune=True, **_PAPER_EST)
 register("rrt*", "RRT* with straight-line steering and rewiring (kinematic problems: kink, bugtrap, box)",
          RRTStarSettings, _factory(RRTStar, "rrt*"))
 register("anytime-rrt", "Anytime RRT (Ferguson & Stentz): RRT reruns under a shrinking cost bound",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -19,7 +20,7 @@ from aomj.planners.ao import Budget, MetaPlanner, MetaSettings
 from aomj.planners.base import FeasiblePlanner
 from aomj.problem import Problem
 from aomj.result import PlanResult
-from aomj.settings import describe
+from aomj.settings import describe, describe_strategy, parse_strategies, strategy_catalogue
 
 
 class AnytimePlanner(Protocol):
@@ -42,7 +43,10 @@ class PlannerInfo:
     factory: Factory
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "description": self.description, "settings": describe(self.settings)}
+        """Plain data: the name, description, settings (a strategy's as ``STRATEGY.SETTING``) and
+        the strategies the planner can compose (``settings``' ``strategies`` says which it runs)."""
+        return {"name": self.name, "description": self.description, "settings": describe(self.settings),
+                "strategies": [describe_strategy(c) for c in strategy_catalogue(self.settings).values()]}
 
 
 _REGISTRY: dict[str, PlannerInfo] = {}
@@ -56,11 +60,18 @@ def register(name: str, description: str, settings: type, factory: Factory) -> P
 
 
 def combine_settings(name: str, *bases: type, **defaults: Any) -> type:
-    """A settings dataclass with the fields of ``bases`` (earlier wins) and new defaults."""
+    """A settings dataclass with the fields of ``bases`` (earlier wins) and new defaults (a
+    ``strategies`` default may be anything the ``strategies`` setting takes)."""
     fields: dict[str, tuple[str, Any, dataclasses.Field]] = {}
     validators = []
+    catalogue: dict[str, Any] = {}
     for b in bases:
-        hints = __import__("typing").get_type_hints(b)
+        catalogue = catalogue or dict(strategy_catalogue(b))
+    if "strategies" in defaults:  # normalised as a setting would be, against the planner's strategies
+        defaults = dict(defaults, strategies=parse_strategies(type(name, (), {"STRATEGIES": catalogue}),
+                                                              defaults["strategies"]))
+    for b in bases:
+        hints = typing.get_type_hints(b)
         for f in dataclasses.fields(b):
             if f.name in fields:
                 continue
@@ -76,7 +87,10 @@ def combine_settings(name: str, *bases: type, **defaults: Any) -> type:
         for v in validators:
             v(self)
 
-    return dataclasses.make_dataclass(name, list(fields.values()), namespace={"validate": validate})
+    namespace: dict[str, Any] = {"validate": validate}
+    if catalogue:
+        namespace["STRATEGIES"] = catalogue
+    return dataclasses.make_dataclass(name, list(fields.values()), namespace=namespace)
 
 
 def register_feasible(name: str, feasible: type[FeasiblePlanner], description: str,

@@ -1,27 +1,34 @@
-"""Kinodynamic RRT in state-cost space (the feasible subroutine of AO-RRT).
+"""Kinodynamic RRT in state-cost space (the feasible subroutine of AO-RRT), the paper's loop.
 
 Each iteration samples a target z = (x, c), finds the nearest node under
 d = sqrt(d_state^2 + w_c (c1 - c2)^2) (or, with ``nn_eps``, a node within (1 + nn_eps) times
 the nearest one's distance: much cheaper on large trees, whose targets mostly lie far from every
-node), rolls out k sampled controls/durations from it in one batch, and keeps the feasible
-extension whose end lands nearest the target.
+node), rolls out k sampled controls/durations from it in one batch (the steered control among
+them where the problem has a steering function), and keeps the feasible extension whose end
+lands nearest the target. A share ``goal_bias`` of the targets lies in the goal (the paper's
+"goal biasing").
 
-Once a first path bounds the cost by cbar, two sampling heuristics bias the search toward
-low-cost paths (the paper's "other sampling heuristics"), where the problem gives a lower
-bound g(x) on the cost of reaching x from the start (:meth:`aomj.cost.Cost.from_start`):
-target states are drawn from the informed set g(x) + h(x) < cbar (``informed``), and a share
-of targets (``low_cost_targets``) get a cost in [0, g(x)], so that their nearest node is the
-cheapest way to get near x rather than one at a random cost level.
+``batch`` (64; the paper's 1) targets go to MuJoCo as one batch. The departures from the
+paper's draw of targets are strategies (``strategies``; see :mod:`aomj.planners.strategies`),
+both on by default and both needing the problem's lower bound g(x) on the cost from the start
+(:meth:`aomj.cost.Cost.from_start`): ``informed`` target states and ``low_cost_targets``.
+``strategies = []`` with ``batch = 1`` is the paper's RRT (and the meta-planner's
+``quantum = false`` its bound).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from aomj.nn import NearestNeighbors
-from aomj.planners.base import FeasiblePlanner
+from aomj.planners.base import MAX_CALL_CANDIDATES, FeasiblePlanner, SearchContext
+from aomj.planners.strategies import RRT_STRATEGIES
+from aomj.planners.strategies.base import Strategy, TargetCosts, TargetStates, build
+from aomj.planners.strategies.informed import InformedSettings
+from aomj.planners.strategies.low_cost_targets import LowCostTargetsSettings
 from aomj.settings import in_unit, nonnegative, positive
 
 
@@ -29,35 +36,27 @@ from aomj.settings import in_unit, nonnegative, positive
 class RRTSettings:
     """Kinodynamic RRT in state-cost space."""
 
+    STRATEGIES = RRT_STRATEGIES
+
     goal_bias: float = field(default=0.1, metadata={"help": "probability of sampling the target in the goal"})
     control_samples: int | None = field(default=None, metadata={
         "help": "controls tried per extension, best kept (default: the problem's controls.samples)"})
     cost_weight: float | None = field(default=None, metadata={
         "help": "w_c of the state-cost metric (default: the problem's metric.cost_weight)"})
     nn_eps: float = field(default=0.0, metadata={
-        "help": "approximate nearest neighbours: the node chosen is within (1 + nn_eps) times the nearest "
-                "node's distance (0 = exact). 0.3 cut the Python time per iteration of a 30-s run by a "
-                "fifth to a third on dubins, the double integrator and the pendulum, which set it; kink ended higher"})
+        "help": "approximate nearest neighbours: a node within (1 + nn_eps) times the nearest distance (0: exact)"})
     rebuild_ratio: float = field(default=0.5, metadata={"help": "KD-tree rebuild when buffer > ratio * size"})
     steer: bool = field(default=True, metadata={
-        "help": "when the problem has a steering function, make it one of the k candidates (as the paper "
-                "does on its 2-D problems)"})
+        "help": "when the problem has a steering function, make it one of the k candidates"})
     truncate: bool = field(default=False, metadata={
-        "help": "an extension that collides or leaves the bounds ends at its last valid state "
-                "instead of being discarded"})
+        "help": "an extension that collides or leaves the bounds ends at its last valid state instead of being discarded"})
     batch: int = field(default=64, metadata={
-        "help": "targets extended per MuJoCo batch (each one RRT iteration; 1 = textbook sequential RRT)"})
-    informed: bool = field(default=True, metadata={
-        "help": "once a path bounds the cost, draw target states only where g(x) + h(x) < cbar, g being "
-                "the problem's lower bound on the cost from the start (from a straight-line heuristic; "
-                "without one this does nothing)"})
-    low_cost_targets: float = field(default=0.5, metadata={
-        "help": "once a path bounds the cost, the probability that a target's cost is drawn from "
-                "[0, g(x)], below every cost that reaches x, instead of [0, cbar]: its nearest node is "
-                "then a cheap way to get near x (0 = the paper's draw; needs g as above)"})
+        "help": "targets extended per MuJoCo batch (each one RRT iteration; 1: textbook sequential RRT)"})
+    strategies: tuple[Any, ...] = field(default=(InformedSettings(), LowCostTargetsSettings()), metadata={
+        "help": "the departures from the paper's draw of targets, as strategy tables ([]: the paper's RRT)"})
 
     def validate(self) -> None:
-        in_unit(self, "goal_bias", "low_cost_targets")
+        in_unit(self, "goal_bias")
         positive(self, "control_samples", "rebuild_ratio", "batch")
         nonnegative(self, "cost_weight", "nn_eps")
 
@@ -68,9 +67,16 @@ class RRT(FeasiblePlanner):
     Settings = RRTSettings
     bounded = False
 
+    def __init__(self, ctx: SearchContext, settings: Any):
+        self.ctx = ctx
+        self.strategies: list[Strategy] = build(self, RRT_STRATEGIES, settings.strategies)
+        self._states = [s for s in self.strategies if isinstance(s, TargetStates)]
+        self._costs = [s for s in self.strategies if isinstance(s, TargetCosts)]
+        super().__init__(ctx, settings)
+
     @property
     def iterations_per_call(self) -> int:
-        return min(self.settings.batch, max(1, self.ctx.tree.n // 4))
+        return min(self.settings.batch, max(1, self.ctx.tree.n // 4), max(1, MAX_CALL_CANDIDATES // self.k))
 
     def tree_changed(self) -> None:
         p = self.ctx.problem
@@ -90,30 +96,8 @@ class RRT(FeasiblePlanner):
             self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio, eps=s.nn_eps)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
-
-    def _informed(self, m: int, bound: float) -> np.ndarray:
-        """``m`` target states drawn uniformly from the informed set {x : g(x) + h(x) < bound}
-        (where a path through x could beat the bound), by rejection from the sampling box: each
-        target takes the first of up to 8 draws that lands in the set, or its 8th draw (a tiny
-        informed set costs no more than 8 draws a target). The draws after a target's first
-        are made at once for every rejected target, so it is two vectorised rounds, not eight."""
-        sp, h, rng = self.ctx.problem.space, self.ctx.problem.cost.h, self.ctx.rng
-
-        g = self.g
-        assert g is not None  # _informed runs only where the problem gives g
-
-        def inside(x: np.ndarray) -> np.ndarray:
-            return g(x) + h(x, np.zeros((len(x), 0))) < bound
-
-        x = sp.sample(rng, m)
-        redo = np.flatnonzero(~inside(x))
-        if len(redo):
-            more = sp.sample(rng, 7 * len(redo)).reshape(7, len(redo), sp.dim)
-            ok = inside(more.reshape(-1, sp.dim)).reshape(7, len(redo))
-            # the first accepted of the 7 further draws, else the last one
-            pick = np.where(ok.any(axis=0), np.argmax(ok, axis=0), 6)
-            x[redo] = more[pick, np.arange(len(redo))]
-        return x
+        for st in self.strategies:
+            st.tree_changed()
 
     def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
         return np.concatenate([x * self.sqw, (self.sqwc * c)[:, None]], axis=1)
@@ -121,31 +105,43 @@ class RRT(FeasiblePlanner):
     def nodes_added(self, rows: np.ndarray) -> None:
         t = self.ctx.tree
         self.nn.add(self._embed(t.x[rows], t.cost[rows]))
+        for st in self.strategies:
+            st.nodes_added(rows)
+
+    def _targets(self, m: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+        """``m`` targets (states and costs): states uniform in the box (the paper's, unless a
+        target-state strategy is active), a share ``goal_bias`` in the goal; costs uniform in
+        [0, cbar] (before a first path: [0, the tree's highest cost]) except those a target-cost
+        strategy claims."""
+        ctx = self.ctx
+        p, rng, t = ctx.problem, ctx.rng, ctx.tree
+        sp = p.space
+        states = [s for s in self._states if s.active(self.bounded)]
+        targets = states[-1].sample(m, bound) if states else sp.sample(rng, m)
+        biased = rng.uniform(size=m) < self.settings.goal_bias
+        if biased.any():
+            targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
+        cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
+        tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
+        for s in self._costs:
+            if s.active(self.bounded):
+                s.propose(targets, np.flatnonzero(rng.uniform(size=m) < s.settings.share), tc)
+        return targets, tc
 
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` RRT iterations whose k candidate extensions each go to MuJoCo as one batch."""
         ctx = self.ctx
         p = ctx.problem
         sp = p.space
-        rng = ctx.rng
         t = ctx.tree
+        rng = ctx.rng
         # a batch's new nodes cannot be parents within it: while the tree is small, batch less
-        m = min(self.settings.batch, self.call_limit or self.settings.batch, max(1, t.n // 4))
+        m = min(self.iterations_per_call, self.call_limit or self.settings.batch)
         k = self.k
         if np.isfinite(bound) != self.bounded:
             self.bounded = bool(np.isfinite(bound))
             self.tree_changed()
-        shaped = self.g is not None and self.bounded
-        targets = self._informed(m, bound) if shaped and self.settings.informed else sp.sample(rng, m)
-        biased = rng.uniform(size=m) < self.settings.goal_bias
-        if biased.any():
-            targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
-        cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
-        tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
-        if shaped and self.settings.low_cost_targets > 0:
-            assert self.g is not None
-            low = rng.uniform(size=m) < self.settings.low_cost_targets
-            tc[low] = rng.uniform(size=int(low.sum())) * self.g(targets[low])
+        targets, tc = self._targets(m, bound)
         near, _ = self.nn.nearest(self._embed(targets, tc))
         parents = np.repeat(near, k)
         controls = p.controls.sample(rng, m * k)
@@ -154,6 +150,8 @@ class RRT(FeasiblePlanner):
             u0, k0 = p.steering.steer(t.x[near], targets, p.dt, p.controls.max_steps)
             controls[::k], steps[::k] = u0, k0
         cand = ctx.extend(parents, bound, controls, steps, truncate=self.settings.truncate)
+        if cand.rolled < m * k:  # the deadline passed: the targets it reached
+            self.iterations_done = -(-cand.rolled // k)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
         ext = cand.ext

@@ -1,0 +1,50 @@
+"""Goal bias for EST: a share of the candidates extends the node nearest the goal."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from aomj.planners.strategies.base import ShareSettings, SourceProposal
+
+
+@dataclass(frozen=True)
+class GoalBiasSettings(ShareSettings):
+    """Settings of :class:`GoalBias`."""
+
+    name: ClassVar[str] = "goal_bias"
+    share: float = field(default=0.05, metadata={"help": "share of the sources that are the node nearest the goal"})
+
+
+class GoalBias(SourceProposal):
+    """A share of the candidates extends the tree's node nearest the goal region (Euclidean
+    over the goal's coordinates); the paper's EST draws every source by density.
+
+    Where the goal is hard to reach by diffusion alone (a swing-up that must end at rest,
+    a small window), pulling some extensions toward it finds the first path sooner; where the
+    straight way to the goal is blocked it wastes those candidates.
+    """
+
+    name = "goal_bias"
+    Settings = GoalBiasSettings
+
+    def tree_changed(self) -> None:
+        self._near = (0, -1, np.inf)  # (rows seen, the row nearest the goal, its distance)
+
+    def nearest(self) -> int:
+        """The row nearest the goal (the first of equals). Rows are only appended between tree
+        changes, so only the new ones are measured."""
+        t = self.ctx.tree
+        seen, best, dist = self._near
+        if seen < t.n:
+            d = self.ctx.goal_distance(t.x[seen: t.n], t.sites[seen: t.n])
+            j = int(np.argmin(d))
+            if d[j] < dist:
+                best, dist = seen + j, float(d[j])
+            self._near = (t.n, best, dist)
+        return best
+
+    def propose(self, k: int) -> np.ndarray:
+        return np.full(k, self.nearest(), dtype=np.int64)
