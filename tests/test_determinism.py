@@ -123,6 +123,36 @@ def test_different_seeds_different_trees(name, planner):
     assert len(digests) == 3
 
 
+@pytest.mark.parametrize("name, planner, iterations, seed", [("kink", "ao-est", 1600, 2), ("kink", "ao-rrt", 1200, 0),
+                                                              ("pendulum", "ao-est", 800, 2)])
+def test_a_time_budget_rolls_out_in_chunks_and_grows_the_same_tree(name, planner, iterations, seed, monkeypatch):
+    """With a time budget every batch is rolled out in chunks (here many small ones), checking
+    the deadline between them; a rollout does not depend on the rest of its batch, so while the
+    deadline is not reached the tree is bit for bit the one grown without a time budget."""
+    from aomj.planners import base
+    from aomj.propagate import Propagator
+
+    calls = [0]
+    propagate = Propagator.propagate
+
+    def count(self, *args, **kw):
+        calls[0] += 1
+        return propagate(self, *args, **kw)
+
+    monkeypatch.setattr(Propagator, "propagate", count)
+    a, da = run(name, planner, iterations, seed, nthread=1)
+    batches, calls[0] = calls[0], 0
+    monkeypatch.setattr(base, "CHUNK_SECONDS", 1e-5)
+    monkeypatch.setattr(base, "FIRST_CHUNK_STEPS", 64)
+    d = TreeDigest()
+    b = aomj.plan(problem(name), planner, iterations=iterations, time_limit=1000.0, seed=seed, nthread=1,
+                  listeners=[d])
+    assert b.stop_reason == "iterations" and calls[0] > 2 * batches  # chunked: more calls than batches
+    assert d.hexdigest() == da.hexdigest() and da.added > 0
+    assert b.cost == a.cost and [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
+    assert (a.nodes, a.iterations, a.extensions) == (b.nodes, b.iterations, b.extensions)
+
+
 @pytest.mark.parametrize("size", [(64, 4), (7, 3), (1, 1), (0, 2)])
 def test_fast_uniform_draws_numpys_numbers(size):
     """aomj.space.uniform replaces Generator.uniform with array bounds in every sampler, so a

@@ -259,3 +259,19 @@ def test_planning_runs_blas_on_one_thread_and_restores_it():
 def test_bad_blas_threads_is_a_clear_error(bad):
     with pytest.raises(aomj.PlannerError, match="blas_threads must be a positive integer or None"):
         aomj.plan("kink", "ao-rrt", iterations=5, seed=0, blas_threads=bad)
+
+
+@pytest.mark.parametrize("planner, settings", [("ao-est", {"candidates": 100_000}),
+                                               ("ao-rrt", {"control_samples": 100_000}),
+                                               ("sst", {"batch": 100_000})])
+def test_a_huge_batch_keeps_a_short_time_budget(planner, settings):
+    """A 0.2-s budget with a batch that takes seconds to roll out: the search context rolls it
+    out in chunks and stops at the deadline, so the run ends within half a second of the budget
+    with a consistent result that counts only what was rolled out."""
+    p = aomj.load_problem("kink")
+    t = time.perf_counter()
+    res = aomj.plan(p, planner, time_limit=0.2, seed=0, nthread=1, settings=settings)
+    wall = time.perf_counter() - t
+    assert res.stop_reason == "time" and 0.2 <= res.wall_time and wall < 0.2 + 0.5, (wall, res.to_json())
+    assert 0 < res.extensions < 100_000 and res.iterations < 100_000
+    consistent(res)

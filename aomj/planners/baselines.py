@@ -31,7 +31,7 @@ from aomj.errors import PlannerError, SettingsError
 from aomj.events import ExtensionsAdded, NodesPruned
 from aomj.nn import NearestNeighbors
 from aomj.planners.anytime import AnytimeSearch
-from aomj.planners.base import MAX_CALL_CANDIDATES, Candidates
+from aomj.planners.base import Candidates
 from aomj.planners.est import EST
 from aomj.planners.registry import register, register_feasible
 from aomj.planners.rrt import RRT
@@ -445,6 +445,7 @@ class SSTStarSettings(SSTSettings):
 
 
 _SELECT_PAIRS = 1 << 20  # (target, node) distances SST's best-near selection computes at once
+_SST_CALL = 256  # selections a call makes at most (each new node is checked against its witness in Python)
 
 
 class SST(BaselinePlanner):
@@ -509,7 +510,7 @@ class SST(BaselinePlanner):
         p = self.problem
         sp = p.space
         rng = ctx.rng
-        m = min(self.settings.batch, MAX_CALL_CANDIDATES)
+        m = min(self.settings.batch, _SST_CALL)
         if limit is not None:
             m = min(m, limit)
         targets = sp.sample(rng, m)

@@ -366,6 +366,8 @@ class EST(FeasiblePlanner):
         if cand.rolled < total:  # the deadline passed: the iterations it reached, the rest not rolled out
             m = -(-cand.rolled // n)
             self.iterations_done = m
+            if m == 1:  # one iteration: its candidates that were rolled out
+                n = cand.rolled
             cand = cand.resized(m * n)
         if not cand.ok.any():
             return np.empty(0, dtype=np.int64)
