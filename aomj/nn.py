@@ -2,31 +2,21 @@
 
 A scipy ``cKDTree`` over the points present at the last rebuild plus a buffer of the points
 added since; the KD-tree is rebuilt when the buffer outgrows a fraction of it, or
-``buffer_scale * sqrt(n)`` points, whichever is fewer. (A buffer of a fixed fraction of n makes
-every query O(n): on a 200k-node tree half the iteration time went into the brute-force part;
-with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds cost O(sqrt n log n)
-per insert, amortised.) A small batch of queries scans the buffer by brute force; a large one
-(many queries, many buffered points: see `NearestNeighbors._buffer_tree_pays`) searches a
-KD-tree of the buffer, built on demand and kept until the next insert: 256 queries against 1600
-buffered points took 1.4 ms scanned and 0.2 ms built and searched. That made a larger buffer
-cheap, so the scale is 8 (it was 4 while every buffer was scanned: 2 was the same, 16 and 32
-were worse): AO-RRT's Python per iteration on dubins (15-s runs, 170-190k nodes, seeds 1-3 side
-by side with the scanned buffer at 4) fell from 21.0-21.3 to 16.7-17.0 us, below its physics
-(19.6-20.1 us); with the tree and scales 4 / 16 / 32, 17.5-17.9 / 16.1 / 16.4-16.8 us. The
-pendulum 34.7 to 31.8 us (seed 1, 10 s), kink, box, flappy, the double integrator and the
-baselines' single queries unchanged. Points are kept in a growable array (appends are amortised O(1)),
-periodic coordinates (SO(2) angles) wrapped into one period: the brute-force scan uses the
-minimum image and each KD-tree is searched again from shifted images of the queries that lie
-within their best distance of a period's edge, so answers are exact under the wrapped
-weighted Euclidean metric. The buffer is searched first and its distances bound the KD-tree
-search.
+``buffer_scale * sqrt(n)`` points, whichever is fewer (a buffer of a fixed fraction of n would
+make every query O(n); with the sqrt cap a query scans O(sqrt n) buffered points and rebuilds
+cost O(sqrt n log n) per insert, amortised). A small batch of queries scans the buffer by brute
+force; a large one (see `NearestNeighbors._buffer_tree_pays`) searches a KD-tree of the buffer,
+built on demand and kept until the next insert. Points are kept in a growable array (appends
+are amortised O(1)), periodic coordinates (SO(2) angles) wrapped into one period: the
+brute-force scan uses the minimum image and each KD-tree is searched again from shifted images
+of the queries that lie within their best distance of a period's edge, so answers are exact
+under the wrapped weighted Euclidean metric. The buffer is searched first and its distances
+bound the KD-tree search.
 
 With ``eps > 0`` the KD-tree part is searched approximately (scipy's ``eps``): the point returned
 lies within (1 + eps) times the nearest point's distance, and the distance returned is the true
 distance to it. RRT's targets often lie far from every node (a low-cost target has no node below
-its cost), where an exact search visits a large share of the leaves: on a dubins tree of 70k
-nodes a batch of 256 such queries took 14 ms exact and 3.3 ms with eps = 0.3, whose answers were
-on average 0.6 % (at most 9 %) farther than the nearest.
+its cost), where an exact search visits a large share of the leaves.
 """
 
 from __future__ import annotations
@@ -121,15 +111,13 @@ class NearestNeighbors:
         if self._nkd == 0:
             self._kd = None
             return
-        # Unbalanced sliding-midpoint splits with uncompacted boxes: built 1.7x faster and
-        # queried 1.5-2.8x faster than scipy's defaults on planner trees (pendulum, 20k nodes:
-        # 281 -> 102 us per 16 queries), because RRT's targets often lie far outside the
+        # Unbalanced sliding-midpoint splits with uncompacted boxes build and query faster than
+        # scipy's defaults on planner trees, because RRT's targets often lie far outside the
         # reachable set, where a balanced tree's thin boxes all look equally close.
         # Periodic axes are handled at query time by shifted images (see `nearest`): scipy's
-        # toroidal boxsize makes every query about 1.6x slower (dubins: 8.1 vs 4.9 us).
+        # toroidal boxsize makes every query slower.
         # Leaves of 64 points (scipy: 16): in these 3-5 dimensions scanning a leaf is cheaper
-        # than descending further; on the trees of six bundled problems queries took 8-30 %
-        # less time (dubins, 28k nodes: 5.9 -> 4.6 us) and builds 10-20 % less.
+        # than descending further.
         self._kd = cKDTree(self.points, leafsize=64, compact_nodes=False, balanced_tree=False)
 
     def _sqdist(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -198,8 +186,8 @@ class NearestNeighbors:
     def _buffer_tree_pays(self, m: int, b: int) -> bool:
         """Whether ``m`` queries against ``b`` buffered points are cheaper through a KD-tree of
         the buffer (built now, unless the buffer is unchanged since the last one) than by the
-        brute-force scan. Measured costs in us (2026-12-18, 4-D points, one periodic axis):
-        the scan about 45 + 0.0052 m b, a build 0.075 b, a query 12 + m."""
+        brute-force scan, by a cost model of the two (fitted on 4-D points with one periodic
+        axis; microseconds): the scan 0.0052 m b, a build 0.075 b, a query m."""
         build = 0.0 if self._kd_buf is not None and self._kd_buf_n == self._n else 0.075 * b
         return 0.0052 * m * b > build + m
 
@@ -214,7 +202,6 @@ class NearestNeighbors:
         if b and self._buffer_tree_pays(m, b):
             searched = True
             # many queries against a large buffer: a KD-tree of the buffer, built on demand
-            # (a batch of 256 queries against 1600 buffered points: 1.4 ms scanned, 0.2 ms so)
             if self._kd_buf is None or self._kd_buf_n != self._n:
                 self._kd_buf = cKDTree(self._pts[self._nkd: self._n], leafsize=64, compact_nodes=False,
                                        balanced_tree=False)

@@ -29,6 +29,7 @@ import ast
 import dataclasses
 import json
 import math
+import sys
 import types
 import typing
 from collections.abc import Iterable, Mapping
@@ -36,10 +37,10 @@ from typing import Any, TypeVar
 
 from aomj.errors import SettingsError
 
-try:
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+else:  # pragma: no cover
+    import tomli as tomllib
 
 S = TypeVar("S")
 
@@ -63,9 +64,12 @@ def describe(cls: type) -> list[dict[str, Any]]:
         default = f.default if f.default is not dataclasses.MISSING else None
         out.append({"name": f.name, "type": "list" if f.name == "strategies" else _type_name(hints[f.name]),
                     "default": plain(default), "help": f.metadata.get("help", "")})
-    for name, strat in strategy_catalogue(cls).items():
+    cat = strategy_catalogue(cls)
+    used = {getattr(type(s), "name") for s in _default_strategies(cls)} if cat else set()
+    for name, strat in cat.items():
+        tag = f" [strategy {'on' if name in used else 'off'}, {'once bounded' if strat.when == 'bounded' else 'always'}]"
         for d in describe_strategy(strat)["settings"]:
-            out.append(dict(d, name=f"{name}.{d['name']}"))
+            out.append(dict(d, name=f"{name}.{d['name']}", help=d["help"] + tag))
     return out
 
 
@@ -263,7 +267,7 @@ def _parse_list(cls: type, value: Any) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for item in value:
         if dataclasses.is_dataclass(item) and not isinstance(item, type):
-            name, fields = type(item).name, _fields(item)
+            name, fields = getattr(type(item), "name"), _fields(item)
         elif isinstance(item, str):
             name, fields = item, {}
         elif isinstance(item, Mapping) and isinstance(item.get("name"), str):

@@ -522,13 +522,16 @@ def test_planner_defaults_apply_under_the_callers_settings(tmp_path):
     p = aomj.load_problem(path)
     assert p.planner_defaults == {"ao-est": {"goal_bias": 0.05, "candidates": "6"}}
     assert p.summary()["planner_defaults"] == p.planner_defaults
+    def goal_bias(r):  # AO-EST's goal bias is a strategy (aomj.planners.strategies), RRT's a setting
+        return {s["name"]: s.get("share") for s in r.settings["strategies"]}.get("goal_bias", 0.0)
+
     r = aomj.plan(p, "ao-est", iterations=40, seed=0, nthread=1)
-    assert r.settings["goal_bias"] == 0.05 and r.settings["candidates"] == 6
+    assert goal_bias(r) == 0.05 and r.settings["candidates"] == 6
     r = aomj.plan(p, "ao-est", iterations=40, seed=0, nthread=1, settings={"goal_bias": 0.2})
-    assert r.settings["goal_bias"] == 0.2 and r.settings["candidates"] == 6
+    assert goal_bias(r) == 0.2 and r.settings["candidates"] == 6
     # only the named planner: ao-rrt and the EST baseline keep their own defaults
     assert aomj.plan(p, "ao-rrt", iterations=40, seed=0, nthread=1).settings["goal_bias"] == 0.1
-    assert aomj.plan(p, "m-est", iterations=40, seed=0, nthread=1).settings["goal_bias"] == 0.0
+    assert goal_bias(aomj.plan(p, "m-est", iterations=40, seed=0, nthread=1)) == 0.0
 
 
 def test_planner_defaults_unknown_planner_lists_registered(tmp_path):

@@ -87,6 +87,7 @@ class AnytimeSearch(ABC):
         self.best_uids = np.empty(0, dtype=np.int64)
         self.it = 0
         self.seed: int | None = None
+        self._incumbent: tuple[float, Trajectory | None, list[tuple[float, int, float]]] = (math.inf, None, [])
 
     # -- hooks -----------------------------------------------------------------------------
     def setup(self) -> None:
@@ -161,7 +162,7 @@ class AnytimeSearch(ABC):
         self.ctx = ctx = SearchContext(problem=p, propagator=prop, tree=self.new_tree(), rng=self.rng, emit=emit,
                                        record_paths=record_paths)
         self.seed = seed
-        self._incumbent: tuple[float, Trajectory | None, list[tuple[float, int, float]]] = (math.inf, None, [])
+        self._incumbent = (math.inf, None, [])
         stop = "iterations"
         ctx.t0 = t0 = time.perf_counter()
         if budget.time_limit is not None:

@@ -167,8 +167,7 @@ class EST(FeasiblePlanner):
         G = len(self.proj)
         if len(x) > _KEY_ROWS:
             # a recount of a large tree, in slices: the cell coordinates of all grids take
-            # 3 x 8 G k bytes a row while they are computed (kink, 10^5 nodes: a traced peak of
-            # 545 bytes a node for the whole run, against 104 for the tree's own arrays)
+            # 3 x 8 G k bytes a row while they are computed
             out = np.empty((len(x), G), dtype=np.int64)
             for a in range(0, len(x), _KEY_ROWS):
                 b = a + _KEY_ROWS
@@ -194,7 +193,7 @@ class EST(FeasiblePlanner):
         ``cell`` maps a key to its id, ``cnt[id]`` is the cell's node count, ``grid_of[id]`` its
         grid and ``members[id]`` its node rows in insertion order. A grid of cell size 0.1 over
         a 3-D projection of [0, 1]^(n+1) has at most a few thousand cells however many nodes
-        there are (kink: 154 a grid at 39k nodes), so drawing a cell works on the whole count
+        there are, so drawing a cell works on the whole count
         array (:meth:`_draw_sources`) and an insertion only counts."""
         t = self.ctx.tree
         keys = self._keys(t.x[: t.n], t.cost[: t.n], t.sites[: t.n])
