@@ -27,7 +27,8 @@ class PlanResult:
         stop_reason: "time", "iterations", "converged", "interrupted" (Ctrl-C, or ``stop``
             returned True) or "listener failed" (a listener or on_improve raised;
             :class:`aomj.errors.ListenerError` carries this result).
-        settings: the planner settings used.
+        settings: the planner settings used, as plain data (``strategies``: a table per
+            strategy, with its name and settings).
     """
 
     problem: str

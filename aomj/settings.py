@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import difflib
 import json
 import math
 import sys
@@ -125,6 +126,13 @@ def _valid(cls: type) -> str:
     return ", ".join(out)
 
 
+def _near(key: str, cls: type) -> str:
+    """' (did you mean X?)' for a misspelt setting or strategy name, else ''."""
+    known = [d["name"] for d in describe(cls)] + list(strategy_catalogue(cls))
+    close = difflib.get_close_matches(key, known, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def _coerce(value: Any, t: Any, name: str, owner: str) -> Any:
     origin = typing.get_origin(t)
     if origin in (typing.Union, types.UnionType):
@@ -201,7 +209,7 @@ def make_settings(cls: type[S], *layers: Mapping[str, Any] | None) -> S:
                 if dot and cat:
                     raise SettingsError(f"unknown strategy {base!r} for {cls.__name__} (in {key!r}); valid: "
                                         f"{', '.join(cat)}")
-                raise SettingsError(f"unknown setting {key!r} for {cls.__name__}; valid: {_valid(cls)}")
+                raise SettingsError(f"unknown setting {key!r} for {cls.__name__}{_near(key, cls)}; valid: {_valid(cls)}")
             if chosen is None:
                 chosen = {strategy_table(s)["name"]: _fields(s) for s in _default_strategies(cls)}
             if key == "strategies":
@@ -276,7 +284,9 @@ def _parse_list(cls: type, value: Any) -> dict[str, dict[str, Any]]:
             raise SettingsError(f"setting 'strategies' of {cls.__name__}: each entry is a strategy name or a table "
                                 f"with a name, got {item!r}; valid strategies: {', '.join(cat)}")
         if name not in cat:
-            raise SettingsError(f"unknown strategy {name!r} for {cls.__name__}; valid: {', '.join(cat)}")
+            close = difflib.get_close_matches(name, list(cat), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SettingsError(f"unknown strategy {name!r} for {cls.__name__}{hint}; valid: {', '.join(cat)}")
         if name in out:
             raise SettingsError(f"setting 'strategies' of {cls.__name__} lists {name!r} twice")
         out[name] = {}

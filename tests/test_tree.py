@@ -60,7 +60,7 @@ def test_compact_renumbers_rows_keeps_uids_and_parent_links(drop):
         new = remap[old]
         assert t.cost[new] == old and t.x[new, 0] == old  # every column moved with its row
         par = parents[old]
-        assert (t.parent[new] == -1) if par < 0 else (t.uid[t.parent[new]] == par)
+        assert (t.parent[new] == -1) if par < 0 else (0 <= t.parent[new] < new and t.uid[t.parent[new]] == par)
     assert (remap[[i for i in range(len(parents)) if i not in kept_before]] == -1).all()
     # new nodes get fresh uids after compaction
     row = t.add(np.array([0]), np.zeros((1, 3)), np.zeros((1, 2)), np.zeros(1), np.zeros((1, 1)), np.ones(1, np.int64),

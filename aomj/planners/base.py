@@ -27,6 +27,11 @@ Writing your own::
             return ctx.insert(cand, np.flatnonzero(cand.ok)[:1])
 
     register_feasible("ao-random", RandomTree, "AO-x over a random tree")
+
+Under a time budget the context rolls a batch out in chunks and stops at the deadline
+(:meth:`SearchContext.extend`: the members not rolled out are not ``ok``, and
+``Candidates.rolled`` says how many were); a planner whose call ended early may set
+:attr:`FeasiblePlanner.iterations_done`.
 """
 
 from __future__ import annotations
