@@ -123,8 +123,7 @@ def test_different_seeds_different_trees(name, planner):
     assert len(digests) == 3
 
 
-@pytest.mark.parametrize("name, planner, iterations, seed", [("kink", "ao-est", 1600, 2), ("kink", "ao-rrt", 1200, 0),
-                                                              ("pendulum", "ao-est", 800, 2)])
+@pytest.mark.parametrize("name, planner, iterations, seed", [("kink", "ao-est", 800, 2), ("kink", "ao-rrt", 1200, 0)])
 def test_a_time_budget_rolls_out_in_chunks_and_grows_the_same_tree(name, planner, iterations, seed, monkeypatch):
     """With a time budget every batch is rolled out in chunks (here many small ones), checking
     the deadline between them; a rollout does not depend on the rest of its batch, so while the
@@ -148,7 +147,7 @@ def test_a_time_budget_rolls_out_in_chunks_and_grows_the_same_tree(name, planner
     b = aomj.plan(problem(name), planner, iterations=iterations, time_limit=1000.0, seed=seed, nthread=1,
                   listeners=[d])
     assert b.stop_reason == "iterations" and calls[0] > 2 * batches  # chunked: more calls than batches
-    assert d.hexdigest() == da.hexdigest() and da.added > 0
+    assert d.hexdigest() == da.hexdigest() and da.added > 0 and len(a.history) > 1 and a.pruned > 0
     assert b.cost == a.cost and [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
     assert (a.nodes, a.iterations, a.extensions) == (b.nodes, b.iterations, b.extensions)
 

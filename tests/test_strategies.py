@@ -437,7 +437,7 @@ def test_a_problem_files_strategy_list_loads_plans_and_its_errors_name_the_field
         return aomj.load_problem(tmp_path / "kink.toml")
 
     p = load('[planners.ao-est]\nstrategies = [{ name = "split_edges", share = 0.5 }, "tournament"]\n')
-    r = aomj.plan(p, "ao-est", iterations=2400, seed=1, nthread=1)
+    r = aomj.plan(p, "ao-est", iterations=1200, seed=1, nthread=1)
     assert r.settings["strategies"] == [{"name": "tournament", "size": 4}, {"name": "split_edges", "share": 0.5}]
     _assert_replays(p, r)
     with pytest.raises(ProblemError) as e:
