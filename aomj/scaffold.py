@@ -237,8 +237,8 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             continue
         j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, c.joint)
         if not c.velocity and c.kind in ("hinge", "slide") and j >= 0 and m.jnt_limited[j]:
-            lo, hi = (float(v) for v in m.jnt_range[j])
-            L.append(f"# {toml_key(c.name)} = {toml_value([lo, hi])}   # the joint's range, which MuJoCo enforces: by "
+            rng_lo, rng_hi = (float(v) for v in m.jnt_range[j])
+            L.append(f"# {toml_key(c.name)} = {toml_value([rng_lo, rng_hi])}   # the joint's range, which MuJoCo enforces: by "
                      "default the sampling box only (a bound here makes leaving it infeasible)")
             continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
