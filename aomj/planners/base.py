@@ -183,10 +183,8 @@ class SearchContext:
         return (t.cost[flat] + self.heuristic(t.x[flat], t.sites[flat])).reshape(np.shape(rows))
 
     def goal_distance(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
-        """Euclidean distance to the goal region over all goal coordinates (goal biasing)."""
-        g = self.problem.goal
-        v = sites if g.kind == "site" else x
-        return g.distance(v, np.arange(3 if g.kind == "site" else len(g.columns)))
+        """The distance to the goal region, 0 inside (goal biasing; :meth:`aomj.goal.Goal.distance_to`)."""
+        return self.problem.goal.distance_to(x, sites)
 
     def _chunk(self, n: int, steps: int) -> int:
         """Members per rollout call for ``n`` members of up to ``steps`` steps: all of them

@@ -373,7 +373,7 @@ class AnytimeRRT(BaselinePlanner):
             return p.goal.sample(rng, 1, sp.lower, sp.upper)[0]
         x = sp.sample(rng, 1)
         if self.reject and math.isfinite(self.bound):
-            nos = np.zeros((1, 3 * len(p.sites)))
+            nos = np.zeros((1, p.nfeatures))
             for _ in range(self.settings.target_tries - 1):
                 if p.cost.h(x, nos)[0] <= self.bound:
                     break
