@@ -1,25 +1,34 @@
-"""The ``aomj`` command line: plan, replay, problems, planners, bench.
+"""The ``aomj`` command line: plan, replay, export, problems, planners, bench.
 
-Exit status: 0 success; 1 no solution found; 2 bad input (one line on stderr naming the file,
-field and fix; ``--debug`` shows the traceback); 130 interrupted by Ctrl-C and 143 by SIGTERM,
-after the best trajectory so far and the recording have been written.
+Every subcommand takes ``--json`` (its result as JSON on stdout) and ``--debug`` (tracebacks
+for errors). ``plan`` and ``replay`` take rerun's standard script flags (``--connect``,
+``--serve``, ``--stdout``, ``--headless``, ``--save``, ``--url``, as ``rr.script_add_args``
+names them) besides ``--rrd`` and ``--spawn``.
+
+Exit status (:mod:`aomj.exitcodes`): 0 success; 1 no solution found (or a replay that misses
+the goal); 2 bad input or an output that could not be written (one line on stderr naming the
+file, field and fix; ``--debug`` shows the traceback); 130 interrupted by Ctrl-C and 143 by
+SIGTERM, after the best trajectory so far and the recording have been written.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
+import re
 import signal
 import sys
 import tempfile
-from collections.abc import Sequence
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from aomj.errors import AomjError, PlannerError, SettingsError
-from aomj.exitcodes import EXIT_FAILED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
+from aomj.errors import AomjError, OutputError, PlannerError, SettingsError
+from aomj.exitcodes import EPILOG, EXIT_FAILED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
 from aomj.signals import HoldSignals, Signals
 
 EXIT_NO_SOLUTION = EXIT_FAILED
@@ -33,6 +42,12 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
             raise SettingsError(f"--set expects NAME=VALUE, got {it!r} (see `aomj planners` for the settings)")
         out[name.strip()] = value.strip()
     return out
+
+
+def _as_typed(e: SettingsError, planner: str, settings_cls: type) -> SettingsError:
+    """The settings error with the planner named as the user typed it, not by its settings class."""
+    text = re.sub(rf"\b{re.escape(settings_cls.__name__)}\b", f"planner {planner!r}", str(e))
+    return SettingsError(text)
 
 
 class _ProgressLine:
@@ -59,51 +74,181 @@ class _ProgressLine:
             sys.stderr.write("\n")
 
 
+# ---- rerun's script flags -----------------------------------------------------------------------
+
+
+def _add_rerun_args(p: argparse.ArgumentParser, what: str) -> None:
+    """``--rrd``, ``--spawn`` and rerun's standard script flags (the names and meanings of
+    ``rr.script_add_args``, which needs rerun imported: ``aomj problems`` should not wait for
+    it), plus the ports of ``--serve``."""
+    g = p.add_argument_group("rerun", f"where the recording of the {what} goes (any of these makes one)")
+    g.add_argument("--rrd", default=None, metavar="FILE", help=f"write a rerun recording of the {what} to FILE")
+    g.add_argument("--spawn", action="store_true", help="start a rerun viewer and stream to it")
+    g.add_argument("--save", default=None, metavar="FILE", help="the same as --rrd (rerun's name)")
+    g.add_argument("--connect", action="store_true", help="stream to a rerun viewer that is running (at --url)")
+    g.add_argument("--url", default=None, help="the viewer's address for --connect "
+                                               "(default rerun's, rerun+http://127.0.0.1:9876/proxy)")
+    g.add_argument("--serve", "--serve-web", dest="serve", action="store_true",
+                   help="serve the recording to viewers and rerun's web viewer, then wait for Ctrl-C")
+    g.add_argument("--port", type=int, default=9876, help="gRPC port that --serve listens on (default 9876)")
+    g.add_argument("--web-viewer-port", type=int, default=9090, help="web viewer port of --serve (default 9090)")
+    g.add_argument("--stdout", action="store_true",
+                   help="write the recording to stdout for `| rerun -` (aomj's own output goes to stderr)")
+    g.add_argument("--headless", action="store_true", help="start no viewer and open no browser")
+
+
+def _recording_path(args: argparse.Namespace) -> str | None:
+    if args.rrd and args.save and Path(args.rrd) != Path(args.save):
+        raise PlannerError(f"--rrd {args.rrd} and --save {args.save}: the same flag twice; give one")
+    return args.rrd or args.save
+
+
+def _wants_recording(args: argparse.Namespace) -> bool:
+    return bool(_recording_path(args) or (args.spawn and not args.headless) or args.connect or args.url
+                or args.serve or args.stdout)
+
+
+def _open_recording(args: argparse.Namespace, name: str) -> Any:
+    """The :class:`aomj.viz.recording.Recording` the flags ask for, or None."""
+    if not _wants_recording(args):
+        return None
+    from aomj.viz.recording import Recording
+
+    return Recording(_recording_path(args), spawn=args.spawn and not args.headless, name=name,
+                     connect=args.url or bool(args.connect), serve=args.serve, web_viewer=args.serve,
+                     open_browser=not args.headless, grpc_port=args.port, web_port=args.web_viewer_port,
+                     stdout=args.stdout)
+
+
+def _serve_until_stopped(recording: Any) -> None:
+    """For ``--serve``: say where the recording is served and wait for Ctrl-C or SIGTERM."""
+    if recording is None or recording.grpc_uri is None:
+        return
+    where = f"web viewer {recording.web_url}, " if recording.web_url else ""
+    print(f"serving the recording: {where}gRPC {recording.grpc_uri}; Ctrl-C stops it"
+          + (f" and writes {recording.path}" if recording.path else ""), file=sys.stderr, flush=True)
+    with Signals():
+        try:
+            while True:
+                time.sleep(3600.0)
+        except KeyboardInterrupt:
+            pass
+
+
+@contextlib.contextmanager
+def _stdout_for_text(args: argparse.Namespace) -> Iterator[None]:
+    """With ``--stdout`` the recording owns stdout: aomj's own text (and ``--json``) goes to stderr."""
+    if getattr(args, "stdout", False):
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    else:
+        yield
+
+
+def _close_recording(recording: Any, errors: list[str]) -> None:
+    if recording is None:
+        return
+    try:
+        recording.close()
+    except OutputError as e:
+        errors.append(str(e))
+
+
+# ---- commands -----------------------------------------------------------------------------------
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     import aomj
 
-    problem = aomj.load_problem(args.problem)
-    settings = _parse_sets(args.set)
-    recorder = recording = None
-    if args.rrd or args.spawn:
-        from aomj.viz.recorder import PlanRecorder, Recording
+    from aomj.settings import make_settings
 
-        recording = Recording(args.rrd, spawn=args.spawn, name=f"aomj plan {problem.name}")
-        recorder = PlanRecorder(problem, recording.rec)
+    problem = aomj.load_problem(args.problem)
+    info = aomj.get_planner(args.planner)
+    settings = _parse_sets(args.set)
+    try:  # checked before a viewer or server starts (aomj.plan checks them the same way)
+        make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **settings})
+    except SettingsError as e:
+        raise _as_typed(e, args.planner, info.settings) from None
+    recording = _open_recording(args, f"aomj plan {problem.name}")
+    recorder = None
+    if recording is not None:
+        from aomj.viz.recorder import PlanRecorder
+
+        recorder = PlanRecorder(problem, recording)
     progress = _ProgressLine(not args.quiet and not args.json)
     failure: aomj.ListenerError | None = None
-    with Signals() as sig:
-        try:
-            result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
-                               seed=args.seed, settings=settings, listeners=[progress], recorder=recorder,
-                               stop=sig.stopped)
-        except aomj.ListenerError as e:  # e.g. the recording failed: keep what was planned
-            if not isinstance(e.result, aomj.PlanResult):
-                raise
-            result, failure = e.result, e
+    try:
+        with Signals() as sig:
+            try:
+                result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
+                                   seed=args.seed, settings=settings, listeners=[progress], recorder=recorder,
+                                   stop=sig.stopped)
+            except aomj.ListenerError as e:  # e.g. the recording failed: keep what was planned
+                if not isinstance(e.result, aomj.PlanResult):
+                    raise
+                result, failure = e.result, e
+            except SettingsError as e:
+                raise _as_typed(e, args.planner, info.settings) from None
+    except BaseException:
+        if recording is not None:
+            recording.abort()
+        raise
     progress.close()
+    errors: list[str] = []
+    wrote = False
     # outputs are written whatever stopped the run; a Ctrl-C/SIGTERM meanwhile waits for them
     with HoldSignals() as held:
         if result.trajectory is not None and args.out:
-            result.trajectory.save(args.out)
-        if recorder is not None and recording is not None:
-            if failure is None:
-                recorder.finish(result)
-            recording.close()
+            try:
+                result.trajectory.save(args.out)
+                wrote = True
+            except OutputError as e:
+                errors.append(str(e))
+        if recording is not None and recorder is not None:
+            if recorder.failed is not None or recording.error is not None:
+                recording.abort()  # what it wrote is incomplete: the previous file stays
+                if recording.error is not None and failure is None:
+                    errors.append(str(recording.error))
+            else:
+                try:
+                    recorder.finish(result)
+                except OutputError as e:
+                    errors.append(str(e))
+                    recording.abort()
+                if not args.serve:
+                    _close_recording(recording, errors)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
         if result.solved:
             print(f"{problem.name}: {args.planner} cost {result.cost:.6g} after {result.wall_time:.1f} s "
                   f"({result.iterations} iterations, {result.nodes} nodes, first solution at "
-                  f"{result.time_to_first:.2f} s)" + (f"; wrote {args.out}" if args.out else ""))
+                  f"{result.time_to_first:.2f} s)" + (f"; wrote {args.out}" if wrote else ""))
         else:
             print(f"{problem.name}: no solution found in {result.wall_time:.1f} s ({result.iterations} iterations)"
                   + (f"; nothing written to {args.out}" if args.out else ""))
-        if args.rrd:
-            print(f"recording: {args.rrd}")
+        path = _recording_path(args)
+        if path and recording is not None and not recording.closed:
+            print(f"recording: {path} (written when serving stops)")
+        elif path and recording is not None and recording.error is None and recorder is not None \
+                and recorder.failed is None and not errors:
+            print(f"recording: {path}")
+    sys.stdout.flush()
     if failure is not None:
-        print(f"error: {failure}; outputs written", file=sys.stderr)
+        cause = failure.__cause__
+        what = f"{cause}; planning stopped there" if isinstance(cause, AomjError) else str(failure)
+        kept = f"; wrote {args.out}" if wrote else ""
+        print(f"aomj: error: {_one_line(what)}{kept}", file=sys.stderr)
+    for e in errors:
+        print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+    if recording is not None and not recording.closed:
+        _serve_until_stopped(recording)
+        late: list[str] = []
+        _close_recording(recording, late)
+        for e in late:
+            print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+        errors += late
+    if failure is not None or errors:
         return EXIT_USAGE
     code = sig.exit_code(result.stop_reason == "interrupted")
     if held.received is not None and code is None:
@@ -114,28 +259,87 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if result.solved else EXIT_NO_SOLUTION
 
 
-def cmd_replay(args: argparse.Namespace) -> int:
+def _load_trajectory(args: argparse.Namespace) -> tuple[Any, Any]:
     import aomj
 
     traj = aomj.Trajectory.load(args.trajectory)
-    problem = traj.resolve_problem(args.trajectory)
-    rep = aomj.replay(problem, traj)
-    if args.rrd or args.spawn:
-        from aomj.viz.recorder import Recording, record_replay
+    return traj, traj.resolve_problem(args.trajectory, problem=args.problem)
 
-        recording = Recording(args.rrd, spawn=args.spawn, name=f"aomj replay {problem.name}")
-        record_replay(problem, rep, recording.rec)
-        recording.close()
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    import aomj
+
+    if args.viewer:
+        _check_display(args)
+    traj, problem = _load_trajectory(args)
+    rep = aomj.replay(problem, traj)
+    errors: list[str] = []
+    recording = _open_recording(args, f"aomj replay {problem.name}")
+    if recording is not None:
+        from aomj.viz.recorder import record_replay
+
+        try:
+            record_replay(problem, rep, recording.rec)
+        except BaseException:
+            recording.abort()
+            raise
+        if not args.serve:
+            _close_recording(recording, errors)
     report = rep.report()
+    ok = report["reached_goal"] and report["obstacle_contacts"] == 0
     if args.json:
         print(json.dumps(report))
     else:
-        ok = report["reached_goal"] and report["obstacle_contacts"] == 0
         print(f"{problem.name}: {'reaches the goal' if report['reached_goal'] else 'MISSES the goal'}, "
               f"{report['obstacle_contacts']} obstacle contacts, cost {report['cost']:.6g} "
               f"(planner said {report['planner_cost']:.6g})")
-        if not ok:
-            return EXIT_NO_SOLUTION
+    sys.stdout.flush()
+    for e in errors:
+        print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+    if recording is not None and not recording.closed:
+        _serve_until_stopped(recording)
+        _close_recording(recording, errors)
+    if args.viewer:
+        from aomj.viz.mjviewer import show
+
+        show(problem, rep)
+    if errors:
+        return EXIT_USAGE
+    return EXIT_OK if ok else EXIT_NO_SOLUTION
+
+
+def _check_display(args: argparse.Namespace) -> None:
+    """--viewer needs a display; without one say so before any work (exit 2)."""
+    from aomj.viz.mjviewer import display_problem
+
+    if args.headless:
+        raise PlannerError("--viewer opens a window and --headless forbids one; give one of them")
+    why = display_problem()
+    if why is not None:
+        raise PlannerError(f"--viewer: {why}; record the replay instead (--rrd FILE, --serve)")
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from aomj.export import export, format_for
+
+    traj, problem = _load_trajectory(args)
+    fmt = format_for(args.out, args.format)
+    if args.out == "-":
+        if fmt != "csv":
+            raise PlannerError(f"--out -: standard output takes --format csv, not {fmt}")
+        from aomj.export import timesteps
+
+        ts = timesteps(problem, traj)
+        sys.stdout.write(ts.csv())
+        out = "-"
+    else:
+        out = args.out or str(Path(args.trajectory).with_suffix(f".{fmt}"))
+        ts = export(problem, traj, out, fmt)
+    if args.json:
+        print(json.dumps({"out": out, "format": fmt, "rows": int(len(ts.time)), "columns": ts.names}),
+              file=sys.stderr if out == "-" else sys.stdout)
+    elif out != "-":
+        print(f"{problem.name}: wrote {out} ({fmt}, {len(ts.time)} states x {len(ts.names)} columns)")
     return EXIT_OK
 
 
@@ -168,22 +372,61 @@ def cmd_planners(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---- the parser ---------------------------------------------------------------------------------
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage block): ``aomj plan: error: ...; see --help``."""
+    """argparse with one-line errors (no usage block): ``aomj plan: error: ...; see --help``,
+    and the exit statuses at the end of every ``--help``."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        kwargs.setdefault("epilog", EPILOG)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> "NoReturn":  # type: ignore[override]
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    import aomj
+
+    deps = []
+    for dist in ("mujoco", "rerun-sdk", "numpy", "scipy"):
+        try:
+            deps.append(f"{dist} {version(dist)}")
+        except PackageNotFoundError:
+            deps.append(f"{dist} missing")
+    return f"aomj {aomj.__version__} ({', '.join(deps)}; Python {sys.version.split()[0]})"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: computed only when asked (it reads the installed packages' versions)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kw: Any):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the versions of aomj and its dependencies")
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        print(_version())
+        parser.exit(EXIT_OK)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="aomj", description="Asymptotically-optimal kinodynamic planning over MuJoCo")
+    ap.add_argument("--version", action=_VersionAction)
     ap.add_argument("--debug", action="store_true", help="show tracebacks for errors")
-    # --debug is accepted after the subcommand too (`aomj plan kink --time 5 --debug`)
-    debug = _Parser(add_help=False)
-    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks for errors")
+    # --debug (and --json) are accepted after the subcommand too (`aomj plan kink --time 5 --debug`)
+    common = _Parser(add_help=False, epilog=None)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks for errors")
+    common.add_argument("--json", action="store_true", help="print the result as JSON")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("plan", parents=[debug], help="plan on a bundled problem or a problem file")
+    p = sub.add_parser("plan", parents=[common], help="plan on a bundled problem or a problem file",
+                       description="Plan on a problem under a time and/or iteration budget; write the best "
+                                   "trajectory (--out) and a rerun recording of the search.")
     p.add_argument("problem", help="bundled problem name (see `aomj problems`) or path to a .toml spec")
     p.add_argument("--planner", default="ao-rrt", help="planner name (see `aomj planners`)")
     p.add_argument("--time", type=float, default=None, help="time budget in seconds")
@@ -191,44 +434,55 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same tree)")
     p.add_argument("--out", default=None, help="write the best trajectory to this JSON file")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="planner setting")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--rrd", default=None, help="write a rerun recording of the search to this file")
-    p.add_argument("--spawn", action="store_true", help="stream the search to a rerun viewer")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    _add_rerun_args(p, "search")
     p.set_defaults(func=cmd_plan)
 
-    r = sub.add_parser("replay", parents=[debug], help="re-simulate a trajectory through plain mujoco.mj_step")
+    r = sub.add_parser("replay", parents=[common], help="re-simulate a trajectory through plain mujoco.mj_step",
+                       description="Re-simulate a trajectory from its start state through mujoco.mj_step and "
+                                   "check it: goal reached, obstacle contacts, cost against the planner's.")
     r.add_argument("trajectory", help="trajectory JSON written by `aomj plan --out`")
-    r.add_argument("--json", action="store_true")
-    r.add_argument("--rrd", default=None, help="write a rerun recording of the replay")
-    r.add_argument("--spawn", action="store_true", help="show the replay in a rerun viewer")
+    r.add_argument("--problem", default=None, metavar="SPEC",
+                   help="the problem's spec (or bundled name) when it is no longer where the trajectory says")
+    r.add_argument("--viewer", action="store_true", help="play the replay in MuJoCo's own viewer (needs a display)")
+    _add_rerun_args(r, "replay")
     r.set_defaults(func=cmd_replay)
 
-    q = sub.add_parser("problems", parents=[debug], help="list the bundled problems")
-    q.add_argument("--json", action="store_true")
+    e = sub.add_parser("export", parents=[common], help="write a trajectory's replayed states per timestep (CSV, NPZ)",
+                       description="Replay a trajectory through mujoco.mj_step and write every state: time, qpos, "
+                                   "qvel, act (models with stateful actuators), ctrl; CSV with a header row, or NPZ.")
+    e.add_argument("trajectory", help="trajectory JSON written by `aomj plan --out`")
+    e.add_argument("--format", choices=["csv", "npz"], default=None,
+                   help="file format (default: from --out's suffix, else csv)")
+    e.add_argument("--out", default=None, metavar="FILE",
+                   help="output file (default: the trajectory's name with the format's suffix; - for stdout)")
+    e.add_argument("--problem", default=None, metavar="SPEC",
+                   help="the problem's spec (or bundled name) when it is no longer where the trajectory says")
+    e.set_defaults(func=cmd_export)
+
+    q = sub.add_parser("problems", parents=[common], help="list the bundled problems")
     q.set_defaults(func=cmd_problems)
 
-    pl = sub.add_parser("planners", parents=[debug], help="list the registered planners and their settings")
-    pl.add_argument("--json", action="store_true")
+    pl = sub.add_parser("planners", parents=[common], help="list the registered planners and their settings")
     pl.set_defaults(func=cmd_planners)
 
     try:
         from aomj import bench
-    except ImportError as e:  # pragma: no cover - only while the bench module is absent
-        if "bench" not in str(e):
+    except ImportError as err:  # pragma: no cover - only while the bench module is absent
+        if "bench" not in str(err):
             raise
     else:
         bench.add_parser(sub)
     return ap
 
 
-def _one_line(e: BaseException) -> str:
+def _one_line(e: BaseException | str) -> str:
     return " ".join(str(e).split())
 
 
 def _check_output(path: str | None, flag: str) -> None:
     """Fail before planning, not after hours of it, when an output cannot be written."""
-    if not path:
+    if not path or path == "-":
         return
     p = Path(path)
     if p.is_dir():
@@ -254,18 +508,32 @@ def _check_plan_args(args: argparse.Namespace) -> None:
     if args.iterations is not None and args.iterations <= 0:
         raise PlannerError(f"--iterations must be a positive integer, got {args.iterations}")
     _check_output(args.out, "--out")
+
+
+def _check_rerun_args(args: argparse.Namespace) -> None:
     _check_output(args.rrd, "--rrd")
+    _check_output(args.save, "--save")
+    _recording_path(args)
+    for flag, port in (("--port", args.port), ("--web-viewer-port", args.web_viewer_port)):
+        if not 0 < port < 65536:
+            raise PlannerError(f"{flag} must be a port number in 1..65535, got {port}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    debug = bool(getattr(args, "debug", False))
     try:
-        if args.command == "plan":
-            _check_plan_args(args)
-        return int(args.func(args))
+        with _stdout_for_text(args):
+            if args.command == "plan":
+                _check_plan_args(args)
+            if args.command in ("plan", "replay"):
+                _check_rerun_args(args)
+            if args.command == "export":
+                _check_output(args.out, "--out")
+            return int(args.func(args))
     except AomjError as e:
-        if args.debug:
+        if debug:
             raise
         print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_USAGE
@@ -277,7 +545,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
         return EXIT_OK
     except OSError as e:  # writing an output failed (disk full, permissions) after planning
-        if args.debug:
+        if debug:
             raise
         where = f"{e.filename}: " if e.filename else ""
         print(f"aomj: error: {where}{e.strerror or e}", file=sys.stderr)

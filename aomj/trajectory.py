@@ -20,7 +20,7 @@ import numpy as np
 from aomj.cost import Steps
 from aomj.errors import AomjError, TrajectoryError
 from aomj.fileio import atomic_write_text
-from aomj.problem import STATE_SPEC, Problem, load_problem
+from aomj.problem import STATE_SPEC, Problem, bundled_problems, load_problem
 
 FORMAT = "aomj-trajectory/1"
 
@@ -114,13 +114,32 @@ class Trajectory:
             raise TrajectoryError(f"{path}: malformed trajectory: non-finite numbers or empty segments")
         return traj
 
-    def resolve_problem(self, path: str | Path | None = None) -> Problem:
-        """Load the problem this trajectory belongs to and check it is the same version."""
+    def resolve_problem(self, path: str | Path | None = None, problem: Problem | str | Path | None = None) -> Problem:
+        """Load the problem this trajectory belongs to and check it is the same version.
+
+        ``path``: the trajectory's file, named in errors. ``problem``: where the problem is now
+        (a spec path, a bundled name or a loaded problem) when its stored spec has moved; the
+        stored digest still has to match. Without it the stored spec is loaded, or the bundled
+        problem of the stored name when that spec is gone (another installation's path).
+        """
         where = f"{path}: " if path else ""
-        try:
-            p = load_problem(self.spec if Path(self.spec).exists() else self.problem)
-        except AomjError as e:
-            raise TrajectoryError(f"{where}cannot load its problem {self.problem!r}: {e}") from None
+        if isinstance(problem, Problem):
+            p = problem
+        else:
+            if problem is not None:
+                source: str | Path = problem
+            elif Path(self.spec).exists():
+                source = self.spec
+            elif self.problem in bundled_problems():
+                source = self.problem
+            else:
+                raise TrajectoryError(f"{where}its problem spec {self.spec} does not exist (moved or deleted?); "
+                                      f"give the spec's new place with --problem SPEC "
+                                      f"(Trajectory.resolve_problem(problem=SPEC))")
+            try:
+                p = load_problem(source)
+            except AomjError as e:
+                raise TrajectoryError(f"{where}cannot load its problem {self.problem!r} from {source}: {e}") from None
         self.check_problem(p, path)
         return p
 
@@ -154,7 +173,12 @@ class Replay:
         cost: cost recomputed from the replayed states (terminal cost included).
         planner_cost: the cost the planner reported.
         final_error: max abs difference between replayed and planned segment-end states.
-        times, qpos, x, ctrl: the replayed time series (one row per state, start included).
+        times, qpos, x, ctrl: the replayed time series (one row per state, start included);
+            ``ctrl[i]`` is the control held from state ``i`` to state ``i + 1`` (the last row
+            repeats the last control).
+        qvel, act: the velocities and actuator activations (``act`` has ``model.na`` columns,
+            none for models without stateful actuators).
+        states: the full physics state (MuJoCo FULLPHYSICS) of every row.
     """
 
     reached_goal: bool
@@ -167,6 +191,9 @@ class Replay:
     qpos: np.ndarray
     x: np.ndarray
     ctrl: np.ndarray
+    qvel: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    act: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def report(self) -> dict[str, Any]:
         """The JSON that ``aomj replay --json`` prints."""
@@ -254,7 +281,20 @@ def replay(problem: Problem | str, traj: Trajectory) -> Replay:
         j += k
     total += float(problem.cost.phi(x[-1:])[0])
     reached = bool(problem.goal.contains(x[-1], sites[-1]))
+    qpos, qvel, act = state_columns(m)
     return Replay(reached_goal=reached, obstacle_contacts=int(contacts), out_of_bounds=oob, cost=total,
                   planner_cost=traj.cost, final_error=seg_err, times=full[:, 0] - full[0, 0],
-                  qpos=full[:, 1:1 + m.nq].copy(), x=x, ctrl=ctrl)
+                  qpos=full[:, qpos].copy(), x=x, ctrl=ctrl, qvel=full[:, qvel].copy(), act=full[:, act].copy(),
+                  states=full)
+
+
+def state_columns(m: mujoco.MjModel) -> tuple[slice, slice, slice]:
+    """Where qpos, qvel and act sit in MuJoCo's FULLPHYSICS state vector (its components come
+    in the order of the ``mjtState`` bits: time, qpos, qvel, act, ...)."""
+    size = mujoco.mj_stateSize
+    S = mujoco.mjtState
+    a = size(m, S.mjSTATE_TIME)
+    b = a + size(m, S.mjSTATE_QPOS)
+    c = b + size(m, S.mjSTATE_QVEL)
+    return slice(a, b), slice(b, c), slice(c, c + size(m, S.mjSTATE_ACT))
 

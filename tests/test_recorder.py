@@ -132,9 +132,9 @@ def test_expected_entities(run: dict[str, Any]) -> None:
     assert any(e.startswith("/plots/ctrl/") for e in ents)
     for root in (ws, "state_cost"):
         assert any(e.startswith(f"/{root}/tree/edges/") for e in ents)
-    if run["problem"].name == "kink":  # obstacles are in the scene with their colour and label
-        obs = [e for e in ents if e.startswith("/world/static/obs")]
-        assert len(obs) == 4
+    if run["problem"].name == "kink":  # obstacles are in the scene with their colour and a label
+        obs = sorted(e for e in ents if e.startswith("/world/static/obs"))
+        assert obs == [f"/world/static/obs{i}{sub}" for i in range(1, 5) for sub in ("", "/label")]
 
 
 def test_edge_count_matches_events(run: dict[str, Any]) -> None:
@@ -308,6 +308,21 @@ def test_cli_plan_and_replay(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.rrd", "replay.rrd", "t.json"]
 
 
+def test_blueprint_has_a_search_and_a_replay_tab(kink: dict[str, Any]) -> None:
+    """The default layout: the search tab first (its time panel on plan_time, so the cost plots'
+    axis is seconds), then a replay tab whose 3-D view shows the scene without the tree."""
+    from aomj.viz.recorder import PLAN_TIME, REPLAY_TAB, SEARCH_TAB
+
+    bp = kink["recorder"].blueprint()
+    tabs = bp.root_container
+    assert [c.name for c in tabs.contents] == [SEARCH_TAB, REPLAY_TAB]
+    assert "plan_time" in SEARCH_TAB and "sim_time" in REPLAY_TAB
+    assert bp.time_panel.timeline == PLAN_TIME == "plan_time"
+    replay_view = tabs.contents[1].contents[0]
+    assert replay_view.origin == "/world" and "- /world/tree/**" in list(replay_view.contents)
+    assert {v.origin for v in tabs.contents[1].contents} == {"/world", "/plots/ctrl"}
+
+
 def test_time_panel_follows_the_installed_rerun(monkeypatch):
     """The blueprint's time panel sets the play state where rerun takes it (0.41) and is still
     built where it does not (0.46 moved it out of the blueprint), on the requested timeline."""
@@ -326,7 +341,111 @@ def test_time_panel_follows_the_installed_rerun(monkeypatch):
             calls.append({"timeline": timeline})
 
     monkeypatch.setattr(rrb, "TimePanel", Old)
-    assert isinstance(recorder._time_panel("iteration", "following"), Old)
+    assert isinstance(recorder.time_panel("iteration", "following"), Old)
     monkeypatch.setattr(rrb, "TimePanel", New)
-    assert isinstance(recorder._time_panel("sim_time", "playing"), New)
+    assert isinstance(recorder.time_panel("sim_time", "playing"), New)
     assert calls == [{"timeline": "iteration", "play_state": "following"}, {"timeline": "sim_time"}]
+
+
+# ---------------------------------------------------------------------------------- full disks
+
+
+def _log_a_lot(rec: rr.RecordingStream, n: int = 60) -> None:
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        rec.set_time("i", sequence=i)
+        rec.log("p", rr.Points3D(rng.random((500, 3))))
+
+
+def _fail_writes_after(monkeypatch: pytest.MonkeyPatch, limit: int) -> None:
+    """Writes to recordings fail with ENOSPC once ``limit`` bytes are in (what rerun's own file
+    sink would meet on a full disk; it then hangs in its flush)."""
+    import errno
+
+    from aomj.viz import recording as recording_module
+
+    real_open = open
+
+    class Filling:
+        def __init__(self, f: Any):
+            self.f, self.n = f, 0
+
+        def write(self, b: bytes) -> int:
+            if self.n + len(b) > limit:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            self.n += len(b)
+            return self.f.write(b)
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self.f, name)
+
+    def opener(file: Any, mode: str = "r", *a: Any, **kw: Any) -> Any:
+        f = real_open(file, mode, *a, **kw)
+        return Filling(f) if "w" in mode and not isinstance(file, int) else f
+
+    monkeypatch.setattr(recording_module, "open", opener, raising=False)
+
+
+def test_a_full_disk_is_an_output_error_and_keeps_the_previous_file(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "r.rrd"
+    path.write_bytes(b"previous")
+    _fail_writes_after(monkeypatch, 20_000)
+    r = Recording(str(path))
+    _log_a_lot(r.rec)
+    r.rec.flush()
+    with pytest.raises(aomj.OutputError, match="No space left on device"):
+        r.check()
+    with pytest.raises(aomj.OutputError) as ei:
+        r.close()
+    assert str(path) in str(ei.value) and "\n" not in str(ei.value)
+    assert path.read_bytes() == b"previous" and sorted(p.name for p in tmp_path.iterdir()) == ["r.rrd"]
+
+
+def test_a_recording_on_a_real_full_filesystem(tmp_path: Path) -> None:
+    from fullfs import small_tmpfs
+
+    with small_tmpfs(tmp_path) as fs:
+        path = fs / "r.rrd"
+        path.write_bytes(b"previous")
+        r = Recording(str(path))
+        _log_a_lot(r.rec)
+        r.rec.flush()
+        assert r.error is not None and "No space left on device" in str(r.error)
+        with pytest.raises(aomj.OutputError, match="No space left on device"):
+            r.close()
+        assert path.read_bytes() == b"previous" and sorted(p.name for p in fs.iterdir()) == ["r.rrd"]
+
+
+def test_the_recorder_on_a_full_disk_stops_planning_with_the_result(tmp_path: Path, monkeypatch) -> None:
+    """A PlanRecorder given its Recording raises the write's OutputError from its next flush:
+    planning stops (ListenerError) with everything planned until then."""
+    _fail_writes_after(monkeypatch, 50_000)
+    problem = aomj.load_problem("kink")
+    recording = Recording(str(tmp_path / "r.rrd"))
+    recorder = PlanRecorder(problem, recording)
+    with pytest.raises(aomj.ListenerError) as ei:
+        aomj.plan(problem, iterations=3000, seed=0, recorder=recorder)
+    assert isinstance(ei.value.__cause__, aomj.OutputError)
+    res = ei.value.result
+    assert res.stop_reason == "listener failed" and 0 < res.iterations < 3000
+    assert recorder.failed is ei.value.__cause__
+    recording.abort()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_relayed_recording_reads_back_whole(tmp_path: Path) -> None:
+    """Through the relay the file is rerun's own stream, footer included (rrd verify passes)."""
+    path = tmp_path / "r.rrd"
+    with Recording(str(path)) as r:
+        _log_a_lot(r.rec, 30)
+    assert _entities(path) >= {"/p"}
+    rows = sum(c.to_record_batch().num_rows for c in _chunks(path, "/p", is_static=False))
+    assert rows == 30
+    import shutil
+    import subprocess
+
+    exe = shutil.which("rerun")
+    if exe:
+        v = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60,
+                           env={**__import__("os").environ, "RERUN_ANALYTICS": "0"})
+        assert v.returncode == 0, v.stderr

@@ -10,7 +10,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from aomj.viz import OBSTACLE_RGBA, body_poses, log_replay, log_scene
+from aomj.viz import LABEL_RGBA, OBSTACLE_RGBA, body_poses, log_replay, log_scene
 
 ALL_GEOMS_XML = """
 <mujoco>
@@ -133,9 +133,19 @@ def test_shape_archetypes(rrd: Path) -> None:
 def test_colours(rrd: Path, model: mujoco.MjModel) -> None:
     obstacle = _rgba_u32(OBSTACLE_RGBA)
     assert _column(rrd, "/world/static/wall", "Boxes3D:colors") == [[obstacle]]
-    assert _column(rrd, "/world/static/wall", "Boxes3D:labels") == [["obstacle:wall"]]
     assert _column(rrd, "/world/static/rock", "Mesh3D:albedo_factor") == [[obstacle]]
     assert _column(rrd, "/world/bodies/tip/bob", "Mesh3D:albedo_factor") == [[obstacle]]
+    # every obstacle, meshes too, is named by a label entity in a light colour (rerun draws a
+    # label's text in its entity's colour: orange on the orange obstacle was hard to read)
+    light = _rgba_u32(LABEL_RGBA)
+    for path, name in (("/world/static/wall", "wall"), ("/world/static/rock", "rock"),
+                       ("/world/bodies/tip/bob", "bob")):
+        assert _column(rrd, f"{path}/label", "Points3D:labels") == [[name]]
+        assert _column(rrd, f"{path}/label", "Points3D:colors") == [[light]]
+    assert _column(rrd, "/world/static/wall", "Boxes3D:labels") == []
+    # the wall's label sits on its top face (half height 0.3), in the wall's frame
+    assert np.allclose(_column(rrd, "/world/static/wall/label", "Points3D:positions"), [[[0, 0, 0.3]]])
+    assert _column(rrd, "/world/static/ball/label", "Points3D:labels") == []
     # Non-obstacles keep MuJoCo's colour; the material colour applies when rgba is default.
     green, grey = _rgba_u32((0, 255, 0, 255)), _rgba_u32((128, 128, 128, 255))
     assert _column(rrd, "/world/static/ball", "Ellipsoids3D:colors") == [[green]]

@@ -1,8 +1,9 @@
 """Rerun recordings of a planning run (the growing tree, best paths, cost plots) and of replays.
 
-``Recording`` owns a private ``rr.RecordingStream`` (never rerun's global one) and writes an
-``.rrd`` atomically; ``PlanRecorder`` is an :mod:`aomj.events` listener that draws the search;
-``record_replay`` animates a replayed trajectory. Used by ``aomj plan|replay --rrd/--spawn``.
+``PlanRecorder`` is an :mod:`aomj.events` listener that draws the search; ``record_replay``
+animates a replayed trajectory. Both write to a stream of their own (``Recording``, from
+:mod:`aomj.viz.recording`, says where it goes: a file, viewers, standard output). Used by
+``aomj plan|replay --rrd/--spawn/...``.
 
 Recording layout (entity paths)::
 
@@ -31,7 +32,8 @@ coordinates (2-D padded with z = 0), with the sampling box and labelled axes, an
 its own view.
 
 Timelines: the search is logged on ``iteration`` (sequence) and ``plan_time`` (duration, planner
-seconds); the replay on ``sim_time``.
+seconds); the replay on ``sim_time``. The blueprint has two tabs: the search, with the time panel
+on ``plan_time`` (the cost plots' axis in seconds), and the replay of the best path.
 
 How edges are drawn: every ``ExtensionsAdded`` edge is drawn along its rolled-out intermediate
 states (``paths[i, :lengths[i] + 1]``), resampled to at most ``points_per_edge`` evenly spaced
@@ -58,14 +60,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import sys
 import time
-import uuid
-import warnings
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -73,12 +69,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from aomj.errors import AomjError
-from aomj.fileio import output_error
 from aomj.events import BoundChanged, ExtensionsAdded, NewBest, NodesPruned, Progress
 from aomj.problem import STATE_SPEC, Problem
 from aomj.space import TWO_PI
 
+from .recording import Recording
 from .replay import TIMELINE as SIM_TIMELINE
 from .replay import log_replay
 from .scene import _is_static_body, body_path, body_poses, log_scene
@@ -91,6 +86,10 @@ ITERATION = "iteration"
 #: Duration timeline of the search (planner seconds).
 PLAN_TIME = "plan_time"
 
+#: Names of the blueprint's two tabs.
+SEARCH_TAB = "Search (timeline plan_time)"
+REPLAY_TAB = "Replay (timeline sim_time)"
+
 EDGE_RGBA = (90, 140, 200, 255)
 EDGE_SC_RGBA = (120, 120, 220, 255)
 BEST_RGBA = (255, 200, 0, 255)
@@ -101,99 +100,14 @@ EDGE_RADIUS = -0.6   # negative radii are UI points: the same width at any zoom 
 BEST_RADIUS = -2.5
 
 
-def _time_panel(timeline: str, play_state: str) -> rrb.TimePanel:
+def time_panel(timeline: str, play_state: str, **kw: Any) -> rrb.TimePanel:
     """The blueprint's time panel on ``timeline``. rerun 0.41 also takes the play state
     (``"following"`` while planning, ``"playing"`` for a replay); 0.46 moved the play state out of
     the blueprint (it is the live viewer's to set), so it is passed only where accepted."""
     try:
-        return rrb.TimePanel(timeline=timeline, play_state=play_state)  # type: ignore[call-arg]
+        return rrb.TimePanel(timeline=timeline, play_state=play_state, **kw)  # type: ignore[call-arg]
     except TypeError:
-        return rrb.TimePanel(timeline=timeline)
-
-
-# --------------------------------------------------------------------------------------------
-# Recording: a private stream written atomically
-# --------------------------------------------------------------------------------------------
-
-
-class Recording:
-    """A private rerun recording, saved to ``path`` atomically and/or streamed to a viewer.
-
-    With ``path`` the data goes to a temporary file beside it (``.<name>.<random>.tmp``);
-    :meth:`close` flushes, writes rerun's footer and renames it into place, so ``path`` never
-    holds a half-written recording (a killed process leaves at most the temporary file, whose
-    name says it is incomplete). ``spawn=True`` starts a viewer and streams to it as well.
-    """
-
-    def __init__(self, path: str | os.PathLike[str] | None, spawn: bool = False, name: str = "aomj"):
-        if path is None and not spawn:
-            raise ValueError("Recording needs a path, spawn=True, or both")
-        self.rec = rr.RecordingStream(application_id="aomj", recording_id=str(uuid.uuid4()))
-        self.rec.send_recording_name(name)
-        self.path = Path(path) if path is not None else None
-        self.tmp: Path | None = None
-        self.closed = False
-        sinks: list[Any] = []
-        if self.path is not None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.tmp = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp")
-            sinks.append(rr.FileSink(str(self.tmp)))
-        if spawn:
-            _spawn_viewer(self.rec)
-            sinks.append(rr.GrpcSink())
-        self.rec.set_sinks(*sinks)
-
-    def close(self) -> Path | None:
-        """Flush, write the footer and move the file into place; returns the path (if any)."""
-        if self.closed:
-            return self.path
-        self.closed = True
-        try:
-            self.rec.flush()
-        except RuntimeError as e:  # e.g. the spawned viewer was closed: the file sink still completes
-            warnings.warn(f"aomj.viz: rerun flush: {e}", stacklevel=2)
-        self.rec.disconnect()
-        if self.tmp is not None and self.path is not None:
-            try:
-                os.replace(self.tmp, self.path)
-            except OSError as e:
-                self.tmp.unlink(missing_ok=True)
-                raise output_error(self.path, e) from None
-        return self.path
-
-    def abort(self) -> None:
-        """Stop recording and delete the temporary file; ``path`` is left untouched."""
-        if self.closed:
-            return
-        self.closed = True
-        self.rec.disconnect()
-        if self.tmp is not None:
-            self.tmp.unlink(missing_ok=True)
-
-    def __enter__(self) -> "Recording":
-        return self
-
-    def __exit__(self, exc_type: Any, *exc: Any) -> None:
-        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
-            self.close()
-        else:
-            self.abort()
-
-
-def _spawn_viewer(rec: rr.RecordingStream) -> None:
-    """Start a rerun viewer (the ``rerun`` next to this interpreter when it is not on PATH,
-    as for an un-activated virtual environment)."""
-    from rerun.sinks import spawn
-
-    exe = shutil.which("rerun")
-    if exe is None:
-        here = Path(sys.executable).with_name("rerun")
-        exe = str(here) if here.exists() else None
-    try:
-        spawn(connect=False, executable_path=exe, recording=rec)
-    except RuntimeError as e:
-        raise AomjError(f"cannot start the rerun viewer ({str(e).splitlines()[0]}); "
-                        "install it with `pip install rerun-sdk`, or record to a file with --rrd") from None
+        return rrb.TimePanel(timeline=timeline, **kw)
 
 
 # --------------------------------------------------------------------------------------------
@@ -388,7 +302,8 @@ class PlanRecorder:
 
     Args:
         problem: the problem being planned.
-        rec: the stream to write to (e.g. ``Recording(...).rec``).
+        rec: the stream to write to, or a :class:`Recording` (then a failed write of its file, a
+            full disk, raises :class:`aomj.OutputError` from the next flush, which stops planning).
         points_per_edge: rollout states kept per edge (>= 2; both end points always kept).
         flush_interval: planner seconds between flushes (grows to 1 % of elapsed time).
         max_batch: flush when this many edges are waiting.
@@ -400,7 +315,7 @@ class PlanRecorder:
     event calls (not ``finish``; rerun encodes and writes in its own threads, not counted here).
     """
 
-    def __init__(self, problem: Problem, rec: rr.RecordingStream, *, points_per_edge: int = 9,
+    def __init__(self, problem: Problem, rec: rr.RecordingStream | Recording, *, points_per_edge: int = 9,
                  flush_interval: float = 0.25, max_batch: int = 20000, cost_scale: float = 1.0,
                  replay: bool = True, send_blueprint: bool = True):
         if points_per_edge < 2:
@@ -408,7 +323,10 @@ class PlanRecorder:
         if not flush_interval > 0 or max_batch < 1:
             raise ValueError("flush_interval must be > 0 and max_batch >= 1")
         self.problem = problem
-        self.rec = rec
+        self.recording = rec if isinstance(rec, Recording) else None
+        self.rec = rec.rec if isinstance(rec, Recording) else rec
+        #: the exception an event call raised (the recording then stops being reliable)
+        self.failed: BaseException | None = None
         self.L = int(points_per_edge)
         self.flush_interval = float(flush_interval)
         self.max_batch = int(max_batch)
@@ -474,6 +392,9 @@ class PlanRecorder:
                 self.rec.log("plots/nodes", rr.Scalars(float(ev.nodes)))
                 if self._pending and ev.time - self._last_flush_t >= self._interval(ev.time):
                     self._flush()
+        except Exception as e:
+            self.failed = e
+            raise
         finally:
             self.overhead += time.perf_counter() - t0
             self.overhead_cpu += time.thread_time() - c0
@@ -559,7 +480,8 @@ class PlanRecorder:
 
     def views(self, cost_max: float | None = None) -> dict[str, Any]:
         """The blueprint's views by name: ``workspace``, ``scene`` (only when the workspace is
-        abstract), ``state_cost``, ``best_cost``, ``bound``, ``nodes``, ``controls``, ``summary``.
+        abstract), ``state_cost``, ``best_cost``, ``bound``, ``nodes``, ``summary`` (the search)
+        and ``replay``, ``controls`` (the replay of the best path, on ``sim_time``).
         ``cost_max`` (e.g. the first solution's cost) aims the state-cost camera."""
         out: dict[str, Any] = {}
         out["workspace"] = rrb.Spatial3DView(
@@ -575,21 +497,29 @@ class PlanRecorder:
         out["best_cost"] = rrb.TimeSeriesView(name="Best cost", origin="/plots/best_cost", axis_x=whole)
         out["bound"] = rrb.TimeSeriesView(name="Cost bound", origin="/plots/bound", axis_x=whole)
         out["nodes"] = rrb.TimeSeriesView(name="Tree size", origin="/plots/nodes", axis_x=whole)
-        out["controls"] = rrb.TimeSeriesView(name="Controls (replay, sim_time)", origin="/plots/ctrl")
         out["summary"] = rrb.TextDocumentView(name="Summary", origin="/summary")
+        # the scene without the tree, so the replayed bodies and their trace stand out
+        out["replay"] = rrb.Spatial3DView(name="Replay of the best path", origin="/world",
+                                          contents=["+ $origin/**", "- /world/tree/**"],
+                                          eye_controls=self._eye() if self.ws.root == "world" else self._scene_eye())
+        out["controls"] = rrb.TimeSeriesView(name="Controls", origin="/plots/ctrl")
         return out
 
     def blueprint(self, cost_max: float | None = None) -> rrb.Blueprint:
-        """The default layout: workspace (+ scene), state-cost, cost plots, summary; the time
-        panel on ``iteration``, following the newest data."""
+        """The default layout, two tabs: the search (workspace (+ scene), state-cost, cost plots,
+        summary) and the replay of the best path with its controls. The time panel is on
+        ``plan_time`` (so the cost plots' axis is planner seconds), following the newest data;
+        the replay plays on the ``sim_time`` timeline, which its tab's name says."""
         v = self.views(cost_max)
         left: Any = v["workspace"]
         if "scene" in v:
             left = rrb.Vertical(v["workspace"], v["scene"], row_shares=[3, 2])
-        right = rrb.Vertical(v["best_cost"], v["bound"], v["nodes"], v["controls"], v["summary"])
+        right = rrb.Vertical(v["best_cost"], v["bound"], v["nodes"], v["summary"])
+        search = rrb.Horizontal(left, v["state_cost"], right, column_shares=[3, 3, 2], name=SEARCH_TAB)
+        replay = rrb.Horizontal(v["replay"], v["controls"], column_shares=[3, 2], name=REPLAY_TAB)
         return rrb.Blueprint(
-            rrb.Horizontal(left, v["state_cost"], right, column_shares=[3, 3, 2]),
-            _time_panel(ITERATION, "following"),
+            rrb.Tabs(search, replay, active_tab=0),
+            time_panel(PLAN_TIME, "following"),
             collapse_panels=True,
         )
 
@@ -655,6 +585,8 @@ class PlanRecorder:
         self._set_time(self._it, self._t)
         self._add_flush(np.concatenate(ws_parts), np.concatenate(sc_parts), uids)
         self._last_flush_t = self._t
+        if self.recording is not None:
+            self.recording.check()
 
     def _add_flush(self, ws: np.ndarray, sc: np.ndarray, uids: np.ndarray) -> None:
         """Log a new edges entity (at the current time) and index its uids."""
@@ -821,5 +753,5 @@ def record_replay(problem: Problem, rep: Any, rec: rr.RecordingStream, *, scene:
         rec.send_blueprint(rrb.Blueprint(
             rrb.Horizontal(rrb.Spatial3DView(name="Replay", origin="/world"),
                            rrb.TimeSeriesView(name="Controls", origin="/plots/ctrl"), column_shares=[3, 2]),
-            _time_panel(SIM_TIMELINE, "playing"),
+            time_panel(SIM_TIMELINE, "playing"),
             collapse_panels=True), make_active=True, make_default=True)

@@ -7,6 +7,8 @@ Entity layout (``root`` defaults to ``"world"``)::
     root/bodies/<body>                one entity per moving body; its Transform3D is the
                                       body's world pose, set over time by ``log_replay``
     root/bodies/<body>/<geom>         that body's geoms, posed relative to the body
+    .../<geom>/label                  an obstacle's name: one Points3D label, light text on
+                                      the viewer's dark label box, at the top of the geom
 
 ``<body>`` / ``<geom>`` are the MuJoCo names (escaped for rerun) or ``body_<id>`` /
 ``geom_<id>`` when unnamed. Each geom entity carries a static ``Transform3D`` for its pose
@@ -27,10 +29,13 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-__all__ = ["OBSTACLE_RGBA", "body_path", "body_poses", "log_scene"]
+__all__ = ["LABEL_RGBA", "OBSTACLE_RGBA", "body_path", "body_poses", "log_scene"]
 
 #: Colour (RGBA, 0-255) given to obstacle geoms.
 OBSTACLE_RGBA: tuple[int, int, int, int] = (255, 64, 0, 255)
+#: Colour of the obstacles' labels (rerun draws a label's text in its entity's colour, on a dark
+#: box: the obstacle's own colour on top of the obstacle was hard to read).
+LABEL_RGBA: tuple[int, int, int, int] = (235, 235, 235, 255)
 
 _DEFAULT_GEOM_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
 _SOLID = rr.components.FillMode.Solid
@@ -151,6 +156,17 @@ def _geom_archetype(
     return None
 
 
+def _label_offset(model: mujoco.MjModel, geom_id: int) -> list[float]:
+    """Where a geom's label goes in the geom's frame: the middle of its top (+z) face for
+    boxes, spheres, capsules and cylinders, the frame's origin otherwise."""
+    gtype = int(model.geom_type[geom_id])
+    size = np.asarray(model.geom_size[geom_id], dtype=np.float64)
+    G = mujoco.mjtGeom
+    top = {G.mjGEOM_BOX: size[2], G.mjGEOM_SPHERE: size[0], G.mjGEOM_ELLIPSOID: size[2],
+           G.mjGEOM_CAPSULE: size[1] + size[0], G.mjGEOM_CYLINDER: size[1]}.get(gtype, 0.0)
+    return [0.0, 0.0, float(top)]
+
+
 def _quat_xyzw(wxyz: np.ndarray) -> list[float]:
     return [float(wxyz[1]), float(wxyz[2]), float(wxyz[3]), float(wxyz[0])]
 
@@ -167,9 +183,9 @@ def log_scene(
     Geoms welded to the world are placed at their world pose for ``model.qpos0``; the
     geoms of moving bodies are placed relative to ``root/bodies/<body>``, whose pose
     ``aomj.viz.log_replay`` animates. Geoms in ``obstacle_geoms`` (geom ids) are drawn
-    in :data:`OBSTACLE_RGBA` and labelled ``obstacle:<name>`` (Mesh3D has no labels, so
-    obstacle meshes are only coloured); all others use their MuJoCo colour. Geoms with
-    alpha 0 that are not obstacles are skipped, as MuJoCo does not draw them.
+    in :data:`OBSTACLE_RGBA` and labelled with their name (a ``label`` child entity, text in
+    :data:`LABEL_RGBA`); all others use their MuJoCo colour. Geoms with alpha 0 that are not
+    obstacles are skipped, as MuJoCo does not draw them.
 
     With ``static=True`` (default) everything is logged as static data; otherwise it is
     logged at the recording's current time.
@@ -188,14 +204,12 @@ def log_scene(
         name = _geom_name(model, g)
         if is_obstacle:
             color = list(OBSTACLE_RGBA)
-            label: str | None = f"obstacle:{name}"
         else:
             rgba = _geom_rgba(model, g)
             if rgba[3] <= 0.0:
                 continue
             color = _to_u8(rgba)
-            label = None
-        shape = _geom_archetype(model, g, color, label)
+        shape = _geom_archetype(model, g, color, None)
         if shape is None:
             continue
         b = int(model.geom_bodyid[g])
@@ -210,6 +224,10 @@ def log_scene(
                 translation=model.geom_pos[g].copy(), quaternion=rr.Quaternion(xyzw=_quat_xyzw(model.geom_quat[g]))
             )
         rec.log(path, pose, shape, static=static)
+        if is_obstacle:
+            rec.log(f"{path}/label", rr.Points3D([_label_offset(model, g)], radii=[-0.5], colors=[LABEL_RGBA],
+                                                labels=[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or name],
+                                                show_labels=True), static=static)
 
 
 def body_poses(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
