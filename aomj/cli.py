@@ -57,6 +57,7 @@ class _ProgressLine:
     def __init__(self, enabled: bool):
         self.enabled = enabled and sys.stderr.isatty()
         self.last = 0.0
+        self.failed = False
 
     def __call__(self, ev: Any) -> None:
         from aomj.events import Progress
@@ -65,9 +66,13 @@ class _ProgressLine:
             return
         best = "-" if math.isinf(ev.best) else f"{ev.best:.4g}"
         mujoco = 100.0 * ev.physics_time / ev.time if ev.time > 0 else 0.0
-        sys.stderr.write(f"\r  {ev.time:7.1f} s  {ev.iteration:9d} it  {ev.nodes:8d} nodes  best {best:>10}"
-                         f"  {mujoco:3.0f} % in MuJoCo   ")
-        sys.stderr.flush()
+        try:
+            sys.stderr.write(f"\r  {ev.time:7.1f} s  {ev.iteration:9d} it  {ev.nodes:8d} nodes  best {best:>10}"
+                             f"  {mujoco:3.0f} % in MuJoCo   ")
+            sys.stderr.flush()
+        except Exception:
+            self.failed = True
+            raise
 
     def close(self) -> None:
         if self.enabled:
@@ -133,6 +138,21 @@ def _serve_until_stopped(recording: Any) -> None:
                 time.sleep(3600.0)
         except KeyboardInterrupt:
             pass
+
+
+@contextlib.contextmanager
+def _warnings_as_lines(on: bool) -> Iterator[None]:
+    if not on:
+        yield
+        return
+    import warnings
+
+    old = warnings.showwarning
+    warnings.showwarning = _warning_line
+    try:
+        yield
+    finally:
+        warnings.showwarning = old
 
 
 @contextlib.contextmanager
@@ -205,7 +225,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
             except OutputError as e:
                 errors.append(str(e))
         if recording is not None and recorder is not None:
-            if recorder.failed is not None or recording.error is not None:
+            # a failure that was not the progress line's was the recorder's (or its file's)
+            if recorder.failed is not None or recording.error is not None or (failure is not None
+                                                                                and not progress.failed):
                 recording.abort()  # what it wrote is incomplete: the previous file stays
                 if recording.error is not None and failure is None:
                     errors.append(str(recording.error))
@@ -239,14 +261,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         what = f"{cause}; planning stopped there" if isinstance(cause, AomjError) else str(failure)
         kept = f"; wrote {args.out}" if wrote else ""
         print(f"aomj: error: {_one_line(what)}{kept}", file=sys.stderr)
-    for e in errors:
-        print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+    for msg in errors:
+        print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
     if recording is not None and not recording.closed:
         _serve_until_stopped(recording)
         late: list[str] = []
         _close_recording(recording, late)
-        for e in late:
-            print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+        for msg in late:
+            print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
         errors += late
     if failure is not None or errors:
         return EXIT_USAGE
@@ -294,11 +316,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
               f"{report['obstacle_contacts']} obstacle contacts, cost {report['cost']:.6g} "
               f"(planner said {report['planner_cost']:.6g})")
     sys.stdout.flush()
-    for e in errors:
-        print(f"aomj: error: {_one_line(e)}", file=sys.stderr)
+    for msg in errors:
+        print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
     if recording is not None and not recording.closed:
         _serve_until_stopped(recording)
-        _close_recording(recording, errors)
+        late: list[str] = []
+        _close_recording(recording, late)
+        for msg in late:
+            print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
+        errors += late
     if args.viewer:
         from aomj.viz.mjviewer import show
 
@@ -519,12 +545,18 @@ def _check_rerun_args(args: argparse.Namespace) -> None:
             raise PlannerError(f"{flag} must be a port number in 1..65535, got {port}")
 
 
+def _warning_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """Warnings as one line each (``aomj: warning: ...``), not Python's two with a source line."""
+    print(f"aomj: warning: {_one_line(str(message))}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     debug = bool(getattr(args, "debug", False))
     try:
-        with _stdout_for_text(args):
+        with _stdout_for_text(args), _warnings_as_lines(not debug):
             if args.command == "plan":
                 _check_plan_args(args)
             if args.command in ("plan", "replay"):

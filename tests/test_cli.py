@@ -133,6 +133,9 @@ def test_bad_settings(capsys, setting, words):
     line = usage_error(capsys, "plan", "kink", "--set", setting, "--time", "1")
     for w in words:
         assert w in line, line
+    assert "Settings" not in line  # the planner as the user typed it, not its settings class
+    if "=" in setting and setting[0] != "=":
+        assert "planner 'ao-rrt'" in line, line
     name, _, value = setting.partition("=")
     if name and value:
         with pytest.raises(SettingsError):
@@ -241,8 +244,13 @@ def test_debug_shows_traceback(capsys, where):
         main(argv)
 
 
+def test_a_baseline_planner_is_named_as_typed(capsys):
+    line = usage_error(capsys, "plan", "kink", "--planner", "sst", "--set", "nope=1", "--time", "1")
+    assert "planner 'sst'" in line and "Settings" not in line
+
+
 def test_subprocess_error_is_one_line_and_debug_traceback():
-    cmd = [sys.executable, "-m", "aomj.cli", "plan", "kink", "--planner", "zz", "--time", "1"]
+    cmd = [sys.executable, "-m", "aomj", "plan", "kink", "--planner", "zz", "--time", "1"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 2 and r.stdout == ""
     assert one_error_line(r.stderr).startswith("aomj: error: unknown planner 'zz'")
@@ -439,10 +447,12 @@ def test_a_failing_recording_still_writes_the_trajectory(capsys, tmp_path, monke
     code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "5000", "--out", str(out), "--rrd",
                                  str(rrd), "--quiet")
     assert code == 2, (stdout, err)
-    assert "No space left on device" in err and "outputs written" in err and "Traceback" not in err
+    line = one_error_line(err)
+    assert "No space left on device" in line and f"wrote {out}" in line
     assert "wrote" in stdout
     traj = aomj.Trajectory.load(out)
     assert aomj.replay(traj.resolve_problem(), traj).reached_goal
+    assert not rrd.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]  # no partial recording
 
 
 def test_problems_lists_each_problems_own_planner_defaults(capsys):
@@ -454,3 +464,270 @@ def test_problems_lists_each_problems_own_planner_defaults(capsys):
     data = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
     assert data["pendulum"]["planner_defaults"] == {"ao-rrt": {"nn_eps": 0.3}, "ao-est": {"goal_bias": 0.05}}
     assert data["bugtrap"]["planner_defaults"] == {}
+
+
+# ---- every subcommand: --version, --json, --debug, exit codes in --help ----------------------
+def test_version(capsys):
+    with pytest.raises(SystemExit) as ei:
+        main(["--version"])
+    assert ei.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"aomj {aomj.__version__} (mujoco ") and "rerun-sdk" in out and "numpy" in out
+
+
+@pytest.mark.parametrize("command", ["plan", "replay", "export", "problems", "planners"])
+def test_every_subcommand_takes_json_and_debug_and_lists_exit_codes(capsys, command):
+    from aomj.cli import build_parser
+
+    positional = {"plan": ["kink"], "replay": ["t.json"], "export": ["t.json"]}.get(command, [])
+    args = build_parser().parse_args([command, *positional, "--json", "--debug"])
+    assert args.json is True and args.debug is True
+    with pytest.raises(SystemExit) as ei:
+        main([command, "--help"])
+    assert ei.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "exit status: 0 success; 1 no solution" in text and "130 after Ctrl-C and 143 after SIGTERM" in text
+
+
+def test_planners_and_problems_json(capsys):
+    assert main(["planners", "--json"]) == 0
+    names = {r["name"] for r in json.loads(capsys.readouterr().out)}
+    assert {"ao-rrt", "ao-est", "sst"} <= names
+
+
+def test_rerun_script_flags_match_rerun(capsys):
+    """plan and replay take every flag of rerun's rr.script_add_args, with its meaning (its
+    destination and whether it takes a value), besides --rrd and --spawn."""
+    import argparse
+
+    import rerun as rr
+
+    from aomj.cli import build_parser
+
+    theirs = argparse.ArgumentParser()
+    rr.script_add_args(theirs)
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for command in ("plan", "replay"):
+        ours = {o: a for a in sub.choices[command]._actions for o in a.option_strings}
+        for a in theirs._actions:
+            for o in a.option_strings:
+                if o in ("-h", "--help"):
+                    continue
+                assert o in ours, (command, o)
+                assert ours[o].dest == a.dest and ours[o].nargs == a.nargs and type(ours[o]) is type(a), (command, o)
+        assert {"--rrd", "--spawn", "--serve-web"} <= set(ours)
+
+
+# ---- rerun's sinks from the command line ---------------------------------------------------------
+def _env() -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=str(ROOT), RERUN_ANALYTICS="0")
+
+
+def test_stdout_is_a_recording_and_the_text_goes_to_stderr(tmp_path):
+    """`aomj plan ... --stdout | rerun -`: stdout carries a whole rerun stream (footer
+    included) and nothing else; the --json result comes on stderr."""
+    from rerun.chunk import RrdReader
+
+    stream = tmp_path / "stream.rrd"
+    with open(stream, "wb") as f:
+        r = subprocess.run([sys.executable, "-m", "aomj", "plan", "kink", "--iterations", "150", "--stdout", "--json"],
+                           stdout=f, stderr=subprocess.PIPE, text=True, timeout=120, cwd=tmp_path, env=_env())
+    assert r.returncode == 0, r.stderr
+    res = json.loads(next(line for line in r.stderr.splitlines() if line.startswith("{")))
+    assert res["iterations"] == 150
+    ents = {c.entity_path for c in RrdReader(str(stream)).stream().to_chunks()}
+    assert "/world/tree/best" in ents or not res["solved"]
+    assert any(e.startswith("/world/tree/edges/") for e in ents)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stream.rrd"]
+
+
+def test_stdout_whose_reader_leaves_ends_cleanly(tmp_path):
+    """The reader of --stdout closing early: planning stops with one error line (rerun's own
+    stdout sink would hang the process in its flush)."""
+    p = subprocess.Popen([sys.executable, "-m", "aomj", "plan", "kink", "--iterations", "3000", "--stdout", "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path, env=_env())
+    assert p.stdout is not None and p.stderr is not None
+    assert p.stdout.read(64)  # the stream started
+    p.stdout.close()
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail("hung after its reader left")
+    assert p.returncode == 2, err
+    assert "standard output: cannot write the recording" in err.decode() and b"Traceback" not in err
+
+
+def test_stdout_cannot_share_with_another_sink(capsys, tmp_path):
+    line = usage_error(capsys, "plan", "kink", "--iterations", "10", "--stdout", "--rrd", str(tmp_path / "r.rrd"))
+    assert "cannot also go to a file" in line and "tee" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_serve_hosts_the_recording_until_stopped(tmp_path):
+    """--serve: a gRPC server and rerun's web viewer on the given ports until SIGTERM (exit 0);
+    the --rrd file is written when serving stops."""
+    import socket
+    import urllib.request
+
+    grpc, web = _free_port(), _free_port()
+    p = subprocess.Popen([sys.executable, "-m", "aomj", "plan", "kink", "--iterations", "150", "--serve", "--headless",
+                          "--port", str(grpc), "--web-viewer-port", str(web), "--rrd", "R.rrd", "--out", "T.json",
+                          "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         env=_env())
+    try:
+        assert p.stderr is not None
+        line = p.stderr.readline()
+        assert line.startswith("serving the recording: web viewer http://127.0.0.1:"), line
+        assert f":{web}/?url=rerun%2Bhttp://127.0.0.1:{grpc}/proxy" in line
+        assert (tmp_path / "T.json").exists() and not (tmp_path / "R.rrd").exists()
+        with socket.create_connection(("127.0.0.1", grpc), timeout=5):
+            pass
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=5) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, err
+    assert "recording: R.rrd (written when serving stops)" in out
+    from rerun.chunk import RrdReader
+
+    assert "/world/tree/best" in {c.entity_path for c in RrdReader(str(tmp_path / "R.rrd")).stream().to_chunks()}
+
+
+# ---- replay: a moved spec, MuJoCo's viewer ---------------------------------------------------------
+def _moved_slider(tmp_path: Path, capsys) -> tuple[Path, Path]:
+    """A trajectory of examples/slider.toml planned from a copy that is then moved away."""
+    first, second = tmp_path / "first", tmp_path / "second"
+    first.mkdir()
+    for f in ("slider.toml", "slider.xml"):
+        shutil.copy(ROOT / "examples" / f, first / f)
+    traj = tmp_path / "s.json"
+    assert main(["plan", str(first / "slider.toml"), "--iterations", "800", "--out", str(traj), "--quiet"]) == 0
+    capsys.readouterr()
+    first.rename(second)
+    return traj, second / "slider.toml"
+
+
+def test_replay_a_moved_spec_with_problem(capsys, tmp_path):
+    traj, moved = _moved_slider(tmp_path, capsys)
+    stored = json.loads(traj.read_text())["spec"]
+    line = usage_error(capsys, "replay", str(traj))
+    assert str(traj) in line and stored in line and "--problem SPEC" in line
+    code, out, err = run_main(capsys, "replay", str(traj), "--problem", str(moved), "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["reached_goal"] and rep["obstacle_contacts"] == 0 and rep["cost"] == rep["planner_cost"]
+    # the digest still guards: another problem's spec, or an edited one, is refused
+    line = usage_error(capsys, "replay", str(traj), "--problem", "kink")
+    assert "'slider'" in line and "'kink'" in line
+    moved.write_text(moved.read_text().replace("q = 0.95", "q = 0.96"))
+    line = usage_error(capsys, "replay", str(traj), "--problem", str(moved))
+    assert "another version" in line
+    line = usage_error(capsys, "replay", str(traj), "--problem", str(tmp_path / "nope.toml"))
+    assert "nope.toml" in line
+
+
+def test_viewer_without_a_display_says_so(capsys, kink_traj, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    line = usage_error(capsys, "replay", str(kink_traj), "--viewer")
+    assert "no display" in line and "DISPLAY" in line and "--rrd" in line
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="needs Xvfb for a display")
+def test_viewer_plays_the_replay_on_a_display(tmp_path, kink_traj):
+    """Under Xvfb MuJoCo's own viewer opens, says so, and plays until stopped."""
+    disp = ":%d" % (90 + os.getpid() % 500)
+    xvfb = subprocess.Popen(["Xvfb", disp, "-screen", "0", "800x600x24"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        env = dict(_env(), DISPLAY=disp, MUJOCO_GL="glfw")
+        p = subprocess.Popen([sys.executable, "-m", "aomj", "replay", str(kink_traj), "--viewer"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                             preexec_fn=_signals_as_in_a_terminal)
+        assert p.stderr is not None
+        line = p.stderr.readline()
+        assert line.startswith("MuJoCo viewer: playing the replay of kink"), line + (p.stderr.read() if p.poll() else "")
+        time.sleep(1.0)
+        assert p.poll() is None  # still playing
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=30)
+        assert p.returncode == 0, err
+        assert "reaches the goal" in out
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+
+
+# ---- full disks ------------------------------------------------------------------------------
+def test_a_full_disk_for_the_trajectory_still_prints_the_json(capsys, tmp_path):
+    from fullfs import fill, small_tmpfs
+
+    with small_tmpfs(tmp_path) as fs:
+        out = fs / "T.json"
+        out.write_text("previous")
+        fill(fs)
+        code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "300", "--out", str(out), "--json")
+        assert code == 2
+        res = json.loads(stdout)
+        assert res["solved"] and res["iterations"] == 300
+        line = one_error_line(err)
+        assert str(out) in line and "No space left on device" in line and "unchanged" in line
+        assert out.read_text() == "previous" and sorted(p.name for p in fs.iterdir()) == ["T.json", "filler"]
+
+
+def test_enospc_for_the_trajectory_without_a_tmpfs(capsys, tmp_path, monkeypatch):
+    """The same through a write that raises ENOSPC, where no tmpfs can be mounted."""
+    import errno
+
+    from aomj import fileio
+
+    real = fileio.os.fsync
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(fileio.os, "fsync", full)
+    out = tmp_path / "T.json"
+    out.write_text("previous")
+    code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "300", "--out", str(out), "--quiet")
+    monkeypatch.setattr(fileio.os, "fsync", real)
+    assert code == 2
+    assert "kink: ao-rrt cost" in stdout and "wrote" not in stdout
+    assert "No space left on device" in one_error_line(err)
+    assert out.read_text() == "previous" and sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]
+
+
+@pytest.mark.skipif(not HAVE_RECORDER, reason="rerun-sdk not installed")
+def test_a_full_disk_for_the_recording_stops_planning_and_keeps_the_trajectory(capsys, tmp_path):
+    from fullfs import small_tmpfs
+
+    with small_tmpfs(tmp_path) as fs:
+        rrd = fs / "R.rrd"
+        rrd.write_bytes(b"previous")
+        out = tmp_path / "T.json"
+        code, stdout, err = run_main(capsys, "plan", "kink", "--iterations", "5000", "--out", str(out), "--rrd",
+                                     str(rrd), "--json")
+        assert code == 2
+        res = json.loads(stdout)
+        assert res["stop_reason"] == "listener failed" and res["iterations"] < 5000
+        line = one_error_line(err)
+        assert str(rrd) in line and "No space left on device" in line and "planning stopped there" in line
+        assert rrd.read_bytes() == b"previous" and sorted(p.name for p in fs.iterdir()) == ["R.rrd"]
+        if res["solved"]:
+            traj = aomj.Trajectory.load(out)
+            assert aomj.replay(traj.resolve_problem(), traj).reached_goal
+            assert f"wrote {out}" in line

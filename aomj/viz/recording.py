@@ -77,7 +77,8 @@ class _Relay(threading.Thread):
                     self.bytes += len(chunk)
                 except OSError as e:
                     self.error = e
-                    out = _close_quietly(out)
+                    _close_quietly(out)
+                    out = None
         if out is not None:
             try:
                 out.flush()
