@@ -95,8 +95,8 @@ def _add_rerun_args(p: argparse.ArgumentParser, what: str) -> None:
                                                "(default rerun's, rerun+http://127.0.0.1:9876/proxy)")
     g.add_argument("--serve", "--serve-web", dest="serve", action="store_true",
                    help="serve the recording to viewers and rerun's web viewer, then wait for Ctrl-C")
-    g.add_argument("--port", type=int, default=9876, help="gRPC port that --serve listens on (default 9876)")
-    g.add_argument("--web-viewer-port", type=int, default=9090, help="web viewer port of --serve (default 9090)")
+    g.add_argument("--port", type=int, default=9876, metavar="PORT", help="gRPC port that --serve listens on (default 9876)")
+    g.add_argument("--web-viewer-port", type=int, default=9090, metavar="PORT", help="web viewer port of --serve (default 9090)")
     g.add_argument("--stdout", action="store_true",
                    help="write the recording to stdout for `| rerun -` (aomj's own output goes to stderr)")
     g.add_argument("--headless", action="store_true", help="start no viewer and open no browser")

@@ -33,7 +33,7 @@ from typing import Any
 import rerun.blueprint as rrb
 
 import aomj
-from aomj.viz.recorder import ITERATION, PlanRecorder, Recording
+from aomj.viz.recorder import ITERATION, PLAN_TIME, PlanRecorder, Recording, time_panel
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,17 +53,14 @@ def shots(recorder: PlanRecorder, cost_max: float | None) -> dict[str, rrb.Bluep
     v = recorder.views(cost_max)
 
     def one(view: Any, timeline: str = ITERATION) -> rrb.Blueprint:
-        return rrb.Blueprint(view, rrb.TimePanel(state="hidden", timeline=timeline, play_state="following"),
+        # the play state is part of the blueprint on rerun 0.41 only (time_panel drops it on 0.46)
+        return rrb.Blueprint(view, time_panel(timeline, "following", state="hidden"),
                              rrb.BlueprintPanel(state="hidden"), rrb.SelectionPanel(state="hidden"),
                              rrb.TopPanel(state="hidden"))
 
-    out = {"workspace": one(v["workspace"]), "state_cost": one(v["state_cost"]),
-           "cost": one(rrb.Vertical(v["best_cost"], v["bound"]))}
-    if "scene" in v:
-        out["replay"] = one(v["scene"], "sim_time")
-    else:
-        out["replay"] = one(rrb.Spatial3DView(name="Replay (end of the trajectory)", origin="/world"), "sim_time")
-    return out
+    return {"workspace": one(v["workspace"]), "state_cost": one(v["state_cost"]),
+            "cost": one(rrb.Vertical(v["best_cost"], v["bound"]), PLAN_TIME),  # against planner seconds
+            "replay": one(v["replay"], "sim_time")}
 
 
 def ensure_display() -> subprocess.Popen[bytes] | None:
