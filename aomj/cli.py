@@ -165,13 +165,14 @@ def _stdout_for_text(args: argparse.Namespace) -> Iterator[None]:
         yield
 
 
-def _close_recording(recording: Any, errors: list[str]) -> None:
-    if recording is None:
-        return
+def _close_recording(recording: Any, errors: list[str]) -> bool:
+    """Close ``recording``; False (and the error in ``errors``) when its file could not be written."""
     try:
         recording.close()
     except OutputError as e:
         errors.append(str(e))
+        return False
+    return True
 
 
 # ---- commands -----------------------------------------------------------------------------------
@@ -215,7 +216,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise
     progress.close()
     errors: list[str] = []
-    wrote = False
+    wrote = recorded = False
     # outputs are written whatever stopped the run; a Ctrl-C/SIGTERM meanwhile waits for them
     with HoldSignals() as held:
         if result.trajectory is not None and args.out:
@@ -237,8 +238,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 except OutputError as e:
                     errors.append(str(e))
                     recording.abort()
-                if not args.serve:
-                    _close_recording(recording, errors)
+                if not args.serve and not recording.closed:
+                    recorded = _close_recording(recording, errors)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
@@ -252,8 +253,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         path = _recording_path(args)
         if path and recording is not None and not recording.closed:
             print(f"recording: {path} (written when serving stops)")
-        elif path and recording is not None and recording.error is None and recorder is not None \
-                and recorder.failed is None and not errors:
+        elif path and recorded:
             print(f"recording: {path}")
     sys.stdout.flush()
     if failure is not None:

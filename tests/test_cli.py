@@ -453,6 +453,7 @@ def test_a_failing_recording_still_writes_the_trajectory(capsys, tmp_path, monke
     traj = aomj.Trajectory.load(out)
     assert aomj.replay(traj.resolve_problem(), traj).reached_goal
     assert not rrd.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["T.json"]  # no partial recording
+    assert "recording:" not in stdout
 
 
 def test_problems_lists_each_problems_own_planner_defaults(capsys):

@@ -105,7 +105,7 @@ def time_panel(timeline: str, play_state: str, **kw: Any) -> rrb.TimePanel:
     (``"following"`` while planning, ``"playing"`` for a replay); 0.46 moved the play state out of
     the blueprint (it is the live viewer's to set), so it is passed only where accepted."""
     try:
-        return rrb.TimePanel(timeline=timeline, play_state=play_state, **kw)  # type: ignore[call-arg]
+        return rrb.TimePanel(timeline=timeline, play_state=play_state, **kw)  # type: ignore[call-arg, arg-type]
     except TypeError:
         return rrb.TimePanel(timeline=timeline, **kw)
 
