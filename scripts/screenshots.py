@@ -33,7 +33,7 @@ from typing import Any
 import rerun.blueprint as rrb
 
 import aomj
-from aomj.viz.recorder import ITERATION, PLAN_TIME, PlanRecorder, Recording, time_panel
+from aomj.viz.recorder import PLAN_TIME, PlanRecorder, Recording, time_panel
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -52,14 +52,14 @@ def shots(recorder: PlanRecorder, cost_max: float | None) -> dict[str, rrb.Bluep
     """One blueprint per picture: name -> blueprint."""
     v = recorder.views(cost_max)
 
-    def one(view: Any, timeline: str = ITERATION) -> rrb.Blueprint:
+    def one(view: Any, timeline: str = PLAN_TIME) -> rrb.Blueprint:
         # the play state is part of the blueprint on rerun 0.41 only (time_panel drops it on 0.46)
         return rrb.Blueprint(view, time_panel(timeline, "following", state="hidden"),
                              rrb.BlueprintPanel(state="hidden"), rrb.SelectionPanel(state="hidden"),
                              rrb.TopPanel(state="hidden"))
 
     return {"workspace": one(v["workspace"]), "state_cost": one(v["state_cost"]),
-            "cost": one(rrb.Vertical(v["best_cost"], v["bound"]), PLAN_TIME),  # against planner seconds
+            "cost": one(rrb.Vertical(v["best_cost"], v["bound"])),  # against planner seconds
             "replay": one(v["replay"], "sim_time")}
 
 
