@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from typing import Any
 
@@ -47,10 +48,14 @@ def show(problem: Problem, rep: Any, *, pause: float = 1.0, max_loops: int | Non
     d = mujoco.MjData(m)
     mujoco.mj_setState(m, d, rep.states[0], STATE_SPEC)
     mujoco.mj_forward(m, d)
+    before = set(threading.enumerate())
     try:
         handle = mujoco.viewer.launch_passive(m, d)
     except Exception as e:
         raise AomjError(f"--viewer: MuJoCo's viewer did not open ({type(e).__name__}: {e})") from None
+    # the viewer's own thread: joined after closing, so that GLFW is not shut down at exit
+    # while it still draws (an X error or a crash)
+    viewer_threads = set(threading.enumerate()) - before
     print(f"MuJoCo viewer: playing the replay of {problem.name} ({rep.times[-1]:.2f} s); close the window "
           "or press Ctrl-C to end", file=sys.stderr, flush=True)
     loops = 0
@@ -73,5 +78,8 @@ def show(problem: Problem, rep: Any, *, pause: float = 1.0, max_loops: int | Non
                     loops += 1
                     time.sleep(pause)
     except KeyboardInterrupt:
-        pass
+        handle.close()
+    finally:
+        for t in viewer_threads:
+            t.join(timeout=10.0)
     return loops
