@@ -433,7 +433,6 @@ def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     p.add_argument("problem", help="bundled problem name, path to a .toml spec, or an MJCF with keyframes start and goal")
     p.add_argument("--samples", type=_positive, default=256, help="extensions from the start, and from random states")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same report)")
-    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=cmd_check)
 
 

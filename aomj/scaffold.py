@@ -354,8 +354,12 @@ def load_any(arg: str) -> Problem:
 def cmd_init(args: argparse.Namespace) -> int:
     """``aomj init MODEL [--out SPEC] [--force]``: write the spec, then load it as a check."""
     dest = write_init(args.model, args.out, args.force)
-    load_problem(dest)
-    print(f"wrote {dest}; edit what is marked TODO, then `aomj check {dest}` and `aomj plan {dest} --time 30`")
+    problem = load_problem(dest)
+    if getattr(args, "json", False):
+        print(json.dumps({"spec": str(dest), "model": str(problem.model_path), "coordinates": list(problem.space.names),
+                          "duration": [problem.controls.min_steps * problem.dt, problem.controls.max_steps * problem.dt]}))
+    else:
+        print(f"wrote {dest}; edit what is marked TODO, then `aomj check {dest}` and `aomj plan {dest} --time 30`")
     return 0
 
 
