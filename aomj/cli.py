@@ -175,6 +175,19 @@ def _close_recording(recording: Any, errors: list[str]) -> bool:
     return True
 
 
+def _serve_then_close(recording: Any, errors: list[str]) -> None:
+    """A recording still open (``--serve``): serve it until Ctrl-C, then close it; an error in
+    writing its file is printed and added to ``errors``."""
+    if recording is None or recording.closed:
+        return
+    _serve_until_stopped(recording)
+    late: list[str] = []
+    _close_recording(recording, late)
+    for msg in late:
+        print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
+    errors += late
+
+
 # ---- commands -----------------------------------------------------------------------------------
 
 
@@ -268,13 +281,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"aomj: error: {_one_line(what)}{kept}", file=sys.stderr)
     for msg in errors:
         print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
-    if recording is not None and not recording.closed:
-        _serve_until_stopped(recording)
-        late: list[str] = []
-        _close_recording(recording, late)
-        for msg in late:
-            print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
-        errors += late
+    _serve_then_close(recording, errors)
     if failure is not None or errors:
         return EXIT_USAGE
     code = sig.exit_code(result.stop_reason == "interrupted")
@@ -323,13 +330,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     sys.stdout.flush()
     for msg in errors:
         print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
-    if recording is not None and not recording.closed:
-        _serve_until_stopped(recording)
-        late: list[str] = []
-        _close_recording(recording, late)
-        for msg in late:
-            print(f"aomj: error: {_one_line(msg)}", file=sys.stderr)
-        errors += late
+    _serve_then_close(recording, errors)
     if args.viewer:
         from aomj.viz.mjviewer import show
 

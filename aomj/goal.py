@@ -261,11 +261,10 @@ class PositionGoal(Goal):
 
 
 @dataclass(frozen=True)
-class AnyGoal(Goal):
-    """The union of goal regions: in the goal when in any of ``parts``."""
+class _CompoundGoal(Goal):
+    """A goal made of goal regions ``parts``; its columns are the union of theirs."""
 
     parts: Sequence[Goal]
-    kind: str = field(default="any", init=False)
     columns: np.ndarray = field(default_factory=lambda: _NONE, init=False)
     center: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False)
     radius: float = field(default=0.0, init=False)
@@ -277,6 +276,13 @@ class AnyGoal(Goal):
     @property
     def state_columns(self) -> np.ndarray:
         return self.columns
+
+
+@dataclass(frozen=True)
+class AnyGoal(_CompoundGoal):
+    """The union of goal regions: in the goal when in any of ``parts``."""
+
+    kind: str = field(default="any", init=False)
 
     def contains(self, x: np.ndarray, sites: np.ndarray | None = None) -> np.ndarray:
         return np.any(np.stack([g.contains(x, sites) for g in self.parts]), axis=0)
@@ -296,22 +302,10 @@ class AnyGoal(Goal):
 
 
 @dataclass(frozen=True)
-class AllGoal(Goal):
+class AllGoal(_CompoundGoal):
     """The intersection of goal regions: in the goal when in every one of ``parts``."""
 
-    parts: Sequence[Goal]
     kind: str = field(default="all", init=False)
-    columns: np.ndarray = field(default_factory=lambda: _NONE, init=False)
-    center: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False)
-    radius: float = field(default=0.0, init=False)
-    wrap: np.ndarray | None = field(default=None, init=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "columns", _union(self.parts))
-
-    @property
-    def state_columns(self) -> np.ndarray:
-        return self.columns
 
     def contains(self, x: np.ndarray, sites: np.ndarray | None = None) -> np.ndarray:
         return np.all(np.stack([g.contains(x, sites) for g in self.parts]), axis=0)

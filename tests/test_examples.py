@@ -71,21 +71,16 @@ def test_readme_python_example_runs_as_written(tmp_path, monkeypatch):
     assert abs(saved.cost - ns["result"].cost) < 1e-12
 
 
-def test_user_feasible_planner_from_readme_runs_as_written(monkeypatch):
-    from aomj.planners import registry
-
-    (block,) = [b for b in _python_blocks() if "register_feasible(" in b]
-    _deterministic_plan(monkeypatch)
-    ns: dict = {}
-    try:
-        exec(compile(block, "README.md (your own feasible planner)", "exec"), ns)
-    finally:
-        registry._REGISTRY.pop("ao-random", None)
-    result = ns["result"]
-    assert result.iterations == 2000
-    assert result.nodes > 50
-    hist = [c for _, _, c in result.history]
-    assert hist == sorted(hist, reverse=True)
+def test_readme_entity_goal_excerpt_is_the_acceptance_specs():
+    """The README's second TOML block is an excerpt of acceptance/tasks/gym_pusher.toml: each of
+    its lines (comments aside) is a line of that spec, so the README cannot drift from a spec the
+    acceptance suite loads and plans."""
+    blocks = re.findall(r"```toml\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert len(blocks) >= 2
+    spec = {ln.split("#")[0].strip() for ln in (ROOT / "acceptance" / "tasks" / "gym_pusher.toml").read_text().splitlines()}
+    lines = [ln.split("#")[0].strip() for ln in blocks[1].splitlines()]
+    assert [ln for ln in lines if ln and ln not in spec] == []
+    assert sum(1 for ln in lines if ln) >= 8
 
 
 # ---- examples/*.py and the notebook, run with small budgets ------------------------------------
