@@ -209,7 +209,7 @@ def test_a_failing_listener_stops_planning_and_keeps_the_result(planner):
             raise OSError("disk full")
 
     with pytest.raises(aomj.ListenerError, match="fragile raised OSError: disk full") as info:
-        aomj.plan("pendulum", planner=planner, iterations=20000, seed=0, listeners=[fragile])
+        aomj.plan("kink", planner=planner, iterations=20000, seed=0, nthread=1, listeners=[fragile])
     r = info.value.result
     assert isinstance(r, aomj.PlanResult) and isinstance(info.value.__cause__, OSError)
     assert r.stop_reason == "listener failed" and r.iterations < 20000

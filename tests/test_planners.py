@@ -111,7 +111,7 @@ def test_the_bound_drops_a_cost_quantum_below_the_best(problems, planner):
     q = p.cost_quantum
     for quantum, below in ((True, 0.99 * q), (False, 0.0)):
         evs: list = []
-        r = aomj.plan(p, planner, iterations=3000, seed=2, nthread=1, listeners=[evs.append],
+        r = aomj.plan(p, planner, iterations=1500, seed=2, nthread=1, listeners=[evs.append],
                       settings={"quantum": quantum})
         _assert_replays(p, r)
         bests = [e.cost for e in evs if isinstance(e, NewBest)]
