@@ -49,6 +49,12 @@ _ON = ("on", "true", "yes")
 _OFF = ("off", "false", "no")
 
 
+
+def display_name(cls: type) -> str:
+    """How errors name a settings class: as the planner it belongs to (``planner 'ao-rrt'``,
+    set by the registry) where it has one, else its class name."""
+    return str(getattr(cls, "__aomj_display__", cls.__name__))
+
 def strategy_catalogue(cls: type) -> Mapping[str, Any]:
     """The strategies a settings class can compose, by name in the order the planner applies
     them (empty for a planner without strategies)."""
@@ -203,13 +209,13 @@ def make_settings(cls: type[S], *layers: Mapping[str, Any] | None) -> S:
                 raise SettingsError(f"setting names are strings, got {key!r}")
             base, dot, sub = key.partition(".")
             if key in names and key != "strategies":
-                scalars[key] = _coerce(value, hints[key], key, cls.__name__)
+                scalars[key] = _coerce(value, hints[key], key, display_name(cls))
                 continue
             if not cat or (key not in ("strategies",) and base not in cat):
                 if dot and cat:
-                    raise SettingsError(f"unknown strategy {base!r} for {cls.__name__} (in {key!r}); valid: "
+                    raise SettingsError(f"unknown strategy {base!r} for {display_name(cls)} (in {key!r}); valid: "
                                         f"{', '.join(cat)}")
-                raise SettingsError(f"unknown setting {key!r} for {cls.__name__}{_near(key, cls)}; valid: {_valid(cls)}")
+                raise SettingsError(f"unknown setting {key!r} for {display_name(cls)}{_near(key, cls)}; valid: {_valid(cls)}")
             if chosen is None:
                 chosen = {strategy_table(s)["name"]: _fields(s) for s in _default_strategies(cls)}
             if key == "strategies":
@@ -261,7 +267,7 @@ def _text_list(cls: type, text: str) -> Any:
             return parse(s)
         except (ValueError, SyntaxError):
             pass
-    raise SettingsError(f"setting 'strategies' of {cls.__name__}: cannot read {text!r} (a TOML array such as "
+    raise SettingsError(f"setting 'strategies' of {display_name(cls)}: cannot read {text!r} (a TOML array such as "
                         f"[{{name = \"split_edges\", share = 0.25}}], names separated by commas, or none)")
 
 
@@ -270,7 +276,7 @@ def _parse_list(cls: type, value: Any) -> dict[str, dict[str, Any]]:
     if isinstance(value, str):
         value = _text_list(cls, value)
     if isinstance(value, Mapping) or not isinstance(value, Iterable):
-        raise SettingsError(f"setting 'strategies' of {cls.__name__} expects a list of strategy names or tables, "
+        raise SettingsError(f"setting 'strategies' of {display_name(cls)} expects a list of strategy names or tables, "
                             f"got {value!r}; valid strategies: {', '.join(cat)}")
     out: dict[str, dict[str, Any]] = {}
     for item in value:
@@ -281,14 +287,14 @@ def _parse_list(cls: type, value: Any) -> dict[str, dict[str, Any]]:
         elif isinstance(item, Mapping) and isinstance(item.get("name"), str):
             name, fields = item["name"], {k: v for k, v in item.items() if k != "name"}
         else:
-            raise SettingsError(f"setting 'strategies' of {cls.__name__}: each entry is a strategy name or a table "
+            raise SettingsError(f"setting 'strategies' of {display_name(cls)}: each entry is a strategy name or a table "
                                 f"with a name, got {item!r}; valid strategies: {', '.join(cat)}")
         if name not in cat:
             close = difflib.get_close_matches(name, list(cat), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SettingsError(f"unknown strategy {name!r} for {cls.__name__}{hint}; valid: {', '.join(cat)}")
+            raise SettingsError(f"unknown strategy {name!r} for {display_name(cls)}{hint}; valid: {', '.join(cat)}")
         if name in out:
-            raise SettingsError(f"setting 'strategies' of {cls.__name__} lists {name!r} twice")
+            raise SettingsError(f"setting 'strategies' of {display_name(cls)} lists {name!r} twice")
         out[name] = {}
         for k, v in fields.items():
             _set_field(cls, out, name, k, v)
@@ -321,12 +327,12 @@ def _set_strategy(cls: type, chosen: dict[str, dict[str, Any]], name: str, value
             _set_field(cls, chosen, name, str(k), v)
         return
     if strat.primary is None:
-        raise SettingsError(f"setting {name!r} of {cls.__name__} is a strategy: on or off, got {value!r}")
+        raise SettingsError(f"setting {name!r} of {display_name(cls)} is a strategy: on or off, got {value!r}")
     hint = typing.get_type_hints(strat.Settings)[strat.primary]
     try:
-        v = _coerce(value, hint, name, cls.__name__)
+        v = _coerce(value, hint, name, display_name(cls))
     except SettingsError:
-        raise SettingsError(f"setting {name!r} of {cls.__name__} expects {_type_name(hint)} (the {strat.primary} of "
+        raise SettingsError(f"setting {name!r} of {display_name(cls)} expects {_type_name(hint)} (the {strat.primary} of "
                             f"strategy {name!r}), on or off, got {value!r}") from None
     chosen.setdefault(name, {})[strat.primary] = v
 
@@ -356,7 +362,7 @@ def positive(obj: Any, *names: str) -> None:
     for n in names:
         v = getattr(obj, n)
         if v is not None and not v > 0:
-            raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be > 0, got {v!r}")
+            raise SettingsError(f"setting {n!r} of {display_name(type(obj))} must be > 0, got {v!r}")
 
 
 def nonnegative(obj: Any, *names: str) -> None:
@@ -364,7 +370,7 @@ def nonnegative(obj: Any, *names: str) -> None:
     for n in names:
         v = getattr(obj, n)
         if v is not None and not v >= 0:
-            raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be >= 0, got {v!r}")
+            raise SettingsError(f"setting {n!r} of {display_name(type(obj))} must be >= 0, got {v!r}")
 
 
 def in_unit(obj: Any, *names: str) -> None:
@@ -372,12 +378,12 @@ def in_unit(obj: Any, *names: str) -> None:
     for n in names:
         v = getattr(obj, n)
         if not 0.0 <= v <= 1.0:
-            raise SettingsError(f"setting {n!r} of {type(obj).__name__} must be in [0, 1], got {v!r}")
+            raise SettingsError(f"setting {n!r} of {display_name(type(obj))} must be in [0, 1], got {v!r}")
 
 
 def one_of(obj: Any, name: str, choices: tuple[str, ...]) -> None:
     """Raise SettingsError unless the named setting is one of ``choices`` (which it lists)."""
     v = getattr(obj, name)
     if v not in choices:
-        raise SettingsError(f"setting {name!r} of {type(obj).__name__} must be one of "
+        raise SettingsError(f"setting {name!r} of {display_name(type(obj))} must be one of "
                             f"{', '.join(repr(c) for c in choices)}, got {v!r}")

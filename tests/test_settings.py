@@ -48,7 +48,7 @@ def test_an_unknown_name_lists_the_settings_and_the_strategies():
     assert "goal_bias (float share, on or off; default off)" in msg and "tournament (int size, on or off; default on)" in msg
     with pytest.raises(SettingsError, match="unknown setting 'bogus' for SSTSettings"):
         make_settings(aomj.get_planner("sst").settings, {"bogus": 1})
-    with pytest.raises(SettingsError, match=r"unknown strategy 'split' for AoEstSettings \(in 'split.share'\); "
+    with pytest.raises(SettingsError, match=r"unknown strategy 'split' for planner 'ao-est' \(in 'split.share'\); "
                                             r"valid: tournament, cost_levels"):
         make_settings(est(), {"split.share": 0.2})
     with pytest.raises(SettingsError) as e:
@@ -100,7 +100,7 @@ def test_bad_strategy_values_name_the_strategy():
         with pytest.raises(SettingsError) as e:
             make_settings(est(), bad)
         assert all(w in str(e.value) for w in words), (bad, str(e.value))
-    with pytest.raises(SettingsError, match="'informed' of AoRrtSettings is a strategy: on or off"):
+    with pytest.raises(SettingsError, match="'informed' of planner 'ao-rrt' is a strategy: on or off"):
         make_settings(rrt(), {"informed": 0.5})
     with pytest.raises(SettingsError, match="unknown setting 'strategies' for SSTSettings"):
         make_settings(aomj.get_planner("sst").settings, {"strategies": []})
@@ -145,3 +145,15 @@ def test_settings_without_strategies_take_scalars_only():
     assert "strategies" not in settings_dict(s)
     with pytest.raises(SettingsError, match="must be a mapping"):
         make_settings(info.settings, ["epsilon_f"])  # type: ignore[arg-type]
+
+
+def test_errors_name_the_planner_as_the_user_typed_it():
+    """A registered AO-x planner's settings errors say ``planner 'ao-rrt'``, not the generated
+    settings class's name, from the Python API as from the CLI."""
+    import aomj
+
+    with pytest.raises(SettingsError, match="for planner 'ao-rrt'") as info:
+        aomj.plan("kink", "ao-rrt", iterations=1, settings={"goal_bais": 0.1})
+    assert "Settings" not in str(info.value).split(";")[0]
+    with pytest.raises(SettingsError, match="of planner 'ao-est' must be > 0"):
+        aomj.plan("kink", "ao-est", iterations=1, settings={"candidates": 0})

@@ -98,6 +98,7 @@ def register_feasible(name: str, feasible: type[FeasiblePlanner], description: s
     """Register ``feasible`` wrapped in the meta-planner (AO-x by default; see MetaSettings)."""
     cls_name = "".join(part.capitalize() for part in name.replace("*", "star").split("-")) + "Settings"
     settings = combine_settings(cls_name, MetaSettings, feasible.Settings, **meta_defaults)
+    settings.__aomj_display__ = f"planner {name!r}"  # type: ignore[attr-defined]  # errors name the planner
 
     def factory(problem: Problem, s: Any, rng: np.random.Generator, nthread: int | None) -> AnytimePlanner:
         return MetaPlanner(problem, name, feasible, s, rng, nthread)
