@@ -223,7 +223,7 @@ def test_a_failing_on_improve_is_a_listener_error():
         raise ValueError("bad")
 
     with pytest.raises(aomj.ListenerError, match="boom raised ValueError: bad") as info:
-        aomj.plan("kink", planner="ao-est", iterations=5000, seed=0, on_improve=boom)
+        aomj.plan("kink", planner="ao-est", iterations=5000, seed=0, nthread=1, on_improve=boom)
     assert info.value.result.stop_reason == "listener failed" and info.value.result.solved
 
 

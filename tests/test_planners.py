@@ -42,7 +42,7 @@ def test_solves_and_replays(problems, name, planner):
             # nothing on the new best path was pruned before it was found
             assert not pruned_uids.intersection(ev.uids.tolist())
 
-    r = aomj.plan(p, planner, iterations=BUDGET[(name, planner)], seed=1, listeners=[listen])
+    r = aomj.plan(p, planner, iterations=BUDGET[(name, planner)], seed=1, nthread=1, listeners=[listen])
     assert r.solved, (name, planner)
     _assert_replays(p, r)
     costs = [c for _, _, c in r.history]
@@ -59,8 +59,8 @@ def test_solves_and_replays(problems, name, planner):
 
 def test_cost_falls_with_more_iterations(problems):
     p = problems["kink"]
-    short = aomj.plan(p, "ao-rrt", iterations=400, seed=3)
-    long = aomj.plan(p, "ao-rrt", iterations=10000, seed=3)
+    short = aomj.plan(p, "ao-rrt", iterations=400, seed=3, nthread=1)
+    long = aomj.plan(p, "ao-rrt", iterations=10000, seed=3, nthread=1)
     assert long.cost <= short.cost
     assert long.cost < 1.0  # the first homotopy found is ~1.3; the corridor's optimum is 0.853
 
@@ -95,7 +95,7 @@ def test_explicit_generator(problems):
 def test_epsilon_bounded_suboptimal_converges_with_heuristic(problems):
     # with a huge epsilon the next bound falls below the admissible h(start): provably done
     p = problems["kink"]
-    r = aomj.plan(p, "ao-rrt", iterations=20000, seed=0, settings={"epsilon": 10.0})
+    r = aomj.plan(p, "ao-rrt", iterations=20000, seed=0, nthread=1, settings={"epsilon": 10.0})
     assert r.solved and r.stop_reason == "converged"
     assert len(r.history) == 1
 
@@ -146,7 +146,7 @@ def test_settings_are_typed(problems):
 
 def test_sequential_and_batched_rrt_both_solve(problems):
     for batch in (1, 8):
-        r = aomj.plan(problems["kink"], "ao-rrt", iterations=1200, seed=2, settings={"batch": batch})
+        r = aomj.plan(problems["kink"], "ao-rrt", iterations=1200, seed=2, nthread=1, settings={"batch": batch})
         assert r.solved
         assert aomj.replay(problems["kink"], r.trajectory).reached_goal
 
@@ -167,7 +167,7 @@ def test_max_nodes_caps_the_tree_and_keeps_the_best_path(problems):
         elif isinstance(ev, NewBest):
             best.append(ev.uids)
 
-    r = aomj.plan(p, "ao-rrt", iterations=4000, seed=1, settings={"max_nodes": 400}, listeners=[listen])
+    r = aomj.plan(p, "ao-rrt", iterations=4000, seed=1, nthread=1, settings={"max_nodes": 400}, listeners=[listen])
     assert sum(seen) > 1000  # far more nodes were added than the cap allows
     assert r.nodes <= 400 + 4 * 10  # at most one batch over the cap
     if best:

@@ -424,7 +424,7 @@ def test_the_recorder_on_a_full_disk_stops_planning_with_the_result(tmp_path: Pa
     recording = Recording(str(tmp_path / "r.rrd"))
     recorder = PlanRecorder(problem, recording)
     with pytest.raises(aomj.ListenerError) as ei:
-        aomj.plan(problem, iterations=3000, seed=0, recorder=recorder)
+        aomj.plan(problem, iterations=3000, seed=0, nthread=1, recorder=recorder)
     assert isinstance(ei.value.__cause__, aomj.OutputError)
     res = ei.value.result
     assert res.stop_reason == "listener failed" and 0 < res.iterations < 3000
