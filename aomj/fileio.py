@@ -17,7 +17,8 @@ from pathlib import Path
 
 from aomj.errors import OutputError
 
-__all__ = ["OutputError", "atomic_path", "atomic_write_bytes", "atomic_write_text", "output_error"]
+__all__ = ["OutputError", "atomic_path", "atomic_write_bytes", "atomic_write_text", "output_error", "publish",
+           "temp_beside"]
 
 
 def output_error(path: str | os.PathLike[str], exc: OSError) -> OutputError:
@@ -38,6 +39,32 @@ def _umask() -> int:
     return mask
 
 
+def temp_beside(path: str | os.PathLike[str]) -> Path:
+    """A new empty temporary file beside ``path`` (``.<name>.<random>.tmp``), its folder created
+    if missing; an OSError becomes :class:`OutputError`."""
+    dest = Path(path)
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+        os.close(fd)
+    except OSError as e:
+        raise output_error(dest, e) from None
+    return Path(name)
+
+
+def publish(tmp: Path, path: str | os.PathLike[str]) -> None:
+    """Rename the complete temporary file ``tmp`` (from :func:`temp_beside`) onto ``path``,
+    with the mode an ordinary open() would have given it; on an OSError ``tmp`` is removed,
+    ``path`` is untouched and :class:`OutputError` is raised."""
+    try:
+        # mkstemp creates the file 0600; give it the mode an ordinary open() would
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise output_error(path, e) from None
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary path beside ``path`` for a writer that wants a file name (``.<name>.<random>.tmp``).
@@ -46,27 +73,18 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     raises, the temporary file is removed and ``path`` is untouched. OSErrors (from the block or
     from the rename) become :class:`OutputError`.
     """
-    dest = Path(path)
-    try:
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-        os.close(fd)
-    except OSError as e:
-        raise output_error(dest, e) from None
-    tmp = Path(name)
+    tmp = temp_beside(path)
     try:
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
-        # mkstemp creates the file 0600; give it the mode an ordinary open() would
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, dest)
     except OSError as e:
         tmp.unlink(missing_ok=True)
-        raise output_error(dest, e) from None
+        raise output_error(path, e) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    publish(tmp, path)
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

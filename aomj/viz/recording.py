@@ -31,7 +31,7 @@ from urllib.parse import quote
 import rerun as rr
 
 from aomj.errors import AomjError, OutputError
-from aomj.fileio import _umask, output_error
+from aomj.fileio import output_error, publish, temp_beside
 
 __all__ = ["Recording", "web_viewer_url"]
 
@@ -184,13 +184,7 @@ class Recording:
             self.web_url = web_viewer_url(self.grpc_uri, int(web_port))
 
     def _file_sink(self, path: Path) -> Any:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            os.close(fd)
-        except OSError as e:
-            raise output_error(path, e) from None
-        self.tmp = Path(name)
+        self.tmp = temp_beside(path)
         if not hasattr(os, "mkfifo"):  # no named pipes: rerun writes the file itself
             return rr.FileSink(str(self.tmp))
         return self._relayed(self.tmp)
@@ -249,12 +243,7 @@ class Recording:
             if err is not None:
                 self.tmp.unlink(missing_ok=True)
                 raise err
-            try:
-                os.chmod(self.tmp, 0o666 & ~_umask())
-                os.replace(self.tmp, self.path)
-            except OSError as e:
-                self.tmp.unlink(missing_ok=True)
-                raise output_error(self.path, e) from None
+            publish(self.tmp, self.path)
         return self.path
 
     def abort(self) -> None:
