@@ -18,7 +18,6 @@ import contextlib
 import json
 import math
 import os
-import re
 import signal
 import sys
 import tempfile
@@ -42,12 +41,6 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
             raise SettingsError(f"--set expects NAME=VALUE, got {it!r} (see `aomj planners` for the settings)")
         out[name.strip()] = value.strip()
     return out
-
-
-def _as_typed(e: SettingsError, planner: str, settings_cls: type) -> SettingsError:
-    """The settings error with the planner named as the user typed it, not by its settings class."""
-    text = re.sub(rf"\b{re.escape(settings_cls.__name__)}\b", f"planner {planner!r}", str(e))
-    return SettingsError(text)
 
 
 class _ProgressLine:
@@ -204,10 +197,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         problem = aomj.load_problem(args.problem)
     info = aomj.get_planner(args.planner)
     settings = _parse_sets(args.set)
-    try:  # checked before a viewer or server starts (aomj.plan checks them the same way)
-        make_settings(info.settings, {**problem.planner_defaults.get(info.name, {}), **settings})
-    except SettingsError as e:
-        raise _as_typed(e, args.planner, info.settings) from None
+    # checked before a viewer or server starts, in the layers aomj.plan applies
+    make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
     recording = _open_recording(args, f"aomj plan {problem.name}")
     recorder = None
     if recording is not None:
@@ -226,8 +217,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 if not isinstance(e.result, aomj.PlanResult):
                     raise
                 result, failure = e.result, e
-            except SettingsError as e:
-                raise _as_typed(e, args.planner, info.settings) from None
     except BaseException:
         if recording is not None:
             recording.abort()

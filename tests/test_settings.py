@@ -46,7 +46,7 @@ def test_an_unknown_name_lists_the_settings_and_the_strategies():
     msg = str(e.value)
     assert "unknown setting 'goal_bais'" in msg and "candidates (int, default 10)" in msg
     assert "goal_bias (float share, on or off; default off)" in msg and "tournament (int size, on or off; default on)" in msg
-    with pytest.raises(SettingsError, match="unknown setting 'bogus' for SSTSettings"):
+    with pytest.raises(SettingsError, match="unknown setting 'bogus' for planner 'sst'"):
         make_settings(aomj.get_planner("sst").settings, {"bogus": 1})
     with pytest.raises(SettingsError, match=r"unknown strategy 'split' for planner 'ao-est' \(in 'split.share'\); "
                                             r"valid: tournament, cost_levels"):
@@ -102,7 +102,7 @@ def test_bad_strategy_values_name_the_strategy():
         assert all(w in str(e.value) for w in words), (bad, str(e.value))
     with pytest.raises(SettingsError, match="'informed' of planner 'ao-rrt' is a strategy: on or off"):
         make_settings(rrt(), {"informed": 0.5})
-    with pytest.raises(SettingsError, match="unknown setting 'strategies' for SSTSettings"):
+    with pytest.raises(SettingsError, match="unknown setting 'strategies' for planner 'sst'"):
         make_settings(aomj.get_planner("sst").settings, {"strategies": []})
 
 

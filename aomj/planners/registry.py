@@ -53,7 +53,11 @@ _REGISTRY: dict[str, PlannerInfo] = {}
 
 
 def register(name: str, description: str, settings: type, factory: Factory) -> PlannerInfo:
-    """Register a planner under ``name`` (replacing any earlier one of that name)."""
+    """Register a planner under ``name`` (replacing any earlier one of that name). Its settings
+    errors name it as the user types it (``planner 'sst'``), unless its settings class already
+    belongs to another registered planner."""
+    if "__aomj_display__" not in vars(settings):
+        settings.__aomj_display__ = f"planner {name!r}"  # type: ignore[attr-defined]
     info = PlannerInfo(name, description, settings, factory)
     _REGISTRY[name] = info
     return info
@@ -98,7 +102,6 @@ def register_feasible(name: str, feasible: type[FeasiblePlanner], description: s
     """Register ``feasible`` wrapped in the meta-planner (AO-x by default; see MetaSettings)."""
     cls_name = "".join(part.capitalize() for part in name.replace("*", "star").split("-")) + "Settings"
     settings = combine_settings(cls_name, MetaSettings, feasible.Settings, **meta_defaults)
-    settings.__aomj_display__ = f"planner {name!r}"  # type: ignore[attr-defined]  # errors name the planner
 
     def factory(problem: Problem, s: Any, rng: np.random.Generator, nthread: int | None) -> AnytimePlanner:
         return MetaPlanner(problem, name, feasible, s, rng, nthread)
