@@ -190,7 +190,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from aomj.settings import make_settings
 
-    if scaffold.is_bare_model(args.problem):  # an MJCF without a spec: plan between its keyframes
+    if aomj.problem.is_bare_model(args.problem):  # an MJCF without a spec: plan between its keyframes
         problem, inferred = scaffold.load_bare(args.problem)
         print(f"# the spec inferred from {args.problem}:\n{inferred}", file=sys.stderr)
     else:

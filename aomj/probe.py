@@ -24,7 +24,7 @@ import numpy as np
 from mujoco import rollout
 
 from aomj.goal import BoxGoal
-from aomj.problem import STATE_SPEC, Problem
+from aomj.problem import STATE_SPEC, Problem, load_problem
 from aomj.propagate import Extensions, Propagator
 
 #: a reason, coordinate or pair this common among the extensions from the start gets an advice line
@@ -419,9 +419,7 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``aomj check SPEC [--json] [--samples N] [--seed S]``."""
-    from aomj.scaffold import load_any
-
-    report = check(load_any(args.problem), samples=args.samples, seed=args.seed)
+    report = check(load_problem(args.problem), samples=args.samples, seed=args.seed)
     print(json.dumps(report.to_json()) if args.json else report.text())
     return 0
 

@@ -47,8 +47,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Problem", "Steering", "STATE_SPEC", "bundled_problems", "geoms_can_collide", "load_problem",
-           "problem_digest", "tomllib"]
+__all__ = ["Problem", "Steering", "STATE_SPEC", "bundled_problems", "geoms_can_collide", "is_bare_model",
+           "load_problem", "problem_digest", "tomllib"]
 
 _TOP_KEYS = {"sst", "steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
              "controls", "cost", "heuristic", "view", "planners"}
@@ -228,12 +228,19 @@ def _code_identity(f: Callable[..., Any]) -> bytes:
     return marshal.dumps(code) if code is not None else repr(f).encode()
 
 
+def is_bare_model(name_or_path: str | Path) -> bool:
+    """Whether ``name_or_path`` names an MJCF file with no spec of the same stem beside it (a
+    missing one too: loading it then says the model file is missing)."""
+    p = Path(str(name_or_path))
+    return p.suffix == ".xml" and not p.with_suffix(".toml").exists()
+
+
 def load_problem(name_or_path: str | Path) -> Problem:
     """Load and validate a bundled problem by name, a problem spec by path, or a bare MJCF
     (``model.xml`` with no ``model.toml`` beside it: planned between its keyframes ``start``
     and ``goal``, see :func:`aomj.scaffold.bare_toml`)."""
-    bare = Path(str(name_or_path))
-    if bare.suffix == ".xml" and not bare.with_suffix(".toml").exists():
+    if is_bare_model(name_or_path):
+        bare = Path(str(name_or_path))
         if not bare.is_file():
             raise ProblemError("no such model file (nor a spec of that name beside it)", file=str(bare))
         from aomj.scaffold import load_bare  # a bare MJCF: the spec its keyframes imply

@@ -338,19 +338,6 @@ def load_bare(model_path: str | Path) -> tuple[Problem, str]:
     return problem, text
 
 
-def is_bare_model(arg: str) -> bool:
-    """Whether a ``plan`` argument names an MJCF file with no spec of the same stem beside it
-    (a missing one too: loading it then says the model file is missing)."""
-    p = Path(arg)
-    return p.suffix == ".xml" and not p.with_suffix(".toml").exists()
-
-
-def load_any(arg: str) -> Problem:
-    """A problem from a ``plan``/``check`` argument: a bundled name, a spec, or a bare MJCF
-    (:func:`load_bare`)."""
-    return load_problem(arg)
-
-
 def cmd_init(args: argparse.Namespace) -> int:
     """``aomj init MODEL [--out SPEC] [--force]``: write the spec, then load it as a check."""
     dest = write_init(args.model, args.out, args.force)
