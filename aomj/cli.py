@@ -257,6 +257,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         else:
             print(f"{problem.name}: no solution found in {result.wall_time:.1f} s ({result.iterations} iterations)"
                   + (f"; nothing written to {args.out}" if args.out else ""))
+            why = result.infeasible_summary()
+            if why:
+                print(f"  {why}; `aomj check` probes the spec")
         path = _recording_path(args)
         if path and recording is not None and not recording.closed:
             print(f"recording: {path} (written when serving stops)")

@@ -168,10 +168,9 @@ def _merge(a: tuple[float, float] | None, b: tuple[float, float] | None) -> tupl
 
 def _names(problem: Problem) -> dict[int, str]:
     """Physics-state column -> coordinate name, for every coordinate with a feasibility bound."""
-    from aomj.space import coordinate_names
+    from aomj.space import state_column_names
 
-    qn, vn = coordinate_names(problem.model)
-    return {1 + i: n for i, n in enumerate(qn + vn)}
+    return state_column_names(problem.model)
 
 
 def _geom_name(m: mujoco.MjModel, g: int) -> str:

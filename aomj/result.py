@@ -22,6 +22,9 @@ class PlanResult:
             tree size; extensions: candidate rollouts; feasible: those without collision etc.).
         collided, out_of_bounds, diverged: why candidate extensions were infeasible.
         truncated: candidates cut at their last valid state (the ``truncate`` setting).
+        out_of_bounds_by_coordinate: per coordinate, the out-of-bounds candidates whose first
+            state outside the bounds is outside them there (most first; one state can be out in
+            several coordinates).
         wall_time, physics_time: seconds in total and inside ``mujoco.rollout`` calls.
         propagate_time: seconds in the propagator (rollouts plus their vectorised checks).
         stop_reason: "time", "iterations", "converged", "interrupted" (Ctrl-C, or ``stop``
@@ -54,6 +57,7 @@ class PlanResult:
     propagate_time: float = 0.0
     truncated: int = 0
     settings: dict[str, Any] = field(default_factory=dict)
+    out_of_bounds_by_coordinate: dict[str, int] = field(default_factory=dict)
 
     def cost_at(self, t: float) -> float:
         """Best cost reached by wall time ``t`` (inf before the first solution)."""
@@ -62,6 +66,22 @@ class PlanResult:
             if tt <= t:
                 c = cc
         return c
+
+    def infeasible_summary(self) -> str:
+        """One line on why candidate extensions failed, by reason and, out of bounds, by
+        coordinate (the three most frequent); empty when none did."""
+        n = self.extensions
+        bad = [(k, getattr(self, k)) for k in ("collided", "out_of_bounds", "diverged") if getattr(self, k)]
+        if n == 0 or not bad:
+            return ""
+        parts = []
+        for k, v in bad:
+            text = f"{100 * v / n:.0f} % {k.replace('_', ' ')}"
+            if k == "out_of_bounds" and self.out_of_bounds_by_coordinate:
+                top = list(self.out_of_bounds_by_coordinate.items())[:3]
+                text += " (" + ", ".join(f"{name} {100 * c / v:.0f} %" for name, c in top) + ")"
+            parts.append(text)
+        return f"of {n} candidate extensions: " + ", ".join(parts)
 
     def to_json(self) -> dict[str, Any]:
         """The record ``aomj plan --json`` prints (cost None when unsolved)."""
@@ -72,6 +92,7 @@ class PlanResult:
             "rollout_steps": self.rollout_steps, "extensions": self.extensions,
             "feasible": self.feasible, "collided": self.collided, "out_of_bounds": self.out_of_bounds,
             "diverged": self.diverged, "truncated": self.truncated,
+            "out_of_bounds_by_coordinate": self.out_of_bounds_by_coordinate,
             "wall_time": self.wall_time, "physics_time": self.physics_time,
             "propagate_time": self.propagate_time,
             "stop_reason": self.stop_reason,

@@ -41,6 +41,13 @@ def coordinate_names(model: mujoco.MjModel) -> tuple[list[str], list[str]]:
     return qpos_names, qvel_names
 
 
+def state_column_names(model: mujoco.MjModel) -> dict[int, str]:
+    """Physics-state column (``mjSTATE_PHYSICS``: time, qpos, qvel, act) -> coordinate name, for
+    the qpos and qvel columns."""
+    qn, vn = coordinate_names(model)
+    return {1 + i: n for i, n in enumerate(qn + vn)}
+
+
 def uniform(rng: np.random.Generator, low: np.ndarray, high: np.ndarray, size: tuple[int, ...]) -> np.ndarray:
     """``rng.uniform(low, high, size)``, the same numbers (numpy computes low + (high - low) * U
     from the same doubles), without its per-element broadcasting loop for array bounds: 2.6x

@@ -169,3 +169,18 @@ def test_cli_check_text_and_bad_input(tmp_path, capsys):
     assert main(["check", str(tmp_path / "missing.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err[-1:]) == 1 and "missing.toml" in err[-1]
+
+
+def test_plan_reports_out_of_bounds_by_coordinate(tmp_path):
+    """``aomj plan``'s result carries the same breakdown as the probe: the coordinate that leaves
+    its bound is named, and every out-of-bounds candidate is put down to some coordinate."""
+    p = arm(tmp_path, elbow_vel="-0.3, 0.3")
+    res = aomj.plan(p, "ao-est", iterations=300, seed=0, nthread=1)
+    by = res.out_of_bounds_by_coordinate
+    assert res.out_of_bounds > 0
+    assert next(iter(by)) == "elbow.vel"
+    assert max(by.values()) <= res.out_of_bounds <= sum(by.values())
+    assert res.to_json()["out_of_bounds_by_coordinate"] == by
+    assert "elbow.vel" in res.infeasible_summary()
+    loose = aomj.plan(arm(tmp_path), "ao-est", iterations=300, seed=0, nthread=1)
+    assert loose.out_of_bounds == 0 and loose.out_of_bounds_by_coordinate == {}

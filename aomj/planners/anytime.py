@@ -26,6 +26,7 @@ from aomj.problem import Problem
 from aomj.propagate import Propagator
 from aomj.result import PlanResult
 from aomj.settings import settings_dict
+from aomj.space import state_column_names
 from aomj.trajectory import Trajectory
 from aomj.tree import Tree
 
@@ -61,6 +62,17 @@ def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.nd
         states=tree.state[r].copy(), costs=tree.cost[r].copy(), cost=cost, timestep=problem.dt,
         meta={"planner": planner, "seed": seed},
     )
+
+
+def out_of_bounds_by_coordinate(problem: Problem, by_column: np.ndarray | None) -> dict[str, int]:
+    """Out-of-bounds counts per feasibility-bound column as {coordinate name: count}, most first,
+    the coordinates never out of bounds left out."""
+    if by_column is None:
+        return {}
+    names = state_column_names(problem.model)
+    pairs = [(names.get(int(col), f"column {int(col)}"), int(k))
+             for col, k in zip(problem.space.check_columns, by_column) if k > 0]
+    return dict(sorted(pairs, key=lambda kv: -kv[1]))
 
 
 class AnytimeSearch(ABC):
@@ -208,6 +220,7 @@ class AnytimeSearch(ABC):
             collided=c.collided, out_of_bounds=c.out_of_bounds, diverged=c.diverged, truncated=c.truncated,
             wall_time=time.perf_counter() - t0, physics_time=prop.rollout_time, propagate_time=c.propagate_time,
             stop_reason=stop, settings=settings_dict(self.settings),
+            out_of_bounds_by_coordinate=out_of_bounds_by_coordinate(p, c.out_of_bounds_by_column),
         )
         if failure is not None:
             failure.result = result

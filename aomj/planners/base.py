@@ -76,6 +76,9 @@ class Counters:
     rollout_steps: int = 0
     propagate_time: float = 0.0  # seconds in the propagator (rollouts and their checks)
     member_steps: int = 0  # members x (steps + 1) asked of the propagator, to time a chunk
+    #: per feasibility-bound column (Space.check_columns), the out-of-bounds extensions whose
+    #: first bad state is outside it there
+    out_of_bounds_by_column: np.ndarray | None = None
 
 
 @dataclass
@@ -246,6 +249,11 @@ class SearchContext:
         c.extensions += rolled
         c.collided += int(ext.collided.sum())
         c.out_of_bounds += int(ext.out_of_bounds.sum())
+        if ext.out_of_bounds.any():
+            sp = self.problem.space
+            v = ext.state[ext.out_of_bounds][:, sp.check_columns]
+            hits = ((v < sp.check_lower) | (v > sp.check_upper)).sum(axis=0)
+            c.out_of_bounds_by_column = hits if c.out_of_bounds_by_column is None else c.out_of_bounds_by_column + hits
         c.diverged += int(ext.diverged.sum())
         c.truncated += int(ext.truncated.sum())
         c.feasible += int(ext.feasible.sum())
