@@ -7,6 +7,12 @@ same configuration with that one strategy flipped: turned off where the configur
 on (with its default settings) where it does not. Every run is one ``aomj.plan`` call on one
 rollout thread, replay-verified; runs go through a process pool of ``--workers`` processes.
 
+Budgets are iterations, so that a run's result depends on its seed only, not on the machine's
+load: the same command gives the same table anywhere. Each (problem, planner) gets the
+iterations its own configuration does in ``--time`` seconds (``--time-acceptance`` for spec
+paths), measured once by a calibration run (seed 0) and kept in ``OUT/budgets.json``, which a
+rerun reads (edit it to change a budget). Checkpoints are a third of the budget and its end.
+
     python scripts/ablate_strategies.py --out out/ablate                      # paper's six + acceptance
     python scripts/ablate_strategies.py --out out/ablate --problems kink,box --seeds 3 --time 6
     python scripts/ablate_strategies.py --out out/ablate --report-only
@@ -73,24 +79,33 @@ def configurations(problem: str, planner: str) -> list[tuple[str, str, dict[str,
 
 
 def run_one(problem: str, planner: str, strategy: str, flip: str, settings: dict[str, Any], seed: int,
-            time_limit: float) -> dict[str, Any]:
+            budget: int) -> dict[str, Any]:
     import aomj
     from aomj.trajectory import report_verified
 
     p = aomj.load_problem(problem)
-    res = aomj.plan(p, planner, time_limit=time_limit, seed=seed, settings=settings, nthread=1)
+    res = aomj.plan(p, planner, iterations=budget, seed=seed, settings=settings, nthread=1)
     verified = False
     if res.solved and res.trajectory is not None:
         verified = report_verified(aomj.replay(p, res.trajectory).report())
-    third = time_limit / 3
+    third = [c for _, it, c in res.history if it <= budget / 3]
     return {"problem": short(problem), "planner": planner, "strategy": strategy, "flip": flip, "seed": seed,
-            "time": time_limit, "solved": res.solved, "verified": verified, "time_to_first": res.time_to_first,
-            "cost_third": None if math.isinf(res.cost_at(third)) else res.cost_at(third),
-            "cost_end": res.cost if res.solved else None, "iterations": res.iterations}
+            "budget": budget, "solved": res.solved, "verified": verified,
+            "first": res.history[0][1] if res.history else None,
+            "cost_third": third[-1] if third else None,
+            "cost_end": res.cost if res.solved else None, "wall_time": res.wall_time}
+
+
+def calibrate(problem: str, planner: str, seconds: float) -> int:
+    """Iterations the problem's own configuration does in ``seconds`` (seed 0), rounded."""
+    import aomj
+
+    res = aomj.plan(aomj.load_problem(problem), planner, time_limit=seconds, seed=0, nthread=1)
+    return max(10, int(float(f"{res.iterations:.2g}")))
 
 
 def _key(r: dict[str, Any]) -> tuple[Any, ...]:
-    return (r["problem"], r["planner"], r["strategy"], r["seed"], r["time"])
+    return (r["problem"], r["planner"], r["strategy"], r["seed"], r["budget"])
 
 
 def _med(xs: list[float | None]) -> float:
@@ -118,14 +133,17 @@ def report(records: list[dict[str, Any]], out: Path) -> str:
     for r in records:
         groups.setdefault((r["planner"], r["strategy"], r["problem"]), []).append(r)
     lines = ["# Strategy flips", "",
-             "Medians over seeds; unsolved runs count as never / infinitely expensive. `first` is the time to",
-             "the first solution (s), `c/3` and `c` the cost at a third of the budget and at its end. A",
+             "Medians over seeds; unsolved runs count as never / infinitely expensive. `first` is the iteration",
+             "of the first solution, `c/3` and `c` the cost at a third of the iteration budget and at its end. A",
              f"verdict compares the flip with the configuration ({TIE:.0%} either way is a tie): on the",
              "cost at the end, then at a third, then the time to first.", ""]
     for planner in sorted({k[0] for k in groups}):
         strategies = sorted({k[1] for k in groups if k[0] == planner and k[1]})
         for strat in strategies:
             lines += [f"## {planner}: `{strat}`", "",
+                      "Budgets (iterations): " + ", ".join(
+                          f"{prob} {groups[(planner, '', prob)][0]['budget']}"
+                          for prob in sorted({k[2] for k in groups if k[0] == planner and k[1] == ''})), "",
                       "| problem | flip | solved | first | c/3 | c | solved (flip) | first (flip) | c/3 (flip) | c (flip) | verdict |",
                       "|---|---|---|---|---|---|---|---|---|---|---|"]
             tally = {1: 0, 0: 0, -1: 0}
@@ -136,7 +154,7 @@ def report(records: list[dict[str, Any]], out: Path) -> str:
                     continue
                 stats = []
                 for rs in (base, flip):
-                    stats.append((sum(r["verified"] for r in rs), len(rs), _med([r["time_to_first"] for r in rs]),
+                    stats.append((sum(r["verified"] for r in rs), len(rs), _med([r["first"] for r in rs]),
                                   _med([r["cost_third"] for r in rs]), _med([r["cost_end"] for r in rs])))
                 (bs, bn, bf, b3, bc), (fs, fn, ff, f3, fc) = stats
                 v = _verdict(bc, fc) or _verdict(b3, f3) or _verdict(bf, ff)
@@ -159,8 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planners", default="ao-est,ao-rrt", help="comma-separated planner names")
     ap.add_argument("--strategies", default="", help="only these strategies (default: all)")
     ap.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1")
-    ap.add_argument("--time", type=float, default=6.0, help="seconds per run on the paper's problems")
-    ap.add_argument("--time-acceptance", type=float, default=10.0, help="seconds per run on spec paths")
+    ap.add_argument("--time", type=float, default=3.0,
+                    help="seconds whose iterations make a budget on the paper's problems (calibration)")
+    ap.add_argument("--time-acceptance", type=float, default=8.0, help="the same for spec paths")
     ap.add_argument("--workers", type=int, default=1, help="processes running at once")
     ap.add_argument("--report-only", action="store_true", help="rewrite table.md from runs.jsonl")
     a = ap.parse_args(argv)
@@ -171,16 +190,27 @@ def main(argv: list[str] | None = None) -> int:
         problems = [p for p in a.problems.split(",") if p] or default_problems()
         only = {s for s in a.strategies.split(",") if s}
         done = {_key(r) for r in records}
+        planners = [p for p in a.planners.split(",") if p]
+        bfile = a.out / "budgets.json"
+        budgets: dict[str, int] = json.loads(bfile.read_text()) if bfile.exists() else {}
+        need = [(prob, pl) for prob in problems for pl in planners if f"{short(prob)}:{pl}" not in budgets]
+        if need:
+            print(f"calibrating {len(need)} budgets", file=sys.stderr)
+            with cf.ProcessPoolExecutor(a.workers) as ex:
+                secs = [a.time_acceptance if prob.endswith(".toml") else a.time for prob, _ in need]
+                for (prob, pl), n in zip(need, ex.map(calibrate, *zip(*need), secs)):
+                    budgets[f"{short(prob)}:{pl}"] = n
+            bfile.write_text(json.dumps(budgets, indent=1, sort_keys=True) + "\n")
         todo = []
         for seed in range(a.seeds):
             for prob in problems:
-                t = a.time_acceptance if prob.endswith(".toml") else a.time
-                for planner in [p for p in a.planners.split(",") if p]:
+                for planner in planners:
+                    n = budgets[f"{short(prob)}:{planner}"]
                     for strat, flip, settings in configurations(prob, planner):
                         if strat and only and strat not in only:
                             continue
-                        if (short(prob), planner, strat, seed, t) not in done:
-                            todo.append((prob, planner, strat, flip, settings, seed, t))
+                        if (short(prob), planner, strat, seed, n) not in done:
+                            todo.append((prob, planner, strat, flip, settings, seed, n))
         print(f"{len(todo)} runs to do, {len(records)} already in {log}", file=sys.stderr)
         with cf.ProcessPoolExecutor(a.workers) as ex, log.open("a") as f:
             futs = [ex.submit(run_one, *job) for job in todo]
