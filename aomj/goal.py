@@ -261,7 +261,7 @@ class PositionGoal(Goal):
 
 
 @dataclass(frozen=True)
-class _CompoundGoal(Goal):
+class CompoundGoal(Goal):
     """A goal made of goal regions ``parts``; its columns are the union of theirs."""
 
     parts: Sequence[Goal]
@@ -279,7 +279,7 @@ class _CompoundGoal(Goal):
 
 
 @dataclass(frozen=True)
-class AnyGoal(_CompoundGoal):
+class AnyGoal(CompoundGoal):
     """The union of goal regions: in the goal when in any of ``parts``."""
 
     kind: str = field(default="any", init=False)
@@ -302,7 +302,7 @@ class AnyGoal(_CompoundGoal):
 
 
 @dataclass(frozen=True)
-class AllGoal(_CompoundGoal):
+class AllGoal(CompoundGoal):
     """The intersection of goal regions: in the goal when in every one of ``parts``."""
 
     kind: str = field(default="all", init=False)

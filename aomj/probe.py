@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from aomj.goal import BoxGoal
+from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.problem import STATE_SPEC, Problem, load_problem
 from aomj.propagate import Extensions, Propagator
 
@@ -265,7 +265,7 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
     ok = ext.feasible
     x0 = p.space.project(states[ok])
     motion = p.space.distance(ext.x[ok], x0)
-    g = p.goal
+    g, _ = measured_goal(p)
     if g.kind in ("site", "position"):  # how far the goal's entity moves, in metres
         s0 = p.site_features(states[ok])
         goal_motion = np.linalg.norm(ext.sites[ok][:, g.columns] - s0[:, g.columns], axis=1)
@@ -292,15 +292,46 @@ def _population(problem: Problem, prop: Propagator, label: str, states: np.ndarr
                       motion, goal_motion, goal_motion / nsteps, step_share, step_worst, skipped)
 
 
+def _part_size(problem: Problem, g: Goal) -> float:
+    if g.kind in ("site", "position", "ball"):
+        return float(g.radius)
+    if isinstance(g, BoxGoal):
+        return float(np.min(g.half * np.sqrt(problem.space.weights[g.columns])))
+    return math.nan
+
+
+def measured_goal(problem: Problem) -> tuple[Goal, str]:
+    """The goal region whose size the probe compares motion with, and how to name it: the goal
+    itself, or of an ``any`` / ``all`` goal the part (searched through nested ones) of smallest
+    size, the one an extension most easily steps over."""
+    g = problem.goal
+    if not isinstance(g, CompoundGoal):
+        return g, ""
+    best: tuple[float, Goal, str] | None = None
+    stack: list[tuple[Goal, str]] = [(g, "")]
+    while stack:
+        goal, label = stack.pop()
+        if isinstance(goal, CompoundGoal):
+            stack += [(part, f"{label}{goal.kind}[{i}].") for i, part in enumerate(goal.parts)]
+            continue
+        size = _part_size(problem, goal)
+        if not math.isnan(size) and (best is None or size < best[0]):
+            best = (size, goal, label.rstrip("."))
+    if best is None:
+        return g, ""
+    return best[1], f" (part {best[2]}, the smallest)"
+
+
 def goal_size(problem: Problem) -> tuple[float, str]:
     """The goal region's size where one extension's motion is measured: a position goal's
-    radius (metres), a ball's radius (metric), a box's smallest half-width (metric)."""
-    g = problem.goal
+    radius (metres), a ball's radius (metric), a box's smallest half-width (metric); of an
+    any / all goal, its smallest part's (:func:`measured_goal`)."""
+    g, part = measured_goal(problem)
+    size = _part_size(problem, g)
     if g.kind in ("site", "position", "ball"):
-        return float(g.radius), "radius"
+        return size, "radius" + part
     if isinstance(g, BoxGoal):
-        w = problem.space.weights[g.columns]
-        return float(np.min(g.half * np.sqrt(w))), "smallest half-width in the metric"
+        return size, "smallest half-width in the metric" + part
     return math.nan, f"size (not measured for a {g.kind} goal)"
 
 
@@ -318,10 +349,11 @@ def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None 
         rand = _population(p, prop, "random", rs, rng, skipped)
     size, what = goal_size(p)
     in_goal = bool(p.goal.contains(p.start_x, p.start_sites()))
-    if p.goal.kind in ("site", "position"):
-        moved = f"the goal's entity {getattr(p.goal, 'entity', '')}"
-    elif p.goal.kind in ("box", "ball"):
-        moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in p.goal.columns) + ", in the metric)"
+    g, _ = measured_goal(p)
+    if g.kind in ("site", "position"):
+        moved = f"the goal's entity {getattr(g, 'entity', '')}"
+    elif g.kind in ("box", "ball"):
+        moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in g.columns) + ", in the metric)"
     else:
         moved = "the state (in the metric)"
     report = ProbeReport(p.name, str(p.spec_path), start, rand, size, what, moved, in_goal)

@@ -122,6 +122,23 @@ def test_a_goal_thinner_than_one_timestep_is_named(tmp_path, half, named):
         assert tips == []
 
 
+def test_an_any_goal_is_measured_by_its_smallest_part(tmp_path):
+    """Of a union of a wide and a thin goal, the probe compares motion with the thin part."""
+    box = ('type = "box"\nlower = {{ shoulder = 2.0, "shoulder.vel" = {lo} }}\n'
+           'upper = {{ shoulder = 2.5, "shoulder.vel" = {hi} }}')
+    goal = ('[goal]\ntype = "any"\n[[goal.of]]\n' + box.format(lo=-10.0, hi=10.0)
+            + '\n[[goal.of]]\n' + box.format(lo=-0.01, hi=0.01))
+    r = probe.check(arm(tmp_path, goal=goal), samples=100)
+    assert r.goal_size == pytest.approx(0.01 * float(np.sqrt(r_weights(tmp_path, goal)[2])))
+    assert "part any[1]" in r.goal_size_what
+    tips = [a for a in r.advice if a.startswith("one timestep moves")]
+    assert len(tips) == 1 and tips[0].startswith("one timestep moves shoulder.vel"), r.advice
+
+
+def r_weights(tmp_path: Path, goal: str) -> np.ndarray:
+    return arm(tmp_path, goal=goal).space.weights
+
+
 def test_divergence_share(tmp_path):
     (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
     (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
