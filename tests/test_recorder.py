@@ -449,3 +449,62 @@ def test_a_relayed_recording_reads_back_whole(tmp_path: Path) -> None:
         v = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60,
                            env={**__import__("os").environ, "RERUN_ANALYTICS": "0"})
         assert v.returncode == 0, v.stderr
+
+
+POINT_XML = """<mujoco>
+  <worldbody>
+    <body name="ball">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="y" type="slide" axis="0 1 0"/>
+      <geom type="sphere" size="0.03" mass="1"/>
+    </body>
+    <body name="target" pos="0.5 0.3 0.02"><geom type="sphere" size="0.02" contype="0" conaffinity="0"/></body>
+  </worldbody>
+  <actuator>
+    <motor joint="x" ctrlrange="-1 1"/>
+    <motor joint="y" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+POINT_TOML = """name = "point"
+model = "point.xml"
+[state.bounds]
+x = [-1.0, 1.0]
+y = [-1.0, 1.0]
+"x.vel" = [-2.0, 2.0]
+"y.vel" = [-2.0, 2.0]
+[goal]
+type = "position"
+entity = "body:ball"
+target = "body:target"
+radius = 0.1
+axes = ["x", "y"]
+[controls]
+duration = [0.05, 0.3]
+[cost]
+type = "time"
+[view]
+workspace = ["x", "y"]
+"""
+
+
+def test_an_entity_goal_is_drawn_around_its_target(tmp_path: Path) -> None:
+    """A goal on another entity is an ellipsoid around that entity at the start, of the goal's
+    radius on the axes that count and as long as the model on the others."""
+    (tmp_path / "point.xml").write_text(POINT_XML)
+    (tmp_path / "point.toml").write_text(POINT_TOML)
+    problem = aomj.load_problem(tmp_path / "point.toml")
+    path = tmp_path / "point.rrd"
+    recording = Recording(str(path))
+    recorder = PlanRecorder(problem, recording.rec)
+    assert recorder.ws.kind == "world"
+    recorder.finish(aomj.plan(problem, iterations=5, seed=0, nthread=1, recorder=recorder))
+    recording.close()
+    [chunk] = [c for c in _chunks(path, "/world/goal", is_static=True)]
+    b = chunk.to_record_batch()
+    centers = b.column("Ellipsoids3D:centers").to_pylist()[0]
+    half = b.column("Ellipsoids3D:half_sizes").to_pylist()[0]
+    np.testing.assert_allclose(centers[0], [0.5, 0.3, 0.02], atol=1e-6)
+    np.testing.assert_allclose(half[0][:2], [0.1, 0.1], atol=1e-6)
+    assert half[0][2] >= problem.model.stat.extent - 1e-6

@@ -70,6 +70,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from aomj.events import BoundChanged, ExtensionsAdded, NewBest, NodesPruned, Progress
+from aomj.goal import PositionGoal
 from aomj.problem import STATE_SPEC, Problem
 from aomj.space import TWO_PI
 
@@ -440,11 +441,9 @@ class PlanRecorder:
             if vm.kind in ("coords", "state_cost"):
                 self._log_axes(vm)
             goal = p.goal
-            if goal.kind == "site":
+            if isinstance(goal, PositionGoal):
                 if vm.kind in ("site", "world"):
-                    self.rec.log(f"{vm.root}/goal", rr.Ellipsoids3D(
-                        centers=[goal.center], half_sizes=[[goal.radius] * 3], colors=[(40, 220, 90, 90)],
-                        labels=["goal"]), static=True)
+                    self._log_position_goal(vm, goal)
                 continue
             if vm.kind == "site":
                 continue  # a state-space goal has no single site position to draw
@@ -454,6 +453,16 @@ class PlanRecorder:
             gx[:, other] = p.start_x[other]
             pts = vm.points(gx, np.zeros(len(gx)), problem=p)
             self.rec.log(f"{vm.root}/goal", rr.Points3D(pts, radii=[-1.5], colors=[GOAL_RGBA]), static=True)
+
+    def _log_position_goal(self, vm: ViewMap, goal: PositionGoal) -> None:
+        """An entity goal as the region its position must reach: an ellipsoid of the goal's
+        radius on the axes that count, and as long as the model on the others, around the fixed
+        target or the target entity's position at the start state (a moving target moves on)."""
+        p = self.problem
+        center = goal.center if goal.target_columns is None else p.start_sites()[goal.target_columns]
+        half = np.where(goal.axes, goal.radius, max(float(p.model.stat.extent), goal.radius))
+        self.rec.log(f"{vm.root}/goal", rr.Ellipsoids3D(
+            centers=[center], half_sizes=[half], colors=[(40, 220, 90, 90)], labels=["goal"]), static=True)
 
     def _log_axes(self, vm: ViewMap) -> None:
         """Sampling box outline and labelled axes for abstract views."""
