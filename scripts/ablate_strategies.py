@@ -40,6 +40,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = ["kink", "box", "dubins", "double_integrator", "pendulum", "flappy"]
 # a tie: medians within this share of each other (seeds disagree by more than this anyway)
 TIE = 0.02
+# strategies that act only through the cost-from-start lower bound g (RRT's, from a heuristic):
+# on a problem without one a flip changes nothing, so it is not run
+NEEDS_G = {"informed", "low_cost_targets"}
 
 
 def default_problems() -> list[str]:
@@ -72,8 +75,11 @@ def configurations(problem: str, planner: str) -> list[tuple[str, str, dict[str,
     info = get_planner(planner)
     s = make_settings(info.settings, p.planner_defaults.get(info.name, {}))
     used = {type(x).name for x in getattr(s, "strategies", ())}
+    has_g = p.cost.from_start(p.start_x) is not None
     out: list[tuple[str, str, dict[str, Any]]] = [("", "", {})]
     for name in strategy_catalogue(info.settings):
+        if name in NEEDS_G and not has_g:
+            continue
         out.append((name, "off" if name in used else "on", {name: "off" if name in used else "on"}))
     return out
 
@@ -206,7 +212,10 @@ def main(argv: list[str] | None = None) -> int:
             for prob in problems:
                 for planner in planners:
                     n = budgets[f"{short(prob)}:{planner}"]
-                    for strat, flip, settings in configurations(prob, planner):
+                    confs = configurations(prob, planner)
+                    if len(confs) == 1:
+                        continue  # nothing to flip
+                    for strat, flip, settings in confs:
                         if strat and only and strat not in only:
                             continue
                         if (short(prob), planner, strat, seed, n) not in done:
