@@ -9,6 +9,10 @@ problem's admissible heuristic, 0 if none), except the ancestors of kept nodes a
 path. With a heuristic, a root whose h exceeds the bound certifies that no cheaper path exists:
 the run stops as converged.
 
+With ``refine`` (beyond the paper; :mod:`aomj.planners.refine`), each new best path is polished
+by batched rollouts of local changes, within a share of the run's rollouts; a cheaper
+variant joins the tree and becomes the best path through the same loop as any other.
+
 The same loop with ``restart = true`` is the paper's M-x baseline (rerun the feasible planner
 from scratch, keep the best path), and with ``prune`` it is M-x-Prune.
 """
@@ -24,8 +28,9 @@ import numpy as np
 from aomj.events import BoundChanged, NodesPruned
 from aomj.planners.anytime import AnytimeSearch, Budget
 from aomj.planners.base import FeasiblePlanner
+from aomj.planners.refine import Refiner
 from aomj.problem import Problem
-from aomj.settings import nonnegative
+from aomj.settings import in_unit, nonnegative, positive
 
 __all__ = ["Budget", "MetaPlanner", "MetaSettings", "bound_step"]
 
@@ -46,11 +51,22 @@ class MetaSettings:
         "help": "plan in state-cost space under the bound (False: plain feasible runs, as M-x)"})
     max_nodes: int | None = field(default=200_000, metadata={
         "help": "memory cap: past it, the nodes of highest c + h(x) are dropped to 3/4 of it (None: unbounded)"})
+    refine: bool = field(default=False, metadata={
+        "help": "polish each new best path by batched rollouts of local changes (not with restart)"})
+    refine_share: float = field(default=0.25, metadata={
+        "help": "refinement rolls out at most this share of the run's extensions (counted, so a seed keeps its tree)"})
+    refine_variants: int = field(default=32, metadata={"help": "changes of the best path rolled out per refinement round"})
+    refine_patience: int = field(default=4, metadata={
+        "help": "refinement rounds without a cheaper path before waiting for the next new best"})
+    refine_noise: float = field(default=0.1, metadata={
+        "help": "largest perturbation of a continuous control, as a share of each actuator's range"})
 
     def validate(self) -> None:
         from aomj.errors import SettingsError
 
-        nonnegative(self, "epsilon")
+        nonnegative(self, "epsilon", "refine_noise")
+        in_unit(self, "refine_share")
+        positive(self, "refine_variants", "refine_patience")
         if self.max_nodes is not None and self.max_nodes < 16:
             raise SettingsError(f"setting 'max_nodes' must be >= 16 or None, got {self.max_nodes!r}")
 
@@ -78,6 +94,8 @@ class MetaPlanner(AnytimeSearch):
         self.bound = np.inf
         self.h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
         self.step_below = bound_step(s.epsilon, p.cost_quantum if s.quantum else None)
+        self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise) if s.refine and not s.restart else None
+        self.refine_due = 0  # refinement rounds left for the current best path
 
     def current_bound(self) -> float:
         return self.bound
@@ -87,6 +105,10 @@ class MetaPlanner(AnytimeSearch):
         ctx, sub = self.ctx, self.sub
         if s.max_nodes is not None and ctx.tree.n > s.max_nodes:
             self._cap()
+        if self.refine_due and self._refine_affordable():
+            rows = self._refine()
+            if len(rows):
+                return 0, rows
         n_call = sub.iterations_per_call
         if limit is not None:
             n_call = min(n_call, limit)
@@ -95,9 +117,30 @@ class MetaPlanner(AnytimeSearch):
         rows = sub.iterate(self.bound if s.bounded else np.inf)
         return (n_call if sub.iterations_done is None else sub.iterations_done), rows
 
+    def _refine_affordable(self) -> bool:
+        """Whether refinement's rollouts are within their share of the run's (a count, not a
+        time, so that a seed grows the same tree however fast the machine is)."""
+        assert self.refiner is not None
+        return self.refiner.extensions <= self.settings.refine_share * self.ctx.counters.extensions
+
+    def _refine(self) -> np.ndarray:
+        """One refinement round of the best path: the rows of a cheaper one's new nodes, or none."""
+        assert self.refiner is not None
+        t = self.ctx.tree
+        # rows move when the tree is compacted; uids never do, and rows keep their uids' order
+        path = np.searchsorted(t.uid[: t.n], self.best_uids)
+        rows = self.refiner.round(path, self.bound)
+        if len(rows):
+            self.sub.nodes_added(rows)
+        else:
+            self.refine_due -= 1
+        return rows
+
     def improved(self, time_s: float) -> str | None:
         s = self.settings
         ctx = self.ctx
+        if self.refiner is not None:
+            self.refine_due = s.refine_patience
         self.bound = self.best - self.step_below
         if ctx.emit is not None:
             ctx.emit(BoundChanged(self.it, time_s, self.bound))

@@ -1,0 +1,258 @@
+"""Path refinement, a step of AO-x beyond the paper: polish the best path by batched rollouts.
+
+A round draws ``variants`` local changes of the best path, each replacing one or a few of its
+segments (a segment: a constant control held for a whole number of timesteps):
+
+- ``shift``: move the boundary between two consecutive segments by whole timesteps;
+- ``trim``: shorten one segment by whole timesteps, or drop it where it would fall below the
+  shortest duration;
+- ``perturb``: change one segment's control within the control set (a continuous actuator by
+  Gaussian noise, then back into the set; a finite set or a discrete actuator: another value);
+- ``merge``: replace 2-4 consecutive segments by one, whose control is their step-weighted mean
+  put back into the control set (a norm bound rescales it), held for as many steps as carry the
+  mean displacement at that control's magnitude (for a finite set: one of the merged controls,
+  for their total steps);
+- ``split``: cut one segment in two and perturb the second part's control.
+
+Every segment a variant changes keeps its step count inside the problem's duration range. A
+variant rolls out from the path state before its first changed segment (that state is a tree
+node): its changed segments, then the path's remaining segments as they were, the last one for
+up to the longest duration; every rollout stops at the goal once under the bound, as the
+planners' extensions do. The rollouts of a round go level by level, one
+:meth:`aomj.propagate.Propagator.propagate` batch per segment depth, over the variants still
+alive, each checked exactly as an extension (obstacles, bounds, divergence, c + h(x) against the
+bound). The cheapest variant that reaches the goal under the bound, if any, joins the tree as
+new nodes below its start state; the meta-planner returns them from its step, so the anytime
+loop records the new best path as any other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aomj.controls import ControlSpace
+from aomj.planners.base import SearchContext
+from aomj.propagate import Extensions
+
+__all__ = ["KINDS", "Refiner"]
+
+#: the kinds of change a round draws from, uniformly among those that apply
+KINDS = ("shift", "trim", "perturb", "merge", "split")
+
+#: at most this many consecutive segments merge into one
+MAX_MERGE = 4
+
+
+class Refiner:
+    """Refinement rounds over one search context.
+
+    Args:
+        ctx: the search context (tree, propagator, rng, counters, events).
+        variants: changes drawn per round.
+        noise: a continuous control's perturbation, as a share of each actuator's range (each
+            variant scales it by a factor drawn log-uniformly in [0.1, 1]).
+    """
+
+    def __init__(self, ctx: SearchContext, variants: int, noise: float):
+        self.ctx = ctx
+        self.variants = variants
+        self.noise = noise
+        #: the rounds' rollouts as charged against their budget: each level a full batch of
+        #: ``variants``, however few are still alive (a batch's Python costs about the same),
+        #: and the MuJoCo steps they simulated
+        self.extensions = 0
+        self.rollout_steps = 0
+        self.rounds = 0
+        self.improvements = 0
+
+    # -- variants ------------------------------------------------------------------------
+    def _other_control(self, u: np.ndarray, scale: float) -> np.ndarray:
+        """A control near ``u`` (continuous actuators) or another value (a finite set; else a
+        discrete actuator, always where no actuator is continuous, else half the time)."""
+        cs: ControlSpace = self.ctx.problem.controls
+        rng = self.ctx.rng
+        if cs.values is not None:
+            if len(cs.values) < 2:
+                return u.copy()
+            same = np.flatnonzero((cs.values == u).all(axis=1))
+            pick = rng.integers(len(cs.values) - (1 if len(same) else 0))
+            if len(same) and pick >= same[0]:
+                pick += 1
+            return cs.values[pick].copy()
+        out = cs.perturb(rng, u[None], scale)[0]
+        disc = [i for i, d in enumerate(cs.discrete) if d is not None and len(d) > 1]
+        if disc and (len(disc) == cs.dim or rng.uniform() < 0.5):
+            i = disc[int(rng.integers(len(disc)))]
+            vals = cs.discrete[i]
+            assert vals is not None
+            others = vals[vals != u[i]]
+            if len(others):
+                out[i] = others[int(rng.integers(len(others)))]
+        return out
+
+    def _merged(self, u: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, int]:
+        """One segment for segments (u, k): see the module docstring."""
+        cs = self.ctx.problem.controls
+        rng = self.ctx.rng
+        total = int(k.sum())
+        if cs.values is not None or not any(d is None for d in cs.discrete):
+            return u[int(rng.integers(len(u)))].copy(), total
+        mean = (u * k[:, None]).sum(axis=0) / total
+        v = cs.perturb(rng, mean[None], 0.0)[0]
+        cont = np.array([d is None for d in cs.discrete])
+        if not cont.all():  # a discrete actuator takes one of the merged segments' values
+            v[~cont] = u[int(rng.integers(len(u)))][~cont]
+        nv = float(np.linalg.norm(v[cont]))
+        steps = total if nv == 0 else int(round(total * float(np.linalg.norm(mean[cont])) / nv))
+        return v, steps
+
+    def _index(self, n: int) -> int:
+        """An index in [0, n) whose distance from the end is log-uniform: late changes roll out
+        short suffixes and leave more of the path's open-loop remainder on course."""
+        return n - int((n + 1) ** self.ctx.rng.uniform())
+
+    def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | None:
+        """One variant of the path with segments (u, k): (first changed segment a, first
+        segment kept as it was b, the new segments' controls and steps), or None where the
+        drawn kind does not apply there."""
+        cs = self.ctx.problem.controls
+        rng = self.ctx.rng
+        lo, hi = max(1, cs.min_steps), cs.max_steps
+        K = len(k)
+        kind = KINDS[int(rng.integers(len(KINDS)))]
+        if kind == "shift":
+            if K < 2:
+                return None
+            i = self._index(K - 1)
+            a, b = int(k[i]), int(k[i + 1])
+            span = max(1, (a + b) // 4)
+            d = int(rng.integers(1, span + 1)) * (1 if rng.uniform() < 0.5 else -1)
+            if not (lo <= a + d <= hi and lo <= b - d <= hi):
+                return None
+            return i, i + 2, [u[i], u[i + 1]], [a + d, b - d]
+        if kind == "merge":
+            m = int(rng.integers(2, MAX_MERGE + 1))
+            if m > K:
+                return None
+            i = self._index(K - m + 1)
+            v, steps = self._merged(u[i: i + m], k[i: i + m])
+            if not lo <= steps <= hi:
+                return None
+            return i, i + m, [v], [steps]
+        i = self._index(K)
+        if kind == "trim":
+            a = int(k[i])
+            if i == K - 1:  # the last segment stops at the goal by itself
+                return None
+            d = int(rng.integers(1, max(1, a // 2) + 1))
+            if a - d < lo:
+                return i, i + 1, [], []
+            return i, i + 1, [u[i]], [a - d]
+        if kind == "perturb":
+            scale = self.noise * 10.0 ** -rng.uniform()
+            return i, i + 1, [self._other_control(u[i], scale)], [int(k[i])]
+        # split
+        a = int(k[i])
+        if a < 2 * lo:
+            return None
+        first = int(rng.integers(lo, a - lo + 1))
+        scale = self.noise * 10.0 ** -rng.uniform()
+        return i, i + 1, [u[i], self._other_control(u[i], scale)], [first, a - first]
+
+    # -- a round -------------------------------------------------------------------------
+    def round(self, path: np.ndarray, bound: float) -> np.ndarray:
+        """One round over the path along tree rows ``path`` (root first, ending in the goal)
+        under cost bound ``bound``: the rows of the cheapest improving variant's new nodes
+        (empty if no variant reached the goal under the bound, or the deadline passed)."""
+        ctx = self.ctx
+        p = ctx.problem
+        t = ctx.tree
+        none = np.empty(0, dtype=np.int64)
+        self.rounds += 1
+        seg = path[1:]
+        if len(seg) == 0:
+            return none
+        u, k = t.control[seg], t.steps[seg]
+        K = len(k)
+        starts: list[int] = []
+        suffixes: list[tuple[np.ndarray, np.ndarray]] = []
+        for _ in range(self.variants):
+            v = self._draw(u, k)
+            if v is None:
+                continue
+            a, b, cu, ck = v
+            cu_all = np.concatenate([np.asarray(cu, dtype=np.float64).reshape(-1, t.nu), u[b:]])
+            ck_all = np.concatenate([np.asarray(ck, dtype=np.int64), k[b:]])
+            ck_all[-1] = p.controls.max_steps
+            starts.append(a)
+            suffixes.append((cu_all, ck_all))
+        if not starts:
+            return none
+        V = len(starts)
+        start_rows = path[np.array(starts)]
+        state = t.state[start_rows].copy()
+        cost = t.cost[start_rows].copy()
+        x_end = t.x[start_rows].copy()
+        length = np.array([len(s[1]) for s in suffixes])
+        alive = np.ones(V, dtype=bool)
+        done = np.zeros(V, dtype=bool)
+        # per level: the variants rolled there, their controls, end states, planning states,
+        # costs, sites and steps
+        levels: list[tuple[np.ndarray, ...]] = []
+        for j in range(int(length.max())):
+            live = np.flatnonzero(alive & ~done & (length > j))
+            if not len(live):
+                break
+            if ctx.out_of_time():
+                return none
+            controls = np.stack([suffixes[v][0][j] for v in live])
+            steps = np.array([suffixes[v][1][j] for v in live], dtype=np.int64)
+            ext = self._propagate(state[live], cost[live], controls, steps, bound)
+            ok = ext.feasible.copy()
+            if ok.any():
+                ok &= ext.cost + ctx.heuristic(ext.x, ext.sites) <= bound
+            goal = ok & ext.in_goal
+            if goal.any():
+                total = ext.cost[goal] + p.cost.phi(ext.x[goal])
+                goal[np.flatnonzero(goal)[total > bound]] = False
+            alive[live[~ok]] = False
+            # a variant that ran out of segments without reaching the goal is dead
+            alive[live[ok & ~goal & (length[live] == j + 1)]] = False
+            done[live[goal]] = True
+            state[live] = ext.state
+            cost[live] = ext.cost
+            x_end[live] = ext.x
+            levels.append((live, controls, ext.state, ext.x, ext.cost, ext.sites, ext.steps))
+        finished = np.flatnonzero(done)
+        if not len(finished):
+            return none
+        totals = cost[finished] + p.cost.phi(x_end[finished])
+        w = int(finished[int(np.argmin(totals))])
+        # the winner's new nodes, level by level below its start row
+        parent = int(start_rows[w])
+        rows: list[int] = []
+        for live, controls, st, x, c, sites, steps in levels:
+            pos = int(np.searchsorted(live, w))
+            if pos >= len(live) or live[pos] != w:
+                break
+            r = t.add(np.array([parent]), st[pos: pos + 1], x[pos: pos + 1], c[pos: pos + 1],
+                      controls[pos: pos + 1], steps[pos: pos + 1], sites[pos: pos + 1])
+            if ctx.emit is not None:
+                ctx._announce(r, np.array([parent]))
+            parent = int(r[0])
+            rows.append(parent)
+        self.improvements += 1
+        return np.array(rows, dtype=np.int64)
+
+    def _propagate(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, steps: np.ndarray,
+                   bound: float) -> Extensions:
+        """Roll one level out, counted in the run's counters like the planners' extensions."""
+        ctx = self.ctx
+        prop = ctx.propagator
+        before = prop.rollout_steps
+        ext = prop.propagate(states, costs, controls, steps, stop_at_goal=True, cost_bound=bound,
+                             stop_over_bound=True)
+        self.rollout_steps += prop.rollout_steps - before
+        self.extensions += max(self.variants, len(states))
+        ctx._count(ext, len(states))
+        return ext

@@ -1,0 +1,221 @@
+"""Path refinement (aomj.planners.refine, the AO-x ``refine`` setting): refined paths replay
+through plain MuJoCo to the goal, touch no obstacle and cost what the refiner said; a round never
+returns a costlier path; changed segments keep to the duration range and a finite control set;
+``refine = false`` never runs it; a seed keeps its tree with it on."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj.errors import SettingsError
+from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+from aomj.planners import ao
+from aomj.planners.anytime import trajectory_from_rows
+from aomj.planners.base import SearchContext
+from aomj.planners.refine import Refiner
+from aomj.propagate import Propagator
+from aomj.tree import Tree
+
+_PROBLEMS: dict[str, aomj.Problem] = {}
+
+
+def problem(name: str) -> aomj.Problem:
+    if name not in _PROBLEMS:
+        _PROBLEMS[name] = aomj.load_problem(name)
+    return _PROBLEMS[name]
+
+
+def path_context(p: aomj.Problem, traj: aomj.Trajectory, seed: int):
+    """A search context whose tree holds the trajectory's path alone (each segment rolled out
+    again from its parent), and that path's rows."""
+    prop = Propagator(p, 1)
+    tree = Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu)
+    ctx = SearchContext(problem=p, propagator=prop, tree=tree, rng=np.random.default_rng(seed))
+    row = 0
+    for u, k in zip(traj.controls, traj.steps):
+        ext = prop.propagate(tree.state[[row]], tree.cost[[row]], u[None], np.array([k]))
+        assert ext.feasible[0]
+        row = int(tree.add(np.array([row]), ext.state, ext.x, ext.cost, u[None], ext.steps, ext.sites)[0])
+    return ctx, tree.path_to(row)
+
+
+def total(p: aomj.Problem, tree: Tree, row: int) -> float:
+    return float(tree.cost[row] + p.cost.phi(tree.x[[row]])[0])
+
+
+@pytest.mark.parametrize("name, iterations", [("kink", 300), ("pendulum", 3000), ("double_integrator", 1500)])
+def test_refined_paths_replay_to_the_goal_and_never_cost_more(name, iterations):
+    p = problem(name)
+    first = aomj.plan(p, "ao-rrt", iterations=iterations, seed=0, nthread=1, settings={"refine": False})
+    assert first.solved
+    ctx, path = path_context(p, first.trajectory, seed=1)
+    tree = ctx.tree
+    best = total(p, tree, int(path[-1]))
+    assert best == pytest.approx(first.cost, abs=1e-9)
+    refiner = Refiner(ctx, variants=32, noise=0.1)
+    cs = p.controls
+    improved = 0
+    for _ in range(12):
+        bound = best - 0.99 * (p.cost_quantum or 1e-6)
+        rows = refiner.round(path, bound)
+        if not len(rows):
+            continue
+        improved += 1
+        new = tree.path_to(int(rows[-1]))
+        cost = total(p, tree, int(rows[-1]))
+        assert cost <= bound < best  # never costlier: only a path under the bound comes back
+        # the new rows hang below a state of the old path, and the new path ends in the goal
+        assert tree.parent[rows[0]] in path and list(new[-len(rows):]) == list(rows)
+        traj = trajectory_from_rows(p, "ao-rrt", tree, new, cost, 0)
+        check = aomj.replay(p, traj)
+        assert check.reached_goal and check.obstacle_contacts == 0 and check.out_of_bounds == 0
+        assert abs(check.cost - cost) <= 1e-9 * max(1.0, cost)
+        # durations: whole timesteps within the range; the last segment may stop at the goal sooner
+        steps = tree.steps[new[1:]]
+        assert (steps[:-1] >= max(1, cs.min_steps)).all() and (steps <= cs.max_steps).all() and steps[-1] >= 1
+        if cs.values is not None:  # a finite set stays finite
+            u = tree.control[new[1:]]
+            assert (u[:, None, :] == cs.values[None]).all(axis=2).any(axis=1).all()
+        path, best = new, cost
+    assert improved >= 1 and best < first.cost
+
+
+@pytest.mark.parametrize("name", ["kink", "pendulum", "double_integrator"])
+def test_every_drawn_change_keeps_to_the_duration_range_and_the_control_set(name):
+    """The changes themselves (before any rollout): changed segments' steps inside
+    [min_steps, max_steps], controls inside the control set."""
+    p = problem(name)
+    cs = p.controls
+    ctx = SearchContext(problem=p, propagator=None, tree=Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu),
+                        rng=np.random.default_rng(3))  # type: ignore[arg-type]
+    rng = np.random.default_rng(4)
+    refiner = Refiner(ctx, variants=1, noise=0.5)
+    drawn = 0
+    for _ in range(400):
+        K = int(rng.integers(1, 12))
+        u = cs.sample(rng, K)
+        k = cs.sample_steps(rng, K)
+        v = refiner._draw(u, k)
+        if v is None:
+            continue
+        drawn += 1
+        a, b, cu, ck = v
+        assert 0 <= a < b <= K
+        ck = np.asarray(ck, dtype=np.int64)
+        assert ((ck >= max(1, cs.min_steps)) & (ck <= cs.max_steps)).all(), (a, b, k, ck)
+        for c in cu:
+            if cs.values is not None:
+                assert (cs.values == c).all(axis=1).any(), c
+            else:
+                assert ((c >= cs.lower - 1e-12) & (c <= cs.upper + 1e-12)).all(), c
+                n = float(np.linalg.norm(c))
+                if cs.max_norm is not None:
+                    assert n <= cs.max_norm + 1e-9
+                if cs.min_norm is not None:
+                    assert n >= cs.min_norm - 1e-9
+    assert drawn > 100
+
+
+class TreeDigest:
+    """Every tree change, in order, bit for bit (as tests/test_determinism.py)."""
+
+    def __init__(self) -> None:
+        self.h = hashlib.sha256()
+
+    def __call__(self, ev) -> None:
+        if isinstance(ev, ExtensionsAdded):
+            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
+                self.h.update(np.ascontiguousarray(a).tobytes())
+        elif isinstance(ev, NodesPruned):
+            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
+        elif isinstance(ev, NewBest):
+            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes())
+
+
+def digest(name: str, planner: str, iterations: int, seed: int, **settings) -> tuple[aomj.PlanResult, str]:
+    d = TreeDigest()
+    res = aomj.plan(problem(name), planner, iterations=iterations, seed=seed, nthread=1, settings=settings,
+                    listeners=[d])
+    return res, d.h.hexdigest()
+
+
+class Spy:
+    """Counts refinement rounds and the ones that found a cheaper path."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.rounds = self.improved = 0
+        round_ = Refiner.round
+
+        def spy(refiner: Refiner, path: np.ndarray, bound: float) -> np.ndarray:
+            rows = round_(refiner, path, bound)
+            self.rounds += 1
+            self.improved += bool(len(rows))
+            return rows
+
+        monkeypatch.setattr(Refiner, "round", spy)
+
+
+@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+def test_refine_off_never_runs_and_grows_the_tree_of_the_feature_absent(planner, monkeypatch):
+    """Off, no refiner exists (so nothing of it draws or rolls out); the run is the one of a
+    meta-planner without the feature, whatever the refinement scalars say."""
+    _, plain = digest("kink", planner, 600, 0, refine=False)
+
+    def absent(*a, **kw):
+        raise AssertionError("refine = false built a refiner")
+
+    monkeypatch.setattr(ao, "Refiner", absent)
+    _, again = digest("kink", planner, 600, 0, refine=False, refine_share=1.0, refine_variants=5,
+                      refine_patience=100, refine_noise=0.5)
+    assert again == plain
+
+
+def test_refinement_under_the_planner_same_seed_same_tree_and_replayed(monkeypatch):
+    spy = Spy(monkeypatch)
+    a, da = digest("pendulum", "ao-rrt", 2500, 2, refine=True)
+    assert spy.rounds > 0 and spy.improved > 0  # it ran, and found cheaper paths
+    b, db = digest("pendulum", "ao-rrt", 2500, 2, refine=True)
+    assert da == db and a.cost == b.cost and a.history == a.history
+    assert [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
+    _, off = digest("pendulum", "ao-rrt", 2500, 2, refine=False)
+    assert off != da
+    costs = [c for _, _, c in a.history]
+    assert all(x > y for x, y in zip(costs, costs[1:]))
+    check = aomj.replay(problem("pendulum"), a.trajectory)
+    assert check.reached_goal and check.obstacle_contacts == 0 and abs(check.cost - a.cost) <= 1e-9
+
+
+def test_refinement_keeps_to_its_share(monkeypatch):
+    """The rounds' charged rollouts stay within refine_share of the run's extensions (one
+    round's worth over at most: the check comes before a round)."""
+    seen: list[Refiner] = []
+    init = Refiner.__init__
+
+    def keep(self, *a, **kw):
+        init(self, *a, **kw)
+        seen.append(self)
+
+    monkeypatch.setattr(Refiner, "__init__", keep)
+    res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000)
+    (r,) = seen
+    assert r.rounds > 0
+    levels = int(res.trajectory.steps.size) + 4  # a round rolls out at most the path's segments, and a split's
+    assert r.extensions <= 0.1 * res.extensions + levels * r.variants
+
+
+def test_refine_with_restart_is_ignored():
+    """M-x restarts from an empty tree after each path: nothing to refine, and nothing changes."""
+    _, on = digest("kink", "m-rrt", 400, 1, refine=True)
+    _, off = digest("kink", "m-rrt", 400, 1)
+    assert on == off
+
+
+@pytest.mark.parametrize("setting, value", [("refine_share", 1.5), ("refine_variants", 0), ("refine_patience", -1),
+                                            ("refine_noise", -0.1)])
+def test_bad_refinement_settings_are_one_clear_error(setting, value):
+    with pytest.raises(SettingsError, match=setting):
+        aomj.plan(problem("kink"), "ao-rrt", iterations=1, seed=0, settings={"refine": True, setting: value})
