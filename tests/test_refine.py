@@ -176,12 +176,13 @@ def test_refine_off_never_runs_and_grows_the_tree_of_the_feature_absent(planner,
 
 def test_refinement_under_the_planner_same_seed_same_tree_and_replayed(monkeypatch):
     spy = Spy(monkeypatch)
-    a, da = digest("pendulum", "ao-rrt", 2500, 2, refine=True)
+    on = {"refine": True, "refine_share": 0.5, "refine_patience": 10}
+    a, da = digest("pendulum", "ao-rrt", 2500, 0, **on)
     assert spy.rounds > 0 and spy.improved > 0  # it ran, and found cheaper paths
-    b, db = digest("pendulum", "ao-rrt", 2500, 2, refine=True)
-    assert da == db and a.cost == b.cost and a.history == a.history
+    b, db = digest("pendulum", "ao-rrt", 2500, 0, **on)
+    assert da == db and a.cost == b.cost
     assert [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
-    _, off = digest("pendulum", "ao-rrt", 2500, 2, refine=False)
+    _, off = digest("pendulum", "ao-rrt", 2500, 0, refine=False)
     assert off != da
     costs = [c for _, _, c in a.history]
     assert all(x > y for x, y in zip(costs, costs[1:]))

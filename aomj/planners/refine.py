@@ -3,7 +3,8 @@
 A round draws ``variants`` local changes of the best path, each replacing one or a few of its
 segments (a segment: a constant control held for a whole number of timesteps):
 
-- ``shift``: move the boundary between two consecutive segments by whole timesteps;
+- ``shift``: move the boundary between two consecutive segments by whole timesteps (where the
+  control changes there, if it does anywhere);
 - ``trim``: shorten one segment by whole timesteps, or drop it where it would fall below the
   shortest duration;
 - ``perturb``: change one segment's control within the control set (a continuous actuator by
@@ -111,6 +112,10 @@ class Refiner:
         short suffixes and leave more of the path's open-loop remainder on course."""
         return n - int((n + 1) ** self.ctx.rng.uniform())
 
+    def _amount(self, n: int) -> int:
+        """A whole number of timesteps in [1, n], log-uniform: small changes most often."""
+        return int((n + 1) ** self.ctx.rng.uniform())
+
     def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | None:
         """One variant of the path with segments (u, k): (first changed segment a, first
         segment kept as it was b, the new segments' controls and steps), or None where the
@@ -123,10 +128,12 @@ class Refiner:
         if kind == "shift":
             if K < 2:
                 return None
-            i = self._index(K - 1)
+            # a boundary where the control changes, if there is one (between equal controls a
+            # shift changes nothing)
+            switch = np.flatnonzero((u[1:] != u[:-1]).any(axis=1))
+            i = int(switch[self._index(len(switch))]) if len(switch) else self._index(K - 1)
             a, b = int(k[i]), int(k[i + 1])
-            span = max(1, (a + b) // 4)
-            d = int(rng.integers(1, span + 1)) * (1 if rng.uniform() < 0.5 else -1)
+            d = self._amount(max(1, (a + b) // 4)) * (1 if rng.uniform() < 0.5 else -1)
             if not (lo <= a + d <= hi and lo <= b - d <= hi):
                 return None
             return i, i + 2, [u[i], u[i + 1]], [a + d, b - d]
@@ -144,7 +151,7 @@ class Refiner:
             a = int(k[i])
             if i == K - 1:  # the last segment stops at the goal by itself
                 return None
-            d = int(rng.integers(1, max(1, a // 2) + 1))
+            d = self._amount(max(1, a // 2))
             if a - d < lo:
                 return i, i + 1, [], []
             return i, i + 1, [u[i]], [a - d]
