@@ -243,7 +243,8 @@ class SearchContext:
                           in_goal=z, first_bad=np.zeros(n, np.int64), collided=z, out_of_bounds=z, diverged=z,
                           truncated=z, over_bound=z, path=path, path_cost=path_cost, rollout_steps=0)
 
-    def _count(self, ext: Extensions, rolled: int) -> None:
+    def count(self, ext: Extensions, rolled: int) -> None:
+        """Add a batch's outcomes (``rolled`` members were rolled out) to the run's counters."""
         c = self.counters
         c.rollout_steps += ext.rollout_steps
         c.extensions += rolled
@@ -276,7 +277,7 @@ class SearchContext:
             steps = cs.sample_steps(self.rng, n)
         ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
                                       truncate=truncate, stop_over_bound=True)
-        self._count(ext, rolled)
+        self.count(ext, rolled)
         ok = ext.feasible.copy()
         f = None
         if np.isfinite(bound) and ok.any():
@@ -291,7 +292,7 @@ class SearchContext:
         stop, no bound), counted like :meth:`extend`; ``ok`` is feasibility."""
         parents = np.asarray(parents)
         ext, rolled = self._propagate(parents, controls, steps)
-        self._count(ext, rolled)
+        self.count(ext, rolled)
         return Candidates(parents, controls, ext, ext.feasible.copy(), None, rolled)
 
     def split(self, rows: np.ndarray, steps: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
@@ -339,7 +340,7 @@ class SearchContext:
         parents = parents[:done][keep]
         new = t.add(parents, state[keep], x[keep], cost[keep], controls[keep], steps[keep], sites[keep])
         if self.emit is not None:
-            self._announce(new, parents)
+            self.announce(new, parents)
         return keep, new
 
     def insert(self, cand: Candidates, which: np.ndarray) -> np.ndarray:
@@ -353,12 +354,12 @@ class SearchContext:
                      cand.controls[which], ext.steps[which], ext.sites[which])
         if self.emit is not None:
             if ext.path is not None and ext.path_cost is not None:
-                self._announce(rows, parents, ext.path[which], ext.path_cost[which], ext.steps[which])
+                self.announce(rows, parents, ext.path[which], ext.path_cost[which], ext.steps[which])
             else:
-                self._announce(rows, parents)
+                self.announce(rows, parents)
         return rows
 
-    def _announce(self, rows: np.ndarray, parents: np.ndarray, paths: np.ndarray | None = None,
+    def announce(self, rows: np.ndarray, parents: np.ndarray, paths: np.ndarray | None = None,
                   path_cost: np.ndarray | None = None, lengths: np.ndarray | None = None) -> None:
         """Tell the listeners about new tree rows: each edge's rolled-out path where it was
         recorded, else the segment from its parent."""

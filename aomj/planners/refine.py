@@ -245,7 +245,7 @@ class Refiner:
             r = t.add(np.array([parent]), st[pos: pos + 1], x[pos: pos + 1], c[pos: pos + 1],
                       controls[pos: pos + 1], steps[pos: pos + 1], sites[pos: pos + 1])
             if ctx.emit is not None:
-                ctx._announce(r, np.array([parent]))
+                ctx.announce(r, np.array([parent]))
             parent = int(r[0])
             rows.append(parent)
         self.improvements += 1
@@ -261,5 +261,5 @@ class Refiner:
                              stop_over_bound=True)
         self.rollout_steps += prop.rollout_steps - before
         self.extensions += max(self.variants, len(states))
-        ctx._count(ext, len(states))
+        ctx.count(ext, len(states))
         return ext
