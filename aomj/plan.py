@@ -41,6 +41,7 @@ def plan(
     nthread: int | None = None,
     blas_threads: int | None = 1,
     stop: Callable[[], bool] | None = None,
+    workers: int = 1,
 ) -> PlanResult:
     """Plan on ``problem`` with ``planner`` until ``time_limit`` seconds or ``iterations``.
 
@@ -66,6 +67,11 @@ def plan(
         stop: asked once per iteration; when it returns True planning ends as on Ctrl-C
             (``stop_reason`` "interrupted") with the best result so far. E.g. a
             ``threading.Event``'s ``is_set``, to stop a plan running in another thread.
+        workers: independent searches in as many processes, sharing their best cost (see
+            :mod:`aomj.parallel`): worker i draws from child seed i of the seed, rolls out on
+            ``nthread`` threads (default 1), and ``iterations`` is each worker's budget. The
+            result is the best worker's path; its counters are sums over the workers. Listeners
+            get only progress events, and ``recorder`` needs ``workers=1``. 1: one search, here.
 
     MuJoCo's warnings are not printed while planning (:mod:`aomj.mjwarnings`): an unstable
     step makes the extension infeasible (``diverged`` in the result), and any other kind of
@@ -104,7 +110,17 @@ def plan(
         raise PlannerError(f"on_improve must be callable, got {on_improve!r}")
     if stop is not None and not callable(stop):
         raise PlannerError(f"stop must be a callable returning True to stop, got {stop!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise PlannerError(f"workers must be a positive integer (searches in parallel processes), got {workers!r}")
+    if workers > 1 and recorder is not None:
+        raise PlannerError("a recording follows one search tree: recorder (--rrd) needs workers=1")
     s: Any = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
+    if workers > 1:
+        from aomj.parallel import plan_parallel
+
+        return plan_parallel(problem, info.name, int(workers), time_limit=time_limit, iterations=iterations,
+                             seed=seed, rng=rng, settings=settings, on_improve=on_improve, listeners=lst,
+                             nthread=nthread, blas_threads=blas_threads, stop=stop)
     if rng is None:
         rng = np.random.default_rng(seed)
     runner = info.factory(problem, s, rng, nthread)

@@ -29,6 +29,9 @@ class PlanResult:
             :class:`aomj.errors.ListenerError` carries this result).
         settings: the planner settings used, as plain data (``strategies``: a table per
             strategy, with its name and settings).
+        workers: a plan over several worker processes (:mod:`aomj.parallel`): per worker its
+            solved, cost, time_to_first, iterations, nodes, pruned and stop_reason (the
+            counters above are then sums over the workers); empty for one search.
     """
 
     problem: str
@@ -54,6 +57,7 @@ class PlanResult:
     propagate_time: float = 0.0
     truncated: int = 0
     settings: dict[str, Any] = field(default_factory=dict)
+    workers: list[dict[str, Any]] = field(default_factory=list)
 
     def cost_at(self, t: float) -> float:
         """Best cost reached by wall time ``t`` (inf before the first solution)."""
@@ -77,4 +81,5 @@ class PlanResult:
             "stop_reason": self.stop_reason,
             "history": [[t, i, c] for t, i, c in self.history],
             "settings": self.settings,
+            **({"workers": self.workers} if self.workers else {}),
         }

@@ -6,6 +6,10 @@ far (cost, trajectory and history replaced in one assignment, so an interrupt be
 bytecodes never leaves them disagreeing), the result, Ctrl-C and listeners that raise. A
 planner implements :meth:`AnytimeSearch.step` (one call's worth of iterations, returning the
 rows whose cost is new) and may react to a better path in :meth:`AnytimeSearch.improved`.
+
+Searches that run side by side (:mod:`aomj.parallel`) pass :meth:`AnytimeSearch.run` a
+:class:`SharedBest`, polled after every step: when another search has reached a lower cost, the
+planner hears of it through :meth:`AnytimeSearch.external_bound`.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -49,6 +53,14 @@ class Budget:
         if self.time_limit is not None and elapsed >= self.time_limit:
             return "time"
         return None
+
+
+class SharedBest(Protocol):
+    """The best cost of searches running side by side, as one of them sees it."""
+
+    def exchange(self, step: int, search: "AnytimeSearch") -> float:
+        """Publish ``search``'s state after its ``step``-th step (1, 2, ...); return the lowest
+        cost any other search has reached (inf: none yet)."""
 
 
 def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.ndarray, cost: float,
@@ -87,6 +99,8 @@ class AnytimeSearch(ABC):
         self.best_uids = np.empty(0, dtype=np.int64)
         self.it = 0
         self.seed: int | None = None
+        #: the lowest cost another search has reached (inf: none, or running alone)
+        self.external = math.inf
         self._incumbent: tuple[float, Trajectory | None, list[tuple[float, int, float]]] = (math.inf, None, [])
 
     # -- hooks -----------------------------------------------------------------------------
@@ -101,6 +115,11 @@ class AnytimeSearch(ABC):
     def improved(self, time_s: float) -> str | None:
         """A better path was found (``best``, ``best_path``; at ``time_s`` of the run): a stop
         reason to end the run (e.g. "converged"), or None."""
+        return None
+
+    def external_bound(self, cost: float) -> str | None:
+        """Another search running beside this one reached a path of ``cost``, below ``best``
+        (called after every step while that holds): a stop reason, or None. Default: nothing."""
         return None
 
     def current_bound(self) -> float:
@@ -154,7 +173,8 @@ class AnytimeSearch(ABC):
         return self.improved(tnow)
 
     def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
-            seed: int | None = None) -> PlanResult:
+            seed: int | None = None, shared: SharedBest | None = None) -> PlanResult:
+        """Plan under ``budget``; ``shared``: the best cost of searches running beside this one."""
         p = self.problem
         emit = Dispatch(listeners) if listeners else None
         failure: ListenerError | None = None
@@ -163,6 +183,8 @@ class AnytimeSearch(ABC):
                                        record_paths=record_paths)
         self.seed = seed
         self._incumbent = (math.inf, None, [])
+        self.external = math.inf
+        steps = 0
         stop = "iterations"
         ctx.t0 = t0 = time.perf_counter()
         if budget.time_limit is not None:
@@ -184,6 +206,11 @@ class AnytimeSearch(ABC):
                 self.it += done
                 ctx.counters.iterations = self.it
                 reason = self._offer(rows, on_improve)
+                if reason is None and shared is not None:
+                    steps += 1
+                    self.external = min(self.external, shared.exchange(steps, self))
+                    if self.external < self.best:  # also after a path of its own that is not as cheap
+                        reason = self.external_bound(self.external)
                 if reason is not None:
                     stop = reason
                     break

@@ -146,3 +146,23 @@ class MetaPlanner(AnytimeSearch):
         if ctx.emit is not None:
             ctx.emit(NodesPruned(self.it, time.perf_counter() - ctx.t0, removed))
         self.sub.tree_changed()
+
+    def external_bound(self, cost: float) -> str | None:
+        """Another search reached a path of ``cost`` (below this one's best): lower the bound as
+        :meth:`improved` does, without a path of its own, and prune every node with
+        c + h(x) above it (this search's own best path too: it can no longer win)."""
+        s = self.settings
+        ctx = self.ctx
+        bound = cost - self.step_below
+        if not bound < self.bound:
+            return None
+        self.bound = bound
+        if ctx.emit is not None:
+            ctx.emit(BoundChanged(self.it, time.perf_counter() - ctx.t0, bound))
+        if s.restart:
+            return None
+        if self.problem.cost.heuristic is not None and self.h_root >= bound:
+            return "converged"
+        if s.prune:
+            self._drop(ctx.f(np.arange(ctx.tree.n)) <= bound)
+        return None

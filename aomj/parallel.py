@@ -1,0 +1,317 @@
+"""One plan over several processes: N independent AO-x searches that share their best cost.
+
+:func:`plan_parallel` is what ``aomj.plan(..., workers=N)`` runs. Worker i plans in its own
+process with child seed i of ``numpy.random.SeedSequence(seed)`` (``rng.spawn(N)`` when a
+generator is given), rolling out on one thread unless ``nthread`` says otherwise. After every
+step a worker publishes its best cost in shared memory and reads the others'; when another's is
+lower, its planner lowers its own cost bound to it and prunes against it
+(:meth:`aomj.planners.anytime.AnytimeSearch.external_bound`), so every search works on the
+feasible problem of the global bound. The best path stays with the worker that found it, and the
+result is that worker's trajectory.
+
+The costs are shared in one of two ways:
+
+- with a time budget (or only ``stop``), as they come: a worker reads the latest costs and never
+  waits for another;
+- with an iteration budget alone, in lockstep with a lag of :data:`LAG` steps: before its step
+  s + 1 a worker waits until every other worker has published its step s - LAG, and takes their
+  costs as of that step. The same seed, N and budget then give the same per-worker trees and the
+  same result, as one search does with the same seed.
+
+Ctrl-C, SIGTERM, ``stop`` and a listener that raises stop every worker; the result holds the
+best path the workers returned. A worker that raises stops the others, and the plan raises one
+:class:`aomj.errors.PlannerError` naming it. Workers ignore SIGINT (the parent decides), stop
+on a SIGTERM of their own as on ``stop``, and stop when the parent process is gone.
+
+Workers are forked where the platform allows it (Linux: nothing is imported or pickled, so a
+worker starts planning within milliseconds), else spawned (the problem is pickled).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import queue
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import nullcontext
+from typing import Any
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from aomj.errors import ListenerError, PlannerError
+from aomj.events import Dispatch, Event, Progress, notify_improve
+from aomj.mjwarnings import collect
+from aomj.planners.anytime import AnytimeSearch, Budget
+from aomj.planners.registry import get_planner
+from aomj.problem import Problem
+from aomj.result import PlanResult
+from aomj.settings import make_settings
+
+__all__ = ["LAG", "SUMMED", "child_generators", "plan_parallel"]
+
+#: steps a worker may run ahead of another in lockstep sharing (an iteration budget)
+LAG = 4
+_RING = 4 * LAG
+#: seconds stopped workers get to return their results before they are terminated
+STOP_GRACE = 10.0
+#: the result's counters that are sums over the workers (wall_time is the plan's own)
+SUMMED = ("iterations", "nodes", "pruned", "rollout_steps", "extensions", "feasible", "collided",
+          "out_of_bounds", "diverged", "truncated", "physics_time", "propagate_time")
+
+
+def child_generators(workers: int, seed: int | None, rng: np.random.Generator | None) -> list[np.random.Generator]:
+    """The workers' generators: child i of ``SeedSequence(seed)``, or ``rng.spawn(workers)``."""
+    if rng is not None:
+        return rng.spawn(workers)
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(workers)]
+
+
+class _Board:
+    """The shared memory of one parallel plan: per worker its best cost, progress counters, the
+    ring of costs by step (lockstep sharing), whether it is done and its final cost; and a stop flag."""
+
+    def __init__(self, ctx: Any, n: int):
+        self.n = n
+        self.best = ctx.RawArray("d", [math.inf] * n)
+        self.final = ctx.RawArray("d", [math.inf] * n)
+        self.ring = ctx.RawArray("d", [math.inf] * (n * _RING))
+        self.steps = ctx.RawArray("q", n)
+        self.done = ctx.RawArray("b", n)
+        self.iterations = ctx.RawArray("q", n)
+        self.nodes = ctx.RawArray("q", n)
+        self.physics = ctx.RawArray("d", n)
+        self.stop = ctx.RawValue("b", 0)
+
+    def global_best(self) -> float:
+        return min(self.best[:])
+
+
+class _Exchange:
+    """Worker ``i``'s view of the board (an :class:`aomj.planners.anytime.SharedBest`)."""
+
+    def __init__(self, board: _Board, i: int, lockstep: bool):
+        self.board, self.i, self.lockstep = board, i, lockstep
+
+    def exchange(self, step: int, search: AnytimeSearch) -> float:
+        b, i = self.board, self.i
+        b.iterations[i] = search.it
+        b.nodes[i] = search.node_count()
+        b.physics[i] = search.ctx.propagator.rollout_time
+        others = [j for j in range(b.n) if j != i]
+        if not self.lockstep:
+            b.best[i] = search.best
+            return min((b.best[j] for j in others), default=math.inf)
+        b.ring[i * _RING + step % _RING] = search.best  # the slot before the step count: readers trust it
+        b.best[i] = search.best
+        b.steps[i] = step
+        k = step - LAG
+        if k < 1:
+            return math.inf
+        out = math.inf
+        for j in others:
+            pause = 1e-5
+            while b.steps[j] < k and not b.done[j]:
+                if b.stop.value:
+                    return min(out, b.best[j])
+                time.sleep(pause)
+                pause = min(2 * pause, 1e-3)
+            out = min(out, b.ring[j * _RING + k % _RING] if b.steps[j] >= k else b.final[j])
+        return out
+
+
+def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] | None,
+            rng: np.random.Generator, seed: int | None, time_limit: float | None, iterations: int | None,
+            t0: float, nthread: int | None, blas_threads: int | None, board: _Board, results: Any,
+            lockstep: bool, ppid: int) -> None:
+    """One worker process: plan, then send (i, result, start offset, error) to ``results``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    term: list[int] = []
+    signal.signal(signal.SIGTERM, lambda signum, frame: term.append(signum))
+
+    def stop() -> bool:
+        return bool(board.stop.value) or bool(term) or os.getppid() != ppid
+
+    search: AnytimeSearch | None = None
+    try:
+        info = get_planner(planner)
+        s = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
+        runner = info.factory(problem, s, rng, nthread)
+        if not isinstance(runner, AnytimeSearch):
+            raise PlannerError(f"planner {planner!r} cannot run in workers: it is not an AnytimeSearch")
+        search = runner
+        left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
+        with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None \
+                else nullcontext(), collect():
+            res = runner.run(Budget(left, iterations, stop), seed=seed, shared=_Exchange(board, i, lockstep))
+        board.final[i] = runner.best
+        board.best[i] = runner.best
+        board.done[i] = 1
+        results.put((i, res, runner.ctx.t0 - t0, None))
+    except BaseException as e:
+        if search is not None:
+            board.final[i] = search.best
+        board.done[i] = 1
+        board.stop.value = 1
+        results.put((i, None, 0.0, (type(e).__name__, str(e),
+                                    "".join(traceback.format_exception(type(e), e, e.__traceback__)))))
+
+
+def _context() -> Any:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if sys.platform.startswith("linux") and "fork" in methods else "spawn")
+
+
+def _merge(problem: Problem, planner: str, seed: int | None, got: dict[int, tuple[PlanResult, float]],
+           wall: float, interrupted: bool, n: int) -> PlanResult:
+    """One result from the workers' results: the best worker's path, the global best over time,
+    summed counters, and a summary per worker."""
+    order = sorted(got)
+    solved = [i for i in order if got[i][0].solved]
+    win = min(solved, key=lambda i: (got[i][0].cost, i)) if solved else None
+    events = sorted((t + got[i][1], i, it, c) for i in order for t, it, c in got[i][0].history)
+    history: list[tuple[float, int, float]] = []
+    for t, _, it, c in events:
+        if not history or c < history[-1][2]:
+            history.append((t, it, c))
+    if win is not None and history and history[-1][2] != got[win][0].cost:  # cannot differ; kept exact
+        history[-1] = (history[-1][0], history[-1][1], got[win][0].cost)
+    reasons = {got[i][0].stop_reason for i in order}
+    stop = ("interrupted" if interrupted or "interrupted" in reasons else "converged" if "converged" in reasons
+            else got[order[0]][0].stop_reason if order else "interrupted")
+    traj = got[win][0].trajectory if win is not None else None
+    if traj is not None:
+        traj.meta.update(worker=win, workers=n)
+    sums: dict[str, Any] = {k: sum(getattr(got[i][0], k) for i in order) for k in SUMMED}
+    first = got[order[0]][0] if order else None
+    per_worker = [{"worker": i, "solved": got[i][0].solved, "cost": got[i][0].cost if got[i][0].solved else None,
+                   "time_to_first": (got[i][0].time_to_first + got[i][1]
+                                     if got[i][0].time_to_first is not None else None),
+                   "iterations": got[i][0].iterations, "nodes": got[i][0].nodes, "pruned": got[i][0].pruned,
+                   "stop_reason": got[i][0].stop_reason} for i in order]
+    return PlanResult(
+        problem=problem.name, planner=planner, seed=seed, solved=traj is not None,
+        cost=got[win][0].cost if win is not None else math.inf, trajectory=traj, history=history,
+        time_to_first=history[0][0] if history else None, wall_time=wall, stop_reason=stop,
+        settings=first.settings if first is not None else {}, workers=per_worker, **sums,
+    )
+
+
+def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: float | None,
+                  iterations: int | None, seed: int | None, rng: np.random.Generator | None,
+                  settings: Mapping[str, Any] | None, on_improve: Callable[[float, int, float], None] | None,
+                  listeners: Sequence[Callable[[Event], None]], nthread: int | None, blas_threads: int | None,
+                  stop: Callable[[], bool] | None) -> PlanResult:
+    """Plan with ``workers`` searches in worker processes (arguments checked by :func:`aomj.plan`).
+
+    ``iterations`` is each worker's budget. Listeners get :class:`aomj.events.Progress` events
+    (iterations, nodes and physics time summed over the workers; ``best`` and ``bound`` the
+    global best cost) and ``on_improve`` each drop of the global best, with the summed
+    iterations; the other events stay inside the workers. The result's counters are sums over the
+    workers, its ``history`` the global best over the plan's wall time (each entry's iteration
+    that of the worker that found it), and ``workers`` a summary per worker.
+    """
+    info = get_planner(planner)
+    gens = child_generators(workers, seed, rng)
+    ctx = _context()
+    board = _Board(ctx, workers)
+    results = ctx.Queue()
+    lockstep = time_limit is None and iterations is not None
+    emit = Dispatch(listeners) if listeners else None
+    got: dict[int, tuple[PlanResult, float]] = {}
+    errors: dict[int, tuple[str, str, str]] = {}
+    sys.stdout.flush()
+    sys.stderr.flush()
+    t0 = time.perf_counter()
+    procs = [ctx.Process(target=_worker, name=f"aomj-plan-worker-{i}", daemon=True,
+                         args=(i, problem, info.name, settings, gens[i], seed, time_limit, iterations, t0,
+                               1 if nthread is None else nthread, blas_threads, board, results, lockstep,
+                               os.getpid()))
+             for i in range(workers)]
+    interrupted = False
+    failure: ListenerError | None = None
+    dead_since: dict[int, float] = {}
+
+    def receive(timeout: float) -> None:
+        try:
+            i, res, offset, err = results.get(timeout=timeout)
+        except (queue.Empty, OSError, EOFError, ValueError):
+            return
+        if err is not None:
+            errors[i] = err
+            board.stop.value = 1
+        else:
+            got[i] = (res, offset)
+
+    def pending() -> list[int]:
+        return [i for i in range(workers) if i not in got and i not in errors]
+
+    def check_dead(now: float) -> None:
+        for i in pending():
+            if procs[i].exitcode is None:
+                continue
+            dead_since.setdefault(i, now)
+            if now - dead_since[i] > 1.0:  # its result would have arrived by now
+                errors[i] = ("exit", f"exited with status {procs[i].exitcode} without a result", "")
+                board.stop.value = 1
+
+    try:
+        reported = math.inf
+        last_progress = t0
+        try:
+            for p in procs:
+                p.start()
+            while pending():
+                receive(0.05)
+                now = time.perf_counter()
+                check_dead(now)
+                if stop is not None and not board.stop.value and stop():
+                    interrupted = True
+                    board.stop.value = 1
+                best = board.global_best()
+                if best < reported:
+                    reported = best
+                    if on_improve is not None:
+                        notify_improve(on_improve, now - t0, sum(board.iterations[:]), best)
+                if emit is not None and now - last_progress > 0.2:
+                    last_progress = now
+                    emit(Progress(sum(board.iterations[:]), now - t0, sum(board.nodes[:]), best, best,
+                                  sum(board.physics[:])))
+        except KeyboardInterrupt:
+            interrupted = True
+        except ListenerError as e:
+            failure = e
+        board.stop.value = 1
+        deadline = time.perf_counter() + STOP_GRACE
+        try:
+            while pending() and time.perf_counter() < deadline:
+                receive(0.05)
+                check_dead(time.perf_counter())
+        except KeyboardInterrupt:  # a second Ctrl-C: do not wait for the rest
+            interrupted = True
+    finally:
+        board.stop.value = 1
+        for p in procs:
+            if p.pid is not None:
+                p.join(timeout=0.5)
+                if p.is_alive():
+                    p.terminate()
+                    p.join(timeout=1.0)
+        results.cancel_join_thread()
+        results.close()
+    if errors:
+        i = min(errors)
+        kind, msg, _ = errors[i]
+        what = msg if kind == "exit" else f"{kind}: {msg}"
+        raise PlannerError(f"worker {i} of {workers} ({planner} on {problem.name}) failed: {what}")
+    result = _merge(problem, info.name, seed, got, time.perf_counter() - t0, interrupted or bool(pending()),
+                    workers)
+    if failure is not None:
+        failure.result = result
+        raise failure
+    return result
