@@ -212,7 +212,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             try:
                 result = aomj.plan(problem, args.planner, time_limit=args.time, iterations=args.iterations,
                                    seed=args.seed, settings=settings, listeners=[progress], recorder=recorder,
-                                   stop=sig.stopped)
+                                   stop=sig.stopped, workers=args.workers)
             except aomj.ListenerError as e:  # e.g. the recording failed: keep what was planned
                 if not isinstance(e.result, aomj.PlanResult):
                     raise
@@ -457,6 +457,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the best trajectory to this JSON file")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="planner setting")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="N searches in parallel processes that share the best cost (worker i: child seed i)")
     _add_rerun_args(p, "search")
     p.set_defaults(func=cmd_plan)
 
@@ -534,6 +536,11 @@ def _check_plan_args(args: argparse.Namespace) -> None:
         raise PlannerError(f"--time must be a positive number of seconds, got {args.time:g}")
     if args.iterations is not None and args.iterations <= 0:
         raise PlannerError(f"--iterations must be a positive integer, got {args.iterations}")
+    if args.workers < 1:
+        raise PlannerError(f"--workers must be a positive integer (searches in parallel processes), got {args.workers}")
+    if args.workers > 1 and _wants_recording(args):
+        raise PlannerError("a recording follows one search tree: --rrd, --spawn and the other rerun flags "
+                           "need --workers 1")
     _check_output(args.out, "--out")
 
 
