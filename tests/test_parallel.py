@@ -14,7 +14,7 @@ import pytest
 
 import aomj
 from aomj.events import Progress
-from aomj.parallel import child_generators
+from aomj.parallel import _Exchange, child_generators
 from aomj.planners.anytime import AnytimeSearch, Budget
 from aomj.planners.registry import get_planner
 from aomj.settings import make_settings
@@ -50,12 +50,24 @@ def _fingerprint(res: aomj.PlanResult) -> tuple:
             t.controls.tobytes() if t is not None else None, t.steps.tobytes() if t is not None else None)
 
 
-def test_same_seed_same_workers_same_trees(kink):
+def test_same_seed_same_workers_same_trees(kink, monkeypatch):
     """An iteration budget shares the costs in lockstep: each worker's tree, and so the result,
-    depends on the seed alone, not on how the processes were scheduled."""
-    runs = [aomj.plan(kink, "ao-est", iterations=250, seed=5, workers=2) for _ in range(2)]
+    depends on the seed alone, not on how the processes were scheduled (here one worker or the
+    other is slowed down)."""
+    exchange = _Exchange.exchange
+    runs = []
+    for slow in (0, 1):
+        def slowed(self, step, search, slow=slow):
+            if self.i == slow:
+                time.sleep(0.01)
+            return exchange(self, step, search)
+
+        monkeypatch.setattr(_Exchange, "exchange", slowed)  # the forked workers inherit it
+        runs.append(aomj.plan(kink, "ao-rrt", iterations=400, seed=5, workers=2))
+    monkeypatch.setattr(_Exchange, "exchange", exchange)
+    assert all(w["solved"] and w["pruned"] > 0 for r in runs for w in r.workers)
     assert _fingerprint(runs[0]) == _fingerprint(runs[1])
-    other = aomj.plan(kink, "ao-est", iterations=250, seed=6, workers=2)
+    other = aomj.plan(kink, "ao-rrt", iterations=400, seed=6, workers=2)
     assert _fingerprint(other) != _fingerprint(runs[0])
     assert child_generators(2, 5, None)[1].random() == \
         np.random.default_rng(np.random.SeedSequence(5).spawn(2)[1]).random()
@@ -102,18 +114,13 @@ def test_an_external_bound_prunes_and_bounds_the_search(kink, planner):
     assert alone.nodes > 0 and np.max(free.ctx.f(np.arange(free.ctx.tree.n))) > bound
 
 
-class _Worse:
-    """A SharedBest whose other search is always 0.5 behind this one."""
-
-    def exchange(self, step: int, search: AnytimeSearch) -> float:
-        return search.best + 0.5
-
-
 def test_the_search_holding_the_best_path_keeps_its_bound(kink):
-    a = _search(kink, "ao-rrt", 4).run(Budget(iterations=300), seed=4)
-    assert a.solved
-    b = _search(kink, "ao-rrt", 4).run(Budget(iterations=300), seed=4, shared=_Worse())
-    assert (a.cost, a.nodes, a.pruned, a.extensions) == (b.cost, b.nodes, b.pruned, b.extensions)
+    s = _search(kink, "ao-rrt", 4)
+    res = s.run(Budget(iterations=300), seed=4)
+    assert res.solved
+    bound, n = s.current_bound(), s.ctx.tree.n
+    assert s.external_bound(res.cost + 0.5) is None
+    assert s.current_bound() == bound and s.ctx.tree.n == n
 
 
 def test_stop_returns_the_best_path_so_far(kink):
