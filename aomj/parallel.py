@@ -3,11 +3,14 @@
 :func:`plan_parallel` is what ``aomj.plan(..., workers=N)`` runs. Worker i plans in its own
 process with child seed i of ``numpy.random.SeedSequence(seed)`` (``rng.spawn(N)`` when a
 generator is given), rolling out on one thread unless ``nthread`` says otherwise. After every
-step a worker publishes its best cost in shared memory and reads the others'; when another's is
-lower, its planner lowers its own cost bound to it and prunes against it
-(:meth:`aomj.planners.anytime.AnytimeSearch.external_bound`), so every search works on the
-feasible problem of the global bound. The best path stays with the worker that found it, and the
-result is that worker's trajectory.
+step a worker publishes its best cost and path in shared memory and reads the others'; when
+another's is lower, its planner takes that path into its own tree as a branch from the root and
+makes it its best (:meth:`aomj.planners.anytime.AnytimeSearch.adopt`): the bound drops to it and
+the tree is pruned against it, as after a path of its own, and the search goes on extending from
+the path's nodes too. Planners that adopt no paths (M-x) lower their bound only
+(:meth:`aomj.planners.anytime.AnytimeSearch.external_bound`). Every search thus works on the
+feasible problem of the global bound, from its own tree plus the best path. The result is the
+best path, from the lowest-numbered worker that holds it.
 
 The costs are shared in one of two ways:
 
@@ -47,7 +50,7 @@ from threadpoolctl import threadpool_limits
 from aomj.errors import ListenerError, PlannerError
 from aomj.events import Dispatch, Event, Progress, notify_improve
 from aomj.mjwarnings import collect
-from aomj.planners.anytime import AnytimeSearch, Budget
+from aomj.planners.anytime import AnytimeSearch, Budget, SharedPath
 from aomj.planners.registry import get_planner
 from aomj.problem import Problem
 from aomj.result import PlanResult
@@ -58,6 +61,9 @@ __all__ = ["LAG", "SUMMED", "child_generators", "plan_parallel"]
 #: steps a worker may run ahead of another in lockstep sharing (an iteration budget)
 LAG = 4
 _RING = 4 * LAG
+#: floats of shared memory per worker for its log of best paths, and at most that many entries
+PATH_FLOATS = 1 << 20
+PATH_ENTRIES = 4096
 #: seconds stopped workers get to return their results before they are terminated
 STOP_GRACE = 10.0
 #: the result's counters that are sums over the workers (wall_time is the plan's own)
@@ -74,7 +80,9 @@ def child_generators(workers: int, seed: int | None, rng: np.random.Generator | 
 
 class _Board:
     """The shared memory of one parallel plan: per worker its best cost, progress counters, the
-    ring of costs by step (lockstep sharing), whether it is done and its final cost; and a stop flag."""
+    ring of costs by step (lockstep sharing), whether it is done and its final cost, and the log
+    of its best paths (append-only: each entry's step, cost, offset and node count, then the
+    nodes' tree columns); and a stop flag."""
 
     def __init__(self, ctx: Any, n: int):
         self.n = n
@@ -87,48 +95,100 @@ class _Board:
         self.nodes = ctx.RawArray("q", n)
         self.physics = ctx.RawArray("d", n)
         self.stop = ctx.RawValue("b", 0)
+        self.paths = ctx.RawArray("d", n * PATH_FLOATS)
+        self.entries = ctx.RawArray("d", n * PATH_ENTRIES * 4)
+        self.nentries = ctx.RawArray("q", n)
 
     def global_best(self) -> float:
         return min(self.best[:])
 
 
 class _Exchange:
-    """Worker ``i``'s view of the board (an :class:`aomj.planners.anytime.SharedBest`)."""
+    """Worker ``i``'s view of the board (an :class:`aomj.planners.anytime.SharedBest`);
+    ``paths``: publish and read best paths, not only costs."""
 
-    def __init__(self, board: _Board, i: int, lockstep: bool):
-        self.board, self.i, self.lockstep = board, i, lockstep
+    def __init__(self, board: _Board, i: int, lockstep: bool, paths: bool = True):
+        self.board, self.i, self.lockstep, self.share_paths = board, i, lockstep, paths
+        self.buf = np.frombuffer(board.paths, dtype=np.float64).reshape(board.n, PATH_FLOATS)
+        self.log = np.frombuffer(board.entries, dtype=np.float64).reshape(board.n, PATH_ENTRIES, 4)
+        self.published = math.inf
+        self.used = 0
 
-    def exchange(self, step: int, search: AnytimeSearch) -> float:
+    def _publish(self, step: int, search: AnytimeSearch) -> None:
+        """Append ``search``'s best path to this worker's log (nothing once the log is full)."""
+        b, i = self.board, self.i
+        t = search.ctx.tree
+        uids = search.best_uids
+        rows = np.searchsorted(t.uid[: t.n], uids)  # uids grow with rows, and compaction keeps their order
+        if len(rows) < 2 or rows[-1] >= t.n or not np.array_equal(t.uid[rows], uids):
+            return
+        r = rows[1:]
+        cols = np.concatenate([t.state[r], t.x[r], t.cost[r, None], t.control[r], t.steps[r, None], t.sites[r]],
+                              axis=1)
+        m = b.nentries[i]
+        if m >= PATH_ENTRIES or self.used + cols.size > PATH_FLOATS:
+            return
+        self.buf[i, self.used: self.used + cols.size] = cols.ravel()
+        self.log[i, m] = (step, search.best, self.used, len(r))
+        self.used += cols.size
+        b.nentries[i] = m + 1  # after the entry: a reader that sees the count sees the entry
+
+    def _path(self, j: int, cost: float, step: int | None, search: AnytimeSearch) -> SharedPath | None:
+        """Worker j's logged path of ``cost``: its last entry (at or before ``step``, if given)."""
+        m = int(self.board.nentries[j])
+        while m > 0 and step is not None and self.log[j, m - 1, 0] > step:
+            m -= 1
+        if m == 0 or self.log[j, m - 1, 1] != cost:
+            return None
+        _, c, off, nr = self.log[j, m - 1]
+        t = search.ctx.tree
+        widths = [t.nstate, t.nx, 1, t.nu, 1, t.nsite]
+        a = self.buf[j, int(off): int(off) + int(nr) * sum(widths)].reshape(int(nr), sum(widths)).copy()
+        state, x, costs, control, steps, sites = np.split(a, np.cumsum(widths)[:-1], axis=1)
+        return SharedPath(float(c), state, x, costs[:, 0], control, steps[:, 0].astype(np.int64), sites)
+
+    def exchange(self, step: int, search: AnytimeSearch) -> tuple[float, SharedPath | None]:
         b, i = self.board, self.i
         b.iterations[i] = search.it
         b.nodes[i] = search.node_count()
         b.physics[i] = search.ctx.propagator.rollout_time
+        if self.share_paths and search.best < self.published:
+            self.published = search.best
+            self._publish(step, search)
         others = [j for j in range(b.n) if j != i]
         if not self.lockstep:
             b.best[i] = search.best
-            return min((b.best[j] for j in others), default=math.inf)
+            costs = [(b.best[j], j) for j in others]
+            cost, j = min(costs) if costs else (math.inf, -1)
+            path = self._path(j, cost, None, search) if self.share_paths and cost < search.best else None
+            return cost, path
         b.ring[i * _RING + step % _RING] = search.best  # the slot before the step count: readers trust it
         b.best[i] = search.best
         b.steps[i] = step
         k = step - LAG
         if k < 1:
-            return math.inf
-        out = math.inf
+            return math.inf, None
+        seen: list[tuple[float, int, int | None]] = []
         for j in others:
             pause = 1e-5
             while b.steps[j] < k and not b.done[j]:
                 if b.stop.value:
-                    return min(out, b.best[j])
+                    return min([c for c, _, _ in seen] + [b.best[j]]), None
                 time.sleep(pause)
                 pause = min(2 * pause, 1e-3)
-            out = min(out, b.ring[j * _RING + k % _RING] if b.steps[j] >= k else b.final[j])
-        return out
+            if b.steps[j] >= k:
+                seen.append((b.ring[j * _RING + k % _RING], j, k))
+            else:
+                seen.append((b.final[j], j, None))
+        cost, j, at = min(seen)
+        path = self._path(j, cost, at, search) if self.share_paths and cost < search.best else None
+        return cost, path
 
 
 def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] | None,
             rng: np.random.Generator, seed: int | None, time_limit: float | None, iterations: int | None,
             t0: float, nthread: int | None, blas_threads: int | None, board: _Board, results: Any,
-            lockstep: bool, ppid: int) -> None:
+            lockstep: bool, ppid: int, share_paths: bool) -> None:
     """One worker process: plan, then send (i, result, start offset, error) to ``results``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     term: list[int] = []
@@ -148,7 +208,7 @@ def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] 
         left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
         with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None \
                 else nullcontext(), collect():
-            res = runner.run(Budget(left, iterations, stop), seed=seed, shared=_Exchange(board, i, lockstep))
+            res = runner.run(Budget(left, iterations, stop), seed=seed, shared=_Exchange(board, i, lockstep, share_paths))
         board.final[i] = runner.best
         board.best[i] = runner.best
         board.done[i] = 1
@@ -206,7 +266,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
                   iterations: int | None, seed: int | None, rng: np.random.Generator | None,
                   settings: Mapping[str, Any] | None, on_improve: Callable[[float, int, float], None] | None,
                   listeners: Sequence[Callable[[Event], None]], nthread: int | None, blas_threads: int | None,
-                  stop: Callable[[], bool] | None) -> PlanResult:
+                  stop: Callable[[], bool] | None, share_paths: bool = True) -> PlanResult:
     """Plan with ``workers`` searches in worker processes (arguments checked by :func:`aomj.plan`).
 
     ``iterations`` is each worker's budget. Listeners get :class:`aomj.events.Progress` events
@@ -215,6 +275,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
     iterations; the other events stay inside the workers. The result's counters are sums over the
     workers, its ``history`` the global best over the plan's wall time (each entry's iteration
     that of the worker that found it), and ``workers`` a summary per worker.
+    ``share_paths``: a worker takes the best path itself into its tree, not only its cost.
     """
     info = get_planner(planner)
     gens = child_generators(workers, seed, rng)
@@ -231,7 +292,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
     procs = [ctx.Process(target=_worker, name=f"aomj-plan-worker-{i}", daemon=True,
                          args=(i, problem, info.name, settings, gens[i], seed, time_limit, iterations, t0,
                                1 if nthread is None else nthread, blas_threads, board, results, lockstep,
-                               os.getpid()))
+                               os.getpid(), share_paths))
              for i in range(workers)]
     interrupted = False
     failure: ListenerError | None = None

@@ -15,7 +15,7 @@ import pytest
 import aomj
 from aomj.events import Progress
 from aomj.parallel import _Exchange, child_generators
-from aomj.planners.anytime import AnytimeSearch, Budget
+from aomj.planners.anytime import AnytimeSearch, Budget, SharedPath
 from aomj.planners.registry import get_planner
 from aomj.settings import make_settings
 
@@ -86,8 +86,8 @@ class _Told:
     def __init__(self, cost: float, after: int):
         self.cost, self.after = cost, after
 
-    def exchange(self, step: int, search: AnytimeSearch) -> float:
-        return self.cost if search.it >= self.after else math.inf
+    def exchange(self, step: int, search: AnytimeSearch) -> tuple[float, SharedPath | None]:
+        return (self.cost if search.it >= self.after else math.inf), None
 
 
 def _search(problem: aomj.Problem, planner: str, seed: int) -> AnytimeSearch:
@@ -121,6 +121,35 @@ def test_the_search_holding_the_best_path_keeps_its_bound(kink):
     bound, n = s.current_bound(), s.ctx.tree.n
     assert s.external_bound(res.cost + 0.5) is None
     assert s.current_bound() == bound and s.ctx.tree.n == n
+
+
+class _Handed:
+    """A SharedBest that hands the search another search's best path from iteration ``after`` on."""
+
+    def __init__(self, path: SharedPath, after: int):
+        self.path, self.after = path, after
+
+    def exchange(self, step: int, search: AnytimeSearch) -> tuple[float, SharedPath | None]:
+        return (self.path.cost, self.path) if search.it >= self.after else (math.inf, None)
+
+
+@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+def test_an_adopted_path_becomes_the_best_and_the_search_improves_on_it(kink, planner):
+    a = _search(kink, planner, 1)
+    ra = a.run(Budget(iterations=600), seed=1)
+    assert ra.solved
+    t = a.ctx.tree
+    rows = np.searchsorted(t.uid[: t.n], a.best_uids)[1:]
+    path = SharedPath(ra.cost, t.state[rows], t.x[rows], t.cost[rows], t.control[rows], t.steps[rows], t.sites[rows])
+    b = _search(kink, planner, 2)
+    rb = b.run(Budget(iterations=300), seed=2, shared=_Handed(path, after=50))
+    assert rb.cost <= ra.cost and any(c == ra.cost for _, _, c in rb.history)
+    assert b.current_bound() < ra.cost
+    f = b.ctx.f(np.arange(b.ctx.tree.n))
+    assert np.all(f[~np.isin(b.ctx.tree.uid[: b.ctx.tree.n], b.best_uids)] <= b.current_bound() + 1e-9)
+    rep = aomj.replay(kink, rb.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0
+    assert rep.cost == pytest.approx(rb.cost, rel=1e-9)
 
 
 def test_stop_returns_the_best_path_so_far(kink):

@@ -9,7 +9,8 @@ rows whose cost is new) and may react to a better path in :meth:`AnytimeSearch.i
 
 Searches that run side by side (:mod:`aomj.parallel`) pass :meth:`AnytimeSearch.run` a
 :class:`SharedBest`, polled after every step: when another search has reached a lower cost, the
-planner hears of it through :meth:`AnytimeSearch.external_bound`.
+planner takes that search's path into its tree (:meth:`AnytimeSearch.adopt`, where the planner
+:meth:`AnytimeSearch.adopts`) or hears of its cost (:meth:`AnytimeSearch.external_bound`).
 """
 
 from __future__ import annotations
@@ -55,12 +56,25 @@ class Budget:
         return None
 
 
+@dataclass
+class SharedPath:
+    """Another search's best path to the goal: its nodes after the root, as tree columns."""
+
+    cost: float
+    state: np.ndarray
+    x: np.ndarray
+    costs: np.ndarray
+    control: np.ndarray
+    steps: np.ndarray
+    sites: np.ndarray
+
+
 class SharedBest(Protocol):
     """The best cost of searches running side by side, as one of them sees it."""
 
-    def exchange(self, step: int, search: "AnytimeSearch") -> float:
+    def exchange(self, step: int, search: "AnytimeSearch") -> tuple[float, SharedPath | None]:
         """Publish ``search``'s state after its ``step``-th step (1, 2, ...); return the lowest
-        cost any other search has reached (inf: none yet)."""
+        cost any other search has reached (inf: none yet) and that search's path, where it is shared."""
 
 
 def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.ndarray, cost: float,
@@ -116,6 +130,23 @@ class AnytimeSearch(ABC):
         """A better path was found (``best``, ``best_path``; at ``time_s`` of the run): a stop
         reason to end the run (e.g. "converged"), or None."""
         return None
+
+    def adopts(self) -> bool:
+        """Whether another search's best path may join this tree (:meth:`adopt`). Default: no."""
+        return False
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        """Rows appended to the tree from outside the planner (:meth:`adopt`). Default: nothing."""
+
+    def adopt(self, path: SharedPath) -> str | None:
+        """Add another search's best path to the tree, as a branch from the root, and take it as
+        this search's best (:meth:`improved` follows, as for a path of its own): a stop reason, or None."""
+        t = self.ctx.tree
+        k = len(path.costs)
+        parents = np.concatenate([[0], np.arange(t.n, t.n + k - 1)]).astype(np.int64)
+        rows = t.add(parents, path.state, path.x, path.costs, path.control, path.steps, path.sites)
+        self.nodes_added(rows)
+        return self._offer(rows[-1:], None)
 
     def external_bound(self, cost: float) -> str | None:
         """Another search running beside this one reached a path of ``cost``, below ``best``
@@ -208,8 +239,11 @@ class AnytimeSearch(ABC):
                 reason = self._offer(rows, on_improve)
                 if reason is None and shared is not None:
                     steps += 1
-                    self.external = min(self.external, shared.exchange(steps, self))
-                    if self.external < self.best:  # also after a path of its own that is not as cheap
+                    cost, path = shared.exchange(steps, self)
+                    if path is not None and cost < self.best and self.adopts():
+                        reason = self.adopt(path)
+                    self.external = min(self.external, cost)
+                    if reason is None and self.external < self.best:  # also after a path of its own that is not as cheap
                         reason = self.external_bound(self.external)
                 if reason is not None:
                     stop = reason

@@ -166,3 +166,10 @@ class MetaPlanner(AnytimeSearch):
         if s.prune:
             self._drop(ctx.f(np.arange(ctx.tree.n)) <= bound)
         return None
+
+    def adopts(self) -> bool:
+        """Another search's best path joins the tree unless the tree restarts (M-x) or is unbounded."""
+        return bool(self.settings.bounded and not self.settings.restart)
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        self.sub.nodes_added(rows)

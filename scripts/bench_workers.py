@@ -1,0 +1,129 @@
+#!/usr/bin/env python
+"""Time to reach one search's cost with N workers (``aomj.plan(..., workers=N)``) against one.
+
+For each problem, planner and seed, one search plans for ``--time`` seconds (as ``aomj plan``
+does: rollouts on every core); its final cost is the target. N workers then plan with the same
+seed for the same budget, and the script reports when each reached the target: the ratio
+t_N / t_1 (below 1: the workers got there sooner; a run that never reached it counts as inf).
+The two runs of a seed are made back to back, in alternating order, so both see the same load;
+every trajectory is replayed through plain MuJoCo (goal reached, no obstacle contact, the cost
+the planner said). The machine's load average is printed before and after.
+
+    python scripts/bench_workers.py                                  # kink, box, pendulum x AO-RRT, AO-EST x 5 seeds
+    python scripts/bench_workers.py --problems kink --planners ao-rrt --seeds 3 --json out/workers.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from typing import Any
+
+import aomj
+
+
+def reached(res: aomj.PlanResult, target: float) -> float | None:
+    """Wall seconds at which ``res`` first cost at most ``target`` (None: never)."""
+    for t, _, c in res.history:
+        if c <= target * (1 + 1e-9):
+            return t
+    return None
+
+
+def verified(problem: aomj.Problem, res: aomj.PlanResult) -> bool:
+    if res.trajectory is None:
+        return False
+    rep = aomj.replay(problem, res.trajectory)
+    return bool(rep.reached_goal and rep.obstacle_contacts == 0 and abs(rep.cost - res.cost) <= 1e-6 * max(1.0, rep.cost))
+
+
+def median(xs: list[float]) -> float:
+    return statistics.median(xs) if xs else math.nan
+
+
+def fmt(x: float, spec: str = ".2f") -> str:
+    return "inf" if math.isinf(x) else "-" if math.isnan(x) else format(x, spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="\n".join(__doc__.splitlines()[1:]))
+    ap.add_argument("--problems", default="kink,box,pendulum", help="bundled problems, comma-separated")
+    ap.add_argument("--planners", default="ao-rrt,ao-est", help="planners, comma-separated")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1")
+    ap.add_argument("--time", type=float, default=3.0, help="seconds per run; one search's cost at its end is the target")
+    ap.add_argument("--workers", type=int, default=2, help="workers of the parallel runs")
+    ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
+    ap.add_argument("--json", default=None, metavar="FILE", help="also write every run and the table as JSON")
+    args = ap.parse_args(argv)
+    problems = [p for p in args.problems.split(",") if p]
+    planners = [p for p in args.planners.split(",") if p]
+    load0 = os.getloadavg()
+    print(f"# {os.cpu_count()} cores, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (1, 5, 15 min) at start",
+          flush=True)
+    runs: list[dict[str, Any]] = []
+    for name in problems:
+        problem = aomj.load_problem(name)
+        for planner in planners:
+            for seed in range(args.seeds):
+                order = (1, args.workers) if seed % 2 == 0 else (args.workers, 1)
+                res = {}
+                for w in order:
+                    res[w] = aomj.plan(problem, planner, time_limit=args.time, seed=seed, workers=w,
+                                       nthread=args.nthread if w == 1 else None)
+                one, many = res[1], res[args.workers]
+                target = one.cost
+                t1 = reached(one, target) if one.solved else None
+                tn = reached(many, target) if one.solved else None
+                row = {"problem": name, "planner": planner, "seed": seed, "target": target if one.solved else None,
+                       "t_1": t1, f"t_{args.workers}": tn,
+                       "ratio": (tn / t1 if tn is not None else math.inf) if t1 else None,
+                       "cost_1": one.cost if one.solved else None, f"cost_{args.workers}": many.cost if many.solved else None,
+                       "iterations_1": one.iterations, f"iterations_{args.workers}": many.iterations,
+                       "verified": verified(problem, one) and verified(problem, many)}
+                runs.append(row)
+                print(f"  {name:9s} {planner:7s} seed {seed}: target {fmt(target, '.4g')}  t_1 {fmt(t1 or math.nan)} s  "
+                      f"t_{args.workers} {fmt(tn if tn is not None else math.inf)} s  ratio {fmt(row['ratio'] or math.nan)}"
+                      f"  verified {row['verified']}", flush=True)
+    load1 = os.getloadavg()
+    n = args.workers
+    print(f"\n# load average {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f} at the end")
+    print(f"\n| problem | planner | seeds | median t_1 (s) | median t_{n} (s) | median t_{n}/t_1 | reached | "
+          f"median cost_1 | median cost_{n} |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    table = []
+    for name in problems:
+        for planner in planners:
+            rows = [r for r in runs if r["problem"] == name and r["planner"] == planner and r["ratio"] is not None]
+            entry = {
+                "problem": name, "planner": planner, "seeds": len(rows),
+                "t_1": median([r["t_1"] for r in rows]),
+                f"t_{n}": median([r[f"t_{n}"] if r[f"t_{n}"] is not None else math.inf for r in rows]),
+                "ratio": median([r["ratio"] for r in rows]),
+                "reached": sum(r[f"t_{n}"] is not None for r in rows),
+                "cost_1": median([r["cost_1"] for r in rows]),
+                f"cost_{n}": median([r[f"cost_{n}"] if r[f"cost_{n}"] is not None else math.inf for r in rows]),
+            }
+            table.append(entry)
+            print(f"| {name} | {planner} | {entry['seeds']} | {fmt(entry['t_1'])} | {fmt(entry[f't_{n}'])} | "
+                  f"{fmt(entry['ratio'])} | {entry['reached']}/{entry['seeds']} | {fmt(entry['cost_1'], '.4g')} | "
+                  f"{fmt(entry[f'cost_{n}'], '.4g')} |")
+    ratios = [r["ratio"] for r in runs if r["ratio"] is not None]
+    print(f"\nall runs: median t_{n}/t_1 {fmt(median(ratios))} over {len(ratios)} seeds; "
+          f"every trajectory verified: {all(r['verified'] for r in runs)}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"runs": runs, "table": table, "load": [load0, load1], "argv": sys.argv[1:],
+                       "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
+                      f, indent=1, default=lambda x: None)
+    return 0 if all(r["verified"] for r in runs) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
