@@ -200,7 +200,7 @@ def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] 
     search: AnytimeSearch | None = None
     try:
         info = get_planner(planner)
-        s = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
+        s: Any = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
         runner = info.factory(problem, s, rng, nthread)
         if not isinstance(runner, AnytimeSearch):
             raise PlannerError(f"planner {planner!r} cannot run in workers: it is not an AnytimeSearch")
@@ -249,11 +249,13 @@ def _merge(problem: Problem, planner: str, seed: int | None, got: dict[int, tupl
         traj.meta.update(worker=win, workers=n)
     sums: dict[str, Any] = {k: sum(getattr(got[i][0], k) for i in order) for k in SUMMED}
     first = got[order[0]][0] if order else None
-    per_worker = [{"worker": i, "solved": got[i][0].solved, "cost": got[i][0].cost if got[i][0].solved else None,
-                   "time_to_first": (got[i][0].time_to_first + got[i][1]
-                                     if got[i][0].time_to_first is not None else None),
-                   "iterations": got[i][0].iterations, "nodes": got[i][0].nodes, "pruned": got[i][0].pruned,
-                   "stop_reason": got[i][0].stop_reason} for i in order]
+    per_worker = []
+    for i in order:
+        r, off = got[i]
+        per_worker.append({"worker": i, "solved": r.solved, "cost": r.cost if r.solved else None,
+                           "time_to_first": r.time_to_first + off if r.time_to_first is not None else None,
+                           "iterations": r.iterations, "nodes": r.nodes, "pruned": r.pruned,
+                           "stop_reason": r.stop_reason})
     return PlanResult(
         problem=problem.name, planner=planner, seed=seed, solved=traj is not None,
         cost=got[win][0].cost if win is not None else math.inf, trajectory=traj, history=history,
