@@ -25,6 +25,7 @@ import time
 from typing import Any
 
 import aomj
+from aomj.parallel import plan_parallel
 
 
 def reached(res: aomj.PlanResult, target: float) -> float | None:
@@ -60,12 +61,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time", type=float, default=3.0, help="seconds per run; one search's cost at its end is the target")
     ap.add_argument("--workers", type=int, default=2, help="workers of the parallel runs")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
+    ap.add_argument("--share", choices=["paths", "costs"], default="paths",
+                    help="what the workers share: best paths (aomj.plan's way) or only best costs")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write every run and the table as JSON")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
     planners = [p for p in args.planners.split(",") if p]
     load0 = os.getloadavg()
-    print(f"# {os.cpu_count()} cores, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (1, 5, 15 min) at start",
+    print(f"# {args.workers} workers sharing {args.share}; {os.cpu_count()} cores, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (1, 5, 15 min) at start",
           flush=True)
     runs: list[dict[str, Any]] = []
     for name in problems:
@@ -75,8 +78,13 @@ def main(argv: list[str] | None = None) -> int:
                 order = (1, args.workers) if seed % 2 == 0 else (args.workers, 1)
                 res = {}
                 for w in order:
-                    res[w] = aomj.plan(problem, planner, time_limit=args.time, seed=seed, workers=w,
-                                       nthread=args.nthread if w == 1 else None)
+                    if w > 1 and args.share == "costs":
+                        res[w] = plan_parallel(problem, planner, w, time_limit=args.time, iterations=None, seed=seed,
+                                               rng=None, settings=None, on_improve=None, listeners=[], nthread=None,
+                                               blas_threads=1, stop=None, share_paths=False)
+                    else:
+                        res[w] = aomj.plan(problem, planner, time_limit=args.time, seed=seed, workers=w,
+                                           nthread=args.nthread if w == 1 else None)
                 one, many = res[1], res[args.workers]
                 target = one.cost
                 t1 = reached(one, target) if one.solved else None
