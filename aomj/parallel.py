@@ -3,14 +3,18 @@
 :func:`plan_parallel` is what ``aomj.plan(..., workers=N)`` runs. Worker i plans in its own
 process with child seed i of ``numpy.random.SeedSequence(seed)`` (``rng.spawn(N)`` when a
 generator is given), rolling out on one thread unless ``nthread`` says otherwise. After every
-step a worker publishes its best cost and path in shared memory and reads the others'; when
-another's is lower, its planner takes that path into its own tree as a branch from the root and
-makes it its best (:meth:`aomj.planners.anytime.AnytimeSearch.adopt`): the bound drops to it and
-the tree is pruned against it, as after a path of its own, and the search goes on extending from
-the path's nodes too. Planners that adopt no paths (M-x) lower their bound only
-(:meth:`aomj.planners.anytime.AnytimeSearch.external_bound`). Every search thus works on the
-feasible problem of the global bound, from its own tree plus the best path. The result is the
-best path, from the lowest-numbered worker that holds it.
+step a worker publishes its best cost in shared memory and reads the others'; when another's is
+lower, its planner lowers its own cost bound to it and prunes against it
+(:meth:`aomj.planners.anytime.AnytimeSearch.external_bound`), so every search works on the
+feasible problem of the global bound while keeping its own tree and its own way to the goal.
+The best path stays with the worker that found it, and the result is that worker's trajectory.
+
+With ``share_paths`` a worker also publishes its best paths, and a worker behind another adopts
+that path into its tree as a branch from the root and makes it its best
+(:meth:`aomj.planners.anytime.AnytimeSearch.adopt`: pruned and extended as after a path of its
+own). That is not the default: every search then crowds round the same path, and where paths
+come in separate classes (kink's corridors) the searches lose the variety that makes N of them
+better than one.
 
 The costs are shared in one of two ways:
 
@@ -84,7 +88,7 @@ class _Board:
     of its best paths (append-only: each entry's step, cost, offset and node count, then the
     nodes' tree columns); and a stop flag."""
 
-    def __init__(self, ctx: Any, n: int):
+    def __init__(self, ctx: Any, n: int, paths: bool):
         self.n = n
         self.best = ctx.RawArray("d", [math.inf] * n)
         self.final = ctx.RawArray("d", [math.inf] * n)
@@ -95,8 +99,9 @@ class _Board:
         self.nodes = ctx.RawArray("q", n)
         self.physics = ctx.RawArray("d", n)
         self.stop = ctx.RawValue("b", 0)
-        self.paths = ctx.RawArray("d", n * PATH_FLOATS)
-        self.entries = ctx.RawArray("d", n * PATH_ENTRIES * 4)
+        self.path_floats, self.path_entries = (PATH_FLOATS, PATH_ENTRIES) if paths else (0, 0)
+        self.paths = ctx.RawArray("d", max(1, n * self.path_floats))
+        self.entries = ctx.RawArray("d", max(1, n * self.path_entries * 4))
         self.nentries = ctx.RawArray("q", n)
 
     def global_best(self) -> float:
@@ -107,10 +112,12 @@ class _Exchange:
     """Worker ``i``'s view of the board (an :class:`aomj.planners.anytime.SharedBest`);
     ``paths``: publish and read best paths, not only costs."""
 
-    def __init__(self, board: _Board, i: int, lockstep: bool, paths: bool = True):
+    def __init__(self, board: _Board, i: int, lockstep: bool, paths: bool = False):
         self.board, self.i, self.lockstep, self.share_paths = board, i, lockstep, paths
-        self.buf = np.frombuffer(board.paths, dtype=np.float64).reshape(board.n, PATH_FLOATS)
-        self.log = np.frombuffer(board.entries, dtype=np.float64).reshape(board.n, PATH_ENTRIES, 4)
+        self.buf = np.frombuffer(board.paths, dtype=np.float64)[: board.n * board.path_floats].reshape(
+            board.n, board.path_floats)
+        self.log = np.frombuffer(board.entries, dtype=np.float64)[: board.n * board.path_entries * 4].reshape(
+            board.n, board.path_entries, 4)
         self.published = math.inf
         self.used = 0
 
@@ -126,7 +133,7 @@ class _Exchange:
         cols = np.concatenate([t.state[r], t.x[r], t.cost[r, None], t.control[r], t.steps[r, None], t.sites[r]],
                               axis=1)
         m = b.nentries[i]
-        if m >= PATH_ENTRIES or self.used + cols.size > PATH_FLOATS:
+        if m >= b.path_entries or self.used + cols.size > b.path_floats:
             return
         self.buf[i, self.used: self.used + cols.size] = cols.ravel()
         self.log[i, m] = (step, search.best, self.used, len(r))
@@ -268,7 +275,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
                   iterations: int | None, seed: int | None, rng: np.random.Generator | None,
                   settings: Mapping[str, Any] | None, on_improve: Callable[[float, int, float], None] | None,
                   listeners: Sequence[Callable[[Event], None]], nthread: int | None, blas_threads: int | None,
-                  stop: Callable[[], bool] | None, share_paths: bool = True) -> PlanResult:
+                  stop: Callable[[], bool] | None, share_paths: bool = False) -> PlanResult:
     """Plan with ``workers`` searches in worker processes (arguments checked by :func:`aomj.plan`).
 
     ``iterations`` is each worker's budget. Listeners get :class:`aomj.events.Progress` events
@@ -277,12 +284,13 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
     iterations; the other events stay inside the workers. The result's counters are sums over the
     workers, its ``history`` the global best over the plan's wall time (each entry's iteration
     that of the worker that found it), and ``workers`` a summary per worker.
-    ``share_paths``: a worker takes the best path itself into its tree, not only its cost.
+    ``share_paths``: a worker behind another adopts that worker's best path into its tree, not
+    only its cost (see the module's docstring).
     """
     info = get_planner(planner)
     gens = child_generators(workers, seed, rng)
     ctx = _context()
-    board = _Board(ctx, workers)
+    board = _Board(ctx, workers, share_paths)
     results = ctx.Queue()
     lockstep = time_limit is None and iterations is not None
     emit = Dispatch(listeners) if listeners else None

@@ -7,7 +7,9 @@ seed for the same budget, and the script reports when each reached the target: t
 t_N / t_1 (below 1: the workers got there sooner; a run that never reached it counts as inf).
 The two runs of a seed are made back to back, in alternating order, so both see the same load;
 every trajectory is replayed through plain MuJoCo (goal reached, no obstacle contact, the cost
-the planner said). The machine's load average is printed before and after.
+the planner said). The machine's load average is printed before and after. it_N/it_1 compares
+the iterations the finding worker had done when it reached the target with the one search's:
+the time ratio where every worker has a core of its own and an iteration costs the same.
 
     python scripts/bench_workers.py                                  # kink, box, pendulum x AO-RRT, AO-EST x 5 seeds
     python scripts/bench_workers.py --problems kink --planners ao-rrt --seeds 3 --json out/workers.json
@@ -30,9 +32,15 @@ from aomj.parallel import plan_parallel
 
 def reached(res: aomj.PlanResult, target: float) -> float | None:
     """Wall seconds at which ``res`` first cost at most ``target`` (None: never)."""
-    for t, _, c in res.history:
+    at = reached_at(res, target)
+    return at[0] if at is not None else None
+
+
+def reached_at(res: aomj.PlanResult, target: float) -> tuple[float, int] | None:
+    """(wall seconds, iterations of the search that found it) when ``res`` first cost at most ``target``."""
+    for t, it, c in res.history:
         if c <= target * (1 + 1e-9):
-            return t
+            return t, it
     return None
 
 
@@ -59,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planners", default="ao-rrt,ao-est", help="planners, comma-separated")
     ap.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1")
     ap.add_argument("--time", type=float, default=3.0, help="seconds per run; one search's cost at its end is the target")
+    ap.add_argument("--iterations", type=int, default=None,
+                    help="an iteration budget instead of --time (each worker's; shared in lockstep, so "
+                         "it_N/it_1 is the same on any machine and under any load)")
     ap.add_argument("--workers", type=int, default=2, help="workers of the parallel runs")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
     ap.add_argument("--share", choices=["paths", "costs"], default="paths",
@@ -71,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {args.workers} workers sharing {args.share}; {os.cpu_count()} cores, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (1, 5, 15 min) at start",
           flush=True)
     runs: list[dict[str, Any]] = []
+    limit = None if args.iterations is not None else args.time
     for name in problems:
         problem = aomj.load_problem(name)
         for planner in planners:
@@ -79,17 +91,20 @@ def main(argv: list[str] | None = None) -> int:
                 res = {}
                 for w in order:
                     if w > 1 and args.share == "costs":
-                        res[w] = plan_parallel(problem, planner, w, time_limit=args.time, iterations=None, seed=seed,
+                        res[w] = plan_parallel(problem, planner, w, time_limit=limit, iterations=args.iterations, seed=seed,
                                                rng=None, settings=None, on_improve=None, listeners=[], nthread=None,
                                                blas_threads=1, stop=None, share_paths=False)
                     else:
-                        res[w] = aomj.plan(problem, planner, time_limit=args.time, seed=seed, workers=w,
+                        res[w] = aomj.plan(problem, planner, time_limit=limit, iterations=args.iterations, seed=seed, workers=w,
                                            nthread=args.nthread if w == 1 else None)
                 one, many = res[1], res[args.workers]
                 target = one.cost
                 t1 = reached(one, target) if one.solved else None
                 tn = reached(many, target) if one.solved else None
+                a1 = reached_at(one, target) if one.solved else None
+                an = reached_at(many, target) if one.solved else None
                 row = {"problem": name, "planner": planner, "seed": seed, "target": target if one.solved else None,
+                       "it_ratio": ((an[1] / a1[1] if an is not None else math.inf) if a1 and a1[1] else None),
                        "t_1": t1, f"t_{args.workers}": tn,
                        "ratio": (tn / t1 if tn is not None else math.inf) if t1 else None,
                        "cost_1": one.cost if one.solved else None, f"cost_{args.workers}": many.cost if many.solved else None,
@@ -98,13 +113,13 @@ def main(argv: list[str] | None = None) -> int:
                 runs.append(row)
                 print(f"  {name:9s} {planner:7s} seed {seed}: target {fmt(target, '.4g')}  t_1 {fmt(t1 or math.nan)} s  "
                       f"t_{args.workers} {fmt(tn if tn is not None else math.inf)} s  ratio {fmt(row['ratio'] or math.nan)}"
-                      f"  verified {row['verified']}", flush=True)
+                      f"  iterations ratio {fmt(row['it_ratio'] or math.nan)}  verified {row['verified']}", flush=True)
     load1 = os.getloadavg()
     n = args.workers
     print(f"\n# load average {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f} at the end")
     print(f"\n| problem | planner | seeds | median t_1 (s) | median t_{n} (s) | median t_{n}/t_1 | reached | "
-          f"median cost_1 | median cost_{n} |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          f"median cost_1 | median cost_{n} | median it_{n}/it_1 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     table = []
     for name in problems:
         for planner in planners:
@@ -117,11 +132,12 @@ def main(argv: list[str] | None = None) -> int:
                 "reached": sum(r[f"t_{n}"] is not None for r in rows),
                 "cost_1": median([r["cost_1"] for r in rows]),
                 f"cost_{n}": median([r[f"cost_{n}"] if r[f"cost_{n}"] is not None else math.inf for r in rows]),
+                "it_ratio": median([r["it_ratio"] for r in rows if r["it_ratio"] is not None]),
             }
             table.append(entry)
             print(f"| {name} | {planner} | {entry['seeds']} | {fmt(entry['t_1'])} | {fmt(entry[f't_{n}'])} | "
                   f"{fmt(entry['ratio'])} | {entry['reached']}/{entry['seeds']} | {fmt(entry['cost_1'], '.4g')} | "
-                  f"{fmt(entry[f'cost_{n}'], '.4g')} |")
+                  f"{fmt(entry[f'cost_{n}'], '.4g')} | {fmt(entry['it_ratio'])} |")
     ratios = [r["ratio"] for r in runs if r["ratio"] is not None]
     print(f"\nall runs: median t_{n}/t_1 {fmt(median(ratios))} over {len(ratios)} seeds; "
           f"every trajectory verified: {all(r['verified'] for r in runs)}")

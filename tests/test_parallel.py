@@ -14,7 +14,7 @@ import pytest
 
 import aomj
 from aomj.events import Progress
-from aomj.parallel import _Exchange, child_generators
+from aomj.parallel import _Exchange, child_generators, plan_parallel
 from aomj.planners.anytime import AnytimeSearch, Budget, SharedPath
 from aomj.planners.registry import get_planner
 from aomj.settings import make_settings
@@ -150,6 +150,18 @@ def test_an_adopted_path_becomes_the_best_and_the_search_improves_on_it(kink, pl
     rep = aomj.replay(kink, rb.trajectory)
     assert rep.reached_goal and rep.obstacle_contacts == 0
     assert rep.cost == pytest.approx(rb.cost, rel=1e-9)
+
+
+def test_workers_sharing_paths_plan_a_path_that_replays(kink):
+    res = plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=400, seed=5, rng=None, settings=None,
+                        on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None, share_paths=True)
+    costs_only = plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=400, seed=5, rng=None, settings=None,
+                               on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None)
+    assert res.solved and all(w["solved"] for w in res.workers)
+    assert _fingerprint(res) != _fingerprint(costs_only)  # the worker behind took the other's path
+    rep = aomj.replay(kink, res.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0
+    assert rep.cost == pytest.approx(res.cost, rel=1e-9)
 
 
 def test_stop_returns_the_best_path_so_far(kink):
