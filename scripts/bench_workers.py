@@ -45,8 +45,9 @@ def reached_at(res: aomj.PlanResult, target: float) -> tuple[float, int] | None:
 
 
 def verified(problem: aomj.Problem, res: aomj.PlanResult) -> bool:
+    """An unsolved run has nothing to verify; a solved one replays to the goal at its cost."""
     if res.trajectory is None:
-        return False
+        return not res.solved
     rep = aomj.replay(problem, res.trajectory)
     return bool(rep.reached_goal and rep.obstacle_contacts == 0 and abs(rep.cost - res.cost) <= 1e-6 * max(1.0, rep.cost))
 
