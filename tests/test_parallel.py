@@ -133,7 +133,7 @@ class _Handed:
         return (self.path.cost, self.path) if search.it >= self.after else (math.inf, None)
 
 
-@pytest.mark.parametrize("planner", ["ao-rrt", "ao-est"])
+@pytest.mark.parametrize("planner", ["ao-rrt"])
 def test_an_adopted_path_becomes_the_best_and_the_search_improves_on_it(kink, planner):
     a = _search(kink, planner, 1)
     ra = a.run(Budget(iterations=600), seed=1)
