@@ -6,6 +6,11 @@ far (cost, trajectory and history replaced in one assignment, so an interrupt be
 bytecodes never leaves them disagreeing), the result, Ctrl-C and listeners that raise. A
 planner implements :meth:`AnytimeSearch.step` (one call's worth of iterations, returning the
 rows whose cost is new) and may react to a better path in :meth:`AnytimeSearch.improved`.
+
+Searches that run side by side (:mod:`aomj.parallel`) pass :meth:`AnytimeSearch.run` a
+:class:`SharedBest`, polled after every step: when another search has reached a lower cost, the
+planner takes that search's path into its tree (:meth:`AnytimeSearch.adopt`, where the planner
+:meth:`AnytimeSearch.adopts`) or hears of its cost (:meth:`AnytimeSearch.external_bound`).
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -50,6 +55,27 @@ class Budget:
         if self.time_limit is not None and elapsed >= self.time_limit:
             return "time"
         return None
+
+
+@dataclass
+class SharedPath:
+    """Another search's best path to the goal: its nodes after the root, as tree columns."""
+
+    cost: float
+    state: np.ndarray
+    x: np.ndarray
+    costs: np.ndarray
+    control: np.ndarray
+    steps: np.ndarray
+    sites: np.ndarray
+
+
+class SharedBest(Protocol):
+    """The best cost of searches running side by side, as one of them sees it."""
+
+    def exchange(self, step: int, search: "AnytimeSearch") -> tuple[float, SharedPath | None]:
+        """Publish ``search``'s state after its ``step``-th step (1, 2, ...); return the lowest
+        cost any other search has reached (inf: none yet) and that search's path, where it is shared."""
 
 
 def trajectory_from_rows(problem: Problem, planner: str, tree: Tree, path: np.ndarray, cost: float,
@@ -99,6 +125,8 @@ class AnytimeSearch(ABC):
         self.best_uids = np.empty(0, dtype=np.int64)
         self.it = 0
         self.seed: int | None = None
+        #: the lowest cost another search has reached (inf: none, or running alone)
+        self.external = math.inf
         self._incumbent: tuple[float, Trajectory | None, list[tuple[float, int, float]]] = (math.inf, None, [])
 
     # -- hooks -----------------------------------------------------------------------------
@@ -113,6 +141,28 @@ class AnytimeSearch(ABC):
     def improved(self, time_s: float) -> str | None:
         """A better path was found (``best``, ``best_path``; at ``time_s`` of the run): a stop
         reason to end the run (e.g. "converged"), or None."""
+        return None
+
+    def adopts(self) -> bool:
+        """Whether another search's best path may join this tree (:meth:`adopt`). Default: no."""
+        return False
+
+    def nodes_added(self, rows: np.ndarray) -> None:
+        """Rows appended to the tree from outside the planner (:meth:`adopt`). Default: nothing."""
+
+    def adopt(self, path: SharedPath) -> str | None:
+        """Add another search's best path to the tree, as a branch from the root, and take it as
+        this search's best (:meth:`improved` follows, as for a path of its own): a stop reason, or None."""
+        t = self.ctx.tree
+        k = len(path.costs)
+        parents = np.concatenate([[0], np.arange(t.n, t.n + k - 1)]).astype(np.int64)
+        rows = t.add(parents, path.state, path.x, path.costs, path.control, path.steps, path.sites)
+        self.nodes_added(rows)
+        return self._offer(rows[-1:], None)
+
+    def external_bound(self, cost: float) -> str | None:
+        """Another search running beside this one reached a path of ``cost``, below ``best``
+        (called after every step while that holds): a stop reason, or None. Default: nothing."""
         return None
 
     def current_bound(self) -> float:
@@ -166,7 +216,8 @@ class AnytimeSearch(ABC):
         return self.improved(tnow)
 
     def run(self, budget: Budget, listeners: Any = (), on_improve: Any = None, record_paths: bool = False,
-            seed: int | None = None) -> PlanResult:
+            seed: int | None = None, shared: SharedBest | None = None) -> PlanResult:
+        """Plan under ``budget``; ``shared``: the best cost of searches running beside this one."""
         p = self.problem
         emit = Dispatch(listeners) if listeners else None
         failure: ListenerError | None = None
@@ -175,6 +226,8 @@ class AnytimeSearch(ABC):
                                        record_paths=record_paths)
         self.seed = seed
         self._incumbent = (math.inf, None, [])
+        self.external = math.inf
+        steps = 0
         stop = "iterations"
         ctx.t0 = t0 = time.perf_counter()
         if budget.time_limit is not None:
@@ -196,6 +249,14 @@ class AnytimeSearch(ABC):
                 self.it += done
                 ctx.counters.iterations = self.it
                 reason = self._offer(rows, on_improve)
+                if reason is None and shared is not None:
+                    steps += 1
+                    cost, path = shared.exchange(steps, self)
+                    if path is not None and cost < self.best and self.adopts():
+                        reason = self.adopt(path)
+                    self.external = min(self.external, cost)
+                    if reason is None and self.external < self.best:  # also after a path of its own that is not as cheap
+                        reason = self.external_bound(self.external)
                 if reason is not None:
                     stop = reason
                     break
