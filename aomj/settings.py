@@ -61,6 +61,9 @@ def strategy_catalogue(cls: type) -> Mapping[str, Any]:
     return getattr(cls, "STRATEGIES", None) or {}
 
 
+_WHEN = {"bounded": "once bounded", "unbounded": "until the first path", "always": "always"}
+
+
 def describe(cls: type) -> list[dict[str, Any]]:
     """Name, type, default and help of each setting of a settings dataclass; for a planner
     with strategies also each strategy's settings as ``STRATEGY.SETTING`` (their defaults are
@@ -74,7 +77,7 @@ def describe(cls: type) -> list[dict[str, Any]]:
     cat = strategy_catalogue(cls)
     used = {getattr(type(s), "name") for s in _default_strategies(cls)} if cat else set()
     for name, strat in cat.items():
-        tag = f" [strategy {'on' if name in used else 'off'}, {'once bounded' if strat.when == 'bounded' else 'always'}]"
+        tag = f" [strategy {'on' if name in used else 'off'}, {_WHEN[strat.when]}]"
         for d in describe_strategy(strat)["settings"]:
             out.append(dict(d, name=f"{name}.{d['name']}", help=d["help"] + tag))
     return out

@@ -9,6 +9,7 @@ from aomj.planners.strategies.base import (ControlProposal, ShareSettings, Sourc
 from aomj.planners.strategies.cell_controls import CellControls
 from aomj.planners.strategies.cost_levels import CostLevels
 from aomj.planners.strategies.goal_bias import GoalBias
+from aomj.planners.strategies.goal_tournament import GoalTournament
 from aomj.planners.strategies.informed import Informed
 from aomj.planners.strategies.low_cost_targets import LowCostTargets
 from aomj.planners.strategies.reuse_control import ReuseControl
@@ -16,9 +17,9 @@ from aomj.planners.strategies.split_edges import SplitEdges
 from aomj.planners.strategies.tournament import Tournament
 
 EST_STRATEGIES: dict[str, type[Strategy]] = {
-    s.name: s for s in (Tournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges)}
+    s.name: s for s in (Tournament, GoalTournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges)}
 RRT_STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (Informed, LowCostTargets)}
 
 __all__ = ["Strategy", "ShareSettings", "SourceRanking", "SourceProposal", "ControlProposal", "StartProposal",
-           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "ReuseControl", "CellControls",
+           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "ReuseControl", "CellControls",
            "SplitEdges", "Informed", "LowCostTargets", "EST_STRATEGIES", "RRT_STRATEGIES"]

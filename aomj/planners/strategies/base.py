@@ -19,7 +19,8 @@ probability, independently of the others; where two of one stage claim the same 
 the one later in the planner's order (``STRATEGIES``) wins. A strategy acts either always or
 only once a first path bounds the cost (``when = "bounded"``: the paper's first problem, P_inf,
 is the plain feasible problem, and the sampling heuristics toward low-cost paths start with the
-first bound), and never while its share is 0. The planner draws the claims; the strategy
+first bound), or only until then (``when = "unbounded"``: a first solution found sooner, the
+later problems untouched), and never while its share is 0. The planner draws the claims; the strategy
 supplies what it claimed.
 
 Each strategy is one class with its own frozen settings dataclass (``Settings``), whose
@@ -58,7 +59,7 @@ class Strategy:
     """A departure from the paper at one stage of a planner's loop.
 
     Attributes (class level): ``name`` (what settings call it), ``stage``, ``when``
-    ("always" or "bounded"), ``primary`` (the setting that ``STRATEGY = number`` sets, or None)
+    ("always", "bounded" or "unbounded": until the first path), ``primary`` (the setting that ``STRATEGY = number`` sets, or None)
     and ``Settings``.
     """
 
@@ -78,7 +79,7 @@ class Strategy:
 
     def active(self, bounded: bool) -> bool:
         """Whether it acts now (``bounded``: a path bounds the cost)."""
-        return bounded or self.when == "always"
+        return self.when == "always" or (self.when == "bounded") == bounded
 
     def tree_changed(self) -> None:
         """The tree was pruned, compacted or replaced: drop anything kept over its rows."""

@@ -1,0 +1,158 @@
+"""Goal tournament: before the first path, each EST source is the draw nearest the goal of several.
+
+The paper's EST draws every source by density alone, before and after the first path. Density
+spreads the tree evenly over the reachable state-cost space, which finds *a* path eventually,
+but on a swing-up, a long flight or a push most of that space lies far from the goal. Ranking
+a few density draws by their distance to the goal keeps the exploration (every candidate is
+still a density draw, so sparse cells still win often) while extending the ones that got
+closest, which is what a first solution needs; once a path bounds the cost the strategy stops
+and the planner's own ranking (``tournament``: c + h) takes over, so AO-x's later problems are
+untouched.
+
+For a goal on a model entity that no actuator moves (an object to push or carry), the distance
+to the goal does not change until something touches the entity, and it tells no draw apart.
+With ``reach > 0`` the rank then adds ``reach`` times the distance from the entity to the
+nearest geom that the actuators move (their bodies and the bodies below them, less the
+entity's own and the target's): the nodes whose robot is nearest the object are extended
+first, and among those that moved it, the ones that moved it nearest the target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from aomj.planners.strategies.base import SourceRanking
+from aomj.settings import nonnegative, positive
+
+
+@dataclass(frozen=True)
+class GoalTournamentSettings:
+    """Settings of :class:`GoalTournament`."""
+
+    name: ClassVar[str] = "goal_tournament"
+    size: int = field(default=4, metadata={
+        "help": "density draws per source before the first path; the one nearest the goal is kept"})
+    reach: float = field(default=1.0, metadata={
+        "help": "weight of the distance from an unactuated goal entity to the nearest actuated geom (0: off)"})
+
+    def validate(self) -> None:
+        positive(self, "size")
+        nonnegative(self, "reach")
+
+    def noop(self) -> bool:
+        return self.size == 1
+
+
+_JOINT_TRN = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+_OBJ = {"body": mujoco.mjtObj.mjOBJ_BODY, "site": mujoco.mjtObj.mjOBJ_SITE, "geom": mujoco.mjtObj.mjOBJ_GEOM}
+
+
+def _entity_body(model: mujoco.MjModel, entity: str) -> int:
+    """The body of ``kind:name`` (a body, a site's or a geom's body), -1 if it is none of these."""
+    kind, _, name = entity.partition(":")
+    if kind not in _OBJ:
+        return -1
+    i = mujoco.mj_name2id(model, _OBJ[kind], name)
+    if i < 0:
+        return -1
+    return i if kind == "body" else int(model.site_bodyid[i] if kind == "site" else model.geom_bodyid[i])
+
+
+def actuated_bodies(model: mujoco.MjModel) -> np.ndarray:
+    """Which bodies an actuator moves: a body with a joint that a joint actuator drives, and
+    every body below it (a mask over bodies)."""
+    moved = np.zeros(model.nbody, dtype=bool)
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) in _JOINT_TRN:
+            moved[model.jnt_bodyid[model.actuator_trnid[a, 0]]] = True
+    for b in range(1, model.nbody):  # parents come before children
+        moved[b] |= moved[model.body_parentid[b]]
+    return moved
+
+
+def _subtree(model: mujoco.MjModel, root: int) -> np.ndarray:
+    """A mask of ``root`` and the bodies below it."""
+    mask = np.zeros(model.nbody, dtype=bool)
+    if root > 0:
+        mask[root] = True
+        for b in range(root + 1, model.nbody):
+            mask[b] |= mask[model.body_parentid[b]]
+    return mask
+
+
+class GoalTournament(SourceRanking):
+    """Before a first path bounds the cost, each source is the draw with the lowest distance to
+    the goal region (the goal's own distance, plus ``reach`` times the actuated geoms' distance
+    to an unactuated goal entity) of ``size`` of the planner's density draws; the paper draws
+    one. Once bounded it does nothing."""
+
+    name = "goal_tournament"
+    when = "unbounded"
+    primary = "size"
+    Settings = GoalTournamentSettings
+
+    def tree_changed(self) -> None:
+        self._key = np.full(0, np.nan)  # each row's rank, computed on demand (rows only append)
+        if not hasattr(self, "_geoms"):
+            self._geoms, self._entity = self._reach_geoms()
+            self._data = mujoco.MjData(self.ctx.problem.model) if len(self._geoms) else None
+
+    def _reach_geoms(self) -> tuple[np.ndarray, int]:
+        """The collidable geoms the actuators move, and the goal entity's body, when the goal is
+        on an entity no actuator moves and ``reach`` is on (else no geoms)."""
+        p = self.ctx.problem
+        m = p.model
+        entity = getattr(p.goal, "entity", None)
+        none = np.empty(0, dtype=np.int64)
+        if self.settings.reach == 0 or not isinstance(entity, str):
+            return none, -1
+        body = _entity_body(m, entity)
+        moved = actuated_bodies(m)
+        if body <= 0 or moved[body]:
+            return none, -1
+        mine = _subtree(m, body)
+        tcols = getattr(p.goal, "target_columns", None)
+        for f in p.features if tcols is not None and len(tcols) else ():
+            if f.start == int(tcols[0]):
+                mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
+        ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
+        return np.flatnonzero(ok), body
+
+    def _reach(self, rows: np.ndarray) -> np.ndarray:
+        """The distance from the goal entity to the nearest actuated geom's bounding sphere, per row."""
+        p = self.ctx.problem
+        m, d, t = p.model, self._data, self.ctx.tree
+        assert d is not None
+        out = np.empty(len(rows))
+        g = self._geoms
+        rb = m.geom_rbound[g]
+        for i, r in enumerate(rows.tolist()):
+            mujoco.mj_setState(m, d, t.state[r], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_kinematics(m, d)
+            gap = np.linalg.norm(d.geom_xpos[g] - d.xpos[self._entity], axis=1) - rb
+            out[i] = max(float(gap.min()), 0.0)
+        return out
+
+    def keys(self, rows: np.ndarray) -> np.ndarray:
+        """The rank of tree rows (lower extends first): goal distance, plus the reach term."""
+        t = self.ctx.tree
+        if len(self._key) < t.n:
+            self._key = np.concatenate([self._key, np.full(max(t.n, 2 * len(self._key)) - len(self._key), np.nan)])
+        flat = np.ravel(rows)
+        todo = np.unique(flat[np.isnan(self._key[flat])])
+        if len(todo):
+            k = self.ctx.goal_distance(t.x[todo], t.sites[todo])
+            if len(self._geoms):
+                k = k + self.settings.reach * self._reach(todo)
+            self._key[todo] = k
+        return self._key[flat].reshape(np.shape(rows))
+
+    def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
+        size = self.settings.size
+        rows = draw(k * size).reshape(k, size)
+        return rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]

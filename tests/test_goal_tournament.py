@@ -1,0 +1,198 @@
+"""goal_tournament: before the first path each EST source is the draw nearest the goal (plus the
+reach term for an unactuated goal entity), after it the planner's own draw; off by default, so
+the paper's configuration and AO-EST's defaults are untouched; its plans replay."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import aomj
+from aomj.errors import SettingsError
+from aomj.planners import base
+from aomj.planners.est import EST
+from aomj.planners.strategies import EST_STRATEGIES, GoalTournament
+from aomj.planners.strategies.goal_tournament import actuated_bodies
+
+# A round pusher (motors on two slide joints) and a puck that nothing actuates, on a plane
+# without gravity: the goal is on the puck, which moves only when the pusher touches it; the
+# pusher starts beside the puck's way to the goal.
+NUDGE_XML = """<mujoco model="nudge">
+  <option timestep="0.01" gravity="0 0 0"/>
+  <worldbody>
+    <body name="pusher" pos="0 0.25 0">
+      <joint name="px" type="slide" axis="1 0 0" damping="4"/>
+      <joint name="py" type="slide" axis="0 1 0" damping="4"/>
+      <geom name="pusher" type="sphere" size="0.05" mass="1"/>
+    </body>
+    <body name="puck" pos="0.3 0 0">
+      <joint name="bx" type="slide" axis="1 0 0" damping="2"/>
+      <joint name="by" type="slide" axis="0 1 0" damping="2"/>
+      <geom name="puck" type="sphere" size="0.05" mass="0.5"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="fx" joint="px" gear="4" ctrlrange="-1 1"/>
+    <motor name="fy" joint="py" gear="4" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+NUDGE_TOML = """name = "nudge"
+model = "nudge.xml"
+[state]
+coordinates = ["px", "py", "bx", "by", "px.vel", "py.vel", "bx.vel", "by.vel"]
+[state.bounds]
+px = [-0.3, 0.8]
+py = [-0.4, 0.4]
+bx = [-0.3, 0.3]
+by = [-0.3, 0.3]
+"px.vel" = [-2, 2]
+"py.vel" = [-2, 2]
+"bx.vel" = [-2, 2]
+"by.vel" = [-2, 2]
+[goal]
+type = "position"
+entity = "body:puck"
+target = [0.5, 0.0, 0.0]
+radius = 0.05
+axes = ["x", "y"]
+[controls]
+duration = [0.05, 0.3]
+[cost]
+type = "time"
+"""
+
+
+@pytest.fixture(scope="module")
+def nudge(tmp_path_factory):
+    d = tmp_path_factory.mktemp("nudge")
+    (d / "nudge.xml").write_text(NUDGE_XML)
+    (d / "nudge.toml").write_text(NUDGE_TOML)
+    return aomj.load_problem(d / "nudge.toml")
+
+
+@pytest.fixture(scope="module")
+def pendulum():
+    return aomj.load_problem("pendulum")
+
+
+def _assert_replays(p, r) -> None:
+    assert r.solved
+    rep = aomj.replay(p, r.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+
+
+def _spy_draws(monkeypatch):
+    """Record each grid draw and each extension's sources, the tree's goal distances then and
+    the bound it ran under."""
+    drawn: list[np.ndarray] = []
+    used: list[tuple[np.ndarray, np.ndarray, float]] = []
+    draw, extend = EST._draw_sources, base.SearchContext.extend
+
+    def spy_draw(self, k):
+        drawn.append(draw(self, k))
+        return drawn[-1]
+
+    def spy_extend(self, parents, bound, *a, **kw):
+        t = self.tree
+        used.append((np.asarray(parents).copy(), self.goal_distance(t.x[: t.n], t.sites[: t.n]), bound))
+        return extend(self, parents, bound, *a, **kw)
+
+    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    return drawn, used
+
+
+def test_sources_are_the_draw_nearest_the_goal_until_the_first_path(pendulum, monkeypatch):
+    """goal_tournament = 3 on the pendulum (a box goal: no reach term): until the first path each
+    source is the draw with the smallest distance to the goal of its 3 grid draws; after it, the
+    plain draw (the tournament off here); the plan replays at its cost."""
+    p = pendulum
+    drawn, used = _spy_draws(monkeypatch)
+    r = aomj.plan(p, "ao-est", iterations=1500, seed=2, nthread=1,
+                  settings={"strategies": [{"name": "goal_tournament", "size": 3}]})
+    assert r.settings["strategies"] == [{"name": "goal_tournament", "size": 3, "reach": 1.0}]
+    assert len(drawn) == len(used) > 0
+    before = after = 0
+    for d, (src, dist, bound) in zip(drawn, used):
+        if np.isfinite(bound):
+            after += 1
+            np.testing.assert_array_equal(d, src)
+            continue
+        before += 1
+        groups = d.reshape(len(src), 3)
+        assert np.isin(src, groups).all()
+        np.testing.assert_array_equal(dist[src], dist[groups].min(axis=1))
+    assert before > 0 and after > 0
+    _assert_replays(p, r)
+
+
+def _first(p, strategies, seed=4):
+    """AO-EST with ``strategies`` until its first path (at most 600 iterations)."""
+    found: list[int] = []
+    return aomj.plan(p, "ao-est", iterations=600, seed=seed, nthread=1, settings={"strategies": strategies},
+                     on_improve=lambda t, i, c: found.append(i), stop=lambda: bool(found))
+
+
+def test_reach_ranks_by_the_actuated_geoms_distance_to_an_unactuated_goal_entity(nudge, monkeypatch):
+    """On the nudge model the goal is on the puck, which no actuator moves: the rank of a node is
+    its goal distance plus the gap between the pusher's sphere and the puck's centre (computed
+    here from the node's physics state), the sources are the lowest rank of their draws, and the
+    seeded plan, which must push the puck, solves and replays at its cost."""
+    p = nudge
+    m = p.model
+    assert actuated_bodies(m).tolist() == [False, True, False]
+    ranked: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    keys = GoalTournament.keys
+
+    def spy(self, rows):
+        out = keys(self, rows)
+        t = self.ctx.tree
+        ranked.append((np.asarray(rows).copy(), out.copy(), t.state[np.ravel(rows)].copy()))
+        return out
+
+    monkeypatch.setattr(GoalTournament, "keys", spy)
+    r = _first(p, ["goal_tournament"])
+    _assert_replays(p, r)
+    assert ranked
+    d = mujoco.MjData(m)
+    pusher, puck = m.body("pusher").id, m.body("puck").id
+    checked = 0
+    for rows, got, states in ranked[:: max(1, len(ranked) // 20)]:
+        want = []
+        for s in states:
+            mujoco.mj_setState(m, d, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_forward(m, d)
+            puck_xy = d.xpos[puck, :2]
+            goal = max(float(np.linalg.norm(puck_xy - [0.5, 0.0])) - 0.05, 0.0)
+            gap = max(float(np.linalg.norm(d.xpos[puck] - d.xpos[pusher])) - 0.05, 0.0)
+            want.append(goal + gap)
+        np.testing.assert_allclose(np.ravel(got), want, atol=1e-9)
+        best = np.argmin(got, axis=1)
+        assert (got[np.arange(len(got)), best] == got.min(axis=1)).all()
+        checked += 1
+    assert checked > 0
+    # the reach term pays: without it, or with the default tournament, the puck is pushed home
+    # much later (the same seed)
+    monkeypatch.setattr(GoalTournament, "keys", keys)
+    first = r.history[0][1]
+    for other in ([{"name": "goal_tournament", "reach": 0.0}], ["tournament"]):
+        off = _first(p, other)
+        assert not off.solved or off.history[0][1] > 3 * first
+
+
+def test_off_by_default_and_the_papers_est_is_untouched():
+    """AO-EST's defaults and the M-EST baselines do not run it; it runs only until the first path."""
+    for name in ("ao-est", "m-est", "m-est-prune"):
+        d = {s["name"]: s for s in aomj.get_planner(name).describe()["settings"]}
+        assert "goal_tournament" not in [t["name"] for t in d["strategies"]["default"]]
+    info = next(s for s in aomj.get_planner("ao-est").describe()["strategies"] if s["name"] == "goal_tournament")
+    assert info["stage"] == "source" and info["when"] == "unbounded" and "paper" in info["help"]
+    assert GoalTournament.when == "unbounded" and list(EST_STRATEGIES).index("goal_tournament") == 1
+    with pytest.raises(SettingsError, match="goal_tournament"):
+        aomj.plan("pendulum", "ao-est", iterations=10, settings={"goal_tournament.size": 0})
+    with pytest.raises(SettingsError, match="reach"):
+        aomj.plan("pendulum", "ao-est", iterations=10, settings={"goal_tournament.reach": -1})
