@@ -196,3 +196,66 @@ def test_off_by_default_and_the_papers_est_is_untouched():
         aomj.plan("pendulum", "ao-est", iterations=10, settings={"goal_tournament.size": 0})
     with pytest.raises(SettingsError, match="reach"):
         aomj.plan("pendulum", "ao-est", iterations=10, settings={"goal_tournament.reach": -1})
+
+
+# ---- energy_tournament ------------------------------------------------------------------------
+def _energies(p, states):
+    """Potential plus kinetic energy of physics states, by MuJoCo's own energy flag."""
+    m = mujoco.MjModel.from_xml_path(str(p.model_path))
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    d = mujoco.MjData(m)
+    out = []
+    for s in states:
+        mujoco.mj_setState(m, d, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(m, d)
+        out.append(d.energy.sum())
+    return np.array(out)
+
+
+def test_energy_tournament_keeps_the_draw_with_the_goals_energy(pendulum, monkeypatch):
+    """energy_tournament = 3 on the pendulum: until the first path each source is the draw whose
+    energy lies nearest the upright pendulum's at rest (MuJoCo's energy, computed here); after
+    it the plain draw; the plan replays at its cost. A goal without a centre turns it off."""
+    p = pendulum
+    drawn: list[np.ndarray] = []
+    used: list[tuple[np.ndarray, np.ndarray, float]] = []
+    draw, extend = EST._draw_sources, base.SearchContext.extend
+
+    def spy_draw(self, k):
+        drawn.append(draw(self, k))
+        return drawn[-1]
+
+    def spy_extend(self, parents, bound, *a, **kw):
+        used.append((np.asarray(parents).copy(), self.tree.state[: self.tree.n].copy(), bound))
+        return extend(self, parents, bound, *a, **kw)
+
+    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    r = aomj.plan(p, "ao-est", iterations=1500, seed=1, nthread=1,
+                  settings={"strategies": [{"name": "energy_tournament", "size": 3}]})
+    _assert_replays(p, r)
+    goal_state = p.start_state.copy()
+    goal_state[p.space.columns[p.goal.columns]] = p.goal.center
+    e_goal = _energies(p, [goal_state])[0]
+    before = after = 0
+    for d, (src, states, bound) in zip(drawn, used):
+        if np.isfinite(bound):
+            after += 1
+            np.testing.assert_array_equal(d, src)
+            continue
+        before += 1
+        if before > 12:
+            continue
+        groups = d.reshape(len(src), 3)
+        gap = np.abs(_energies(p, states[groups.ravel()]) - e_goal).reshape(groups.shape)
+        chosen = gap[np.arange(len(src)), np.argmax(groups == src[:, None], axis=1)]
+        np.testing.assert_allclose(chosen, gap.min(axis=1), atol=1e-9)
+    assert before > 0 and after > 0
+    assert not EST_STRATEGIES["energy_tournament"].when == "always"
+
+
+def test_energy_tournament_does_nothing_on_an_entity_goal(nudge, monkeypatch):
+    """The nudge model's goal has no centre in the planning state: the sources are the plain draws."""
+    drawn, used = _spy_draws(monkeypatch)
+    aomj.plan(nudge, "ao-est", iterations=40, seed=0, nthread=1, settings={"strategies": ["energy_tournament"]})
+    assert all(np.array_equal(d, src) for d, (src, _, _) in zip(drawn, used)) and drawn

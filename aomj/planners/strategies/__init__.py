@@ -8,6 +8,7 @@ from aomj.planners.strategies.base import (ControlProposal, ShareSettings, Sourc
                                            StartProposal, Strategy, TargetCosts, TargetStates)
 from aomj.planners.strategies.cell_controls import CellControls
 from aomj.planners.strategies.cost_levels import CostLevels
+from aomj.planners.strategies.energy_tournament import EnergyTournament
 from aomj.planners.strategies.goal_bias import GoalBias
 from aomj.planners.strategies.goal_tournament import GoalTournament
 from aomj.planners.strategies.informed import Informed
@@ -17,9 +18,9 @@ from aomj.planners.strategies.split_edges import SplitEdges
 from aomj.planners.strategies.tournament import Tournament
 
 EST_STRATEGIES: dict[str, type[Strategy]] = {
-    s.name: s for s in (Tournament, GoalTournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges)}
+    s.name: s for s in (Tournament, GoalTournament, EnergyTournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges)}
 RRT_STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (Informed, LowCostTargets)}
 
 __all__ = ["Strategy", "ShareSettings", "SourceRanking", "SourceProposal", "ControlProposal", "StartProposal",
-           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "ReuseControl", "CellControls",
+           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "EnergyTournament", "ReuseControl", "CellControls",
            "SplitEdges", "Informed", "LowCostTargets", "EST_STRATEGIES", "RRT_STRATEGIES"]

@@ -1,0 +1,101 @@
+"""Energy tournament: before the first path, each EST source is the draw whose mechanical energy
+is nearest the goal's.
+
+An underactuated swing-up reaches its goal (upright and slow) by pumping energy, not by going
+toward it: the states nearest the upright on the way are rarely on the way. The energy of the
+goal state is what the system must hold to coast into it, so ranking a few density draws by
+how far their total mechanical energy (MuJoCo's potential plus kinetic) lies from the goal's
+extends the nodes that have pumped the right amount. The paper's EST draws every source by
+density alone; from the first path on this strategy does nothing. The goal's energy is that of
+the start state with the goal region's centre put in (the centre of a box or ball goal's
+coordinates); for other goals it does nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from aomj.planners.strategies.base import SourceRanking
+from aomj.settings import positive
+
+
+@dataclass(frozen=True)
+class EnergyTournamentSettings:
+    """Settings of :class:`EnergyTournament`."""
+
+    name: ClassVar[str] = "energy_tournament"
+    size: int = field(default=4, metadata={
+        "help": "density draws per source before the first path; the one with energy nearest the goal's is kept"})
+
+    def validate(self) -> None:
+        positive(self, "size")
+
+    def noop(self) -> bool:
+        return self.size == 1
+
+
+class EnergyTournament(SourceRanking):
+    """Before a first path bounds the cost, each source is the draw whose potential plus kinetic
+    energy lies nearest the goal state's, of ``size`` of the planner's density draws; the paper
+    draws one. Once bounded, or for a goal without a centre in the planning state, it does
+    nothing."""
+
+    name = "energy_tournament"
+    when = "unbounded"
+    primary = "size"
+    Settings = EnergyTournamentSettings
+
+    def tree_changed(self) -> None:
+        self._key = np.full(0, np.nan)
+        if not hasattr(self, "_goal_energy"):
+            p = self.ctx.problem
+            m = p.model
+            self._data = mujoco.MjData(m)
+            self._goal_energy = self._goal()
+
+    def active(self, bounded: bool) -> bool:
+        return not bounded and self._goal_energy is not None
+
+    def _energy(self, state: np.ndarray) -> float:
+        p = self.ctx.problem
+        m, d = p.model, self._data
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return float(d.energy[0] + d.energy[1])
+
+    def _goal(self) -> float | None:
+        """The energy of the start state with the goal's centre put in, or None."""
+        p = self.ctx.problem
+        g = p.goal
+        if g.kind not in ("box", "ball") or not len(g.columns):
+            return None
+        state = p.start_state.copy()
+        cols = p.space.columns[g.columns]
+        state[cols] = g.center
+        return self._energy(state)
+
+    def keys(self, rows: np.ndarray) -> np.ndarray:
+        """|E(row) - E(goal)| of tree rows, computed once a row."""
+        t = self.ctx.tree
+        if len(self._key) < t.n:
+            self._key = np.concatenate([self._key, np.full(max(t.n, 2 * len(self._key)) - len(self._key), np.nan)])
+        flat = np.ravel(rows)
+        todo = np.unique(flat[np.isnan(self._key[flat])])
+        assert self._goal_energy is not None
+        for r in todo.tolist():
+            self._key[r] = abs(self._energy(t.state[r]) - self._goal_energy)
+        return self._key[flat].reshape(np.shape(rows))
+
+    def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
+        size = self.settings.size
+        rows = draw(k * size).reshape(k, size)
+        return rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
