@@ -114,7 +114,7 @@ def test_sources_are_the_draw_nearest_the_goal_until_the_first_path(pendulum, mo
     drawn, used = _spy_draws(monkeypatch)
     r = aomj.plan(p, "ao-est", iterations=1500, seed=2, nthread=1,
                   settings={"strategies": [{"name": "goal_tournament", "size": 3}]})
-    assert r.settings["strategies"] == [{"name": "goal_tournament", "size": 3, "reach": 1.0}]
+    assert r.settings["strategies"] == [{"name": "goal_tournament", "size": 3, "reach": 1.0, "share": 0.0}]
     assert len(drawn) == len(used) > 0
     before = after = 0
     for d, (src, dist, bound) in zip(drawn, used):

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from aomj.planners.strategies.base import SourceRanking
-from aomj.settings import nonnegative, positive
+from aomj.settings import in_unit, nonnegative, positive
 
 
 @dataclass(frozen=True)
@@ -39,13 +39,16 @@ class GoalTournamentSettings:
         "help": "density draws per source before the first path; the one nearest the goal is kept"})
     reach: float = field(default=1.0, metadata={
         "help": "weight of the distance from an unactuated goal entity to the nearest actuated geom (0: off)"})
+    share: float = field(default=0.0, metadata={
+        "help": "share of the sources before the first path that are the tree's lowest-ranked node"})
 
     def validate(self) -> None:
         positive(self, "size")
         nonnegative(self, "reach")
+        in_unit(self, "share")
 
     def noop(self) -> bool:
-        return self.size == 1
+        return self.size == 1 and self.share == 0.0
 
 
 _JOINT_TRN = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
@@ -86,10 +89,12 @@ def _subtree(model: mujoco.MjModel, root: int) -> np.ndarray:
 
 
 class GoalTournament(SourceRanking):
-    """Before a first path bounds the cost, each source is the draw with the lowest distance to
-    the goal region (the goal's own distance, plus ``reach`` times the actuated geoms' distance
-    to an unactuated goal entity) of ``size`` of the planner's density draws; the paper draws
-    one. Once bounded it does nothing."""
+    """Before a first path bounds the cost, each source is the draw with the lowest rank, the
+    distance to the goal region (the goal's own distance, plus ``reach`` times the actuated
+    geoms' distance to an unactuated goal entity), of ``size`` of the planner's density draws;
+    the paper draws one. A ``share`` of the sources is instead the tree's lowest-ranked node
+    (a hill climb on the rank, as ``goal_bias`` is on the goal distance). Once bounded it does
+    nothing."""
 
     name = "goal_tournament"
     when = "unbounded"
@@ -98,6 +103,7 @@ class GoalTournament(SourceRanking):
 
     def tree_changed(self) -> None:
         self._key = np.full(0, np.nan)  # each row's rank, computed on demand (rows only append)
+        self._best = (0, 0)  # (rows ranked so far, the lowest-ranked of them)
         if not hasattr(self, "_geoms"):
             self._geoms, self._entity = self._reach_geoms()
             self._data = mujoco.MjData(self.ctx.problem.model) if len(self._geoms) else None
@@ -152,7 +158,20 @@ class GoalTournament(SourceRanking):
             self._key[todo] = k
         return self._key[flat].reshape(np.shape(rows))
 
+    def lowest(self) -> int:
+        """The lowest-ranked row (the first of equals); only rows added since the last call are ranked."""
+        t = self.ctx.tree
+        seen, best = self._best
+        if seen < t.n:
+            rows = np.concatenate([[best], np.arange(max(seen, 1), t.n)])  # the best so far first: it wins ties
+            best = int(rows[np.argmin(self.keys(rows))])
+            self._best = (t.n, best)
+        return best
+
     def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
         size = self.settings.size
         rows = draw(k * size).reshape(k, size)
-        return rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
+        src = rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
+        if self.settings.share > 0:
+            src[self.ctx.rng.uniform(size=k) < self.settings.share] = self.lowest()
+        return src
