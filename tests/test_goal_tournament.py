@@ -199,24 +199,30 @@ def test_off_by_default_and_the_papers_est_is_untouched():
 
 
 # ---- energy_tournament ------------------------------------------------------------------------
-def _energies(p, states):
-    """Potential plus kinetic energy of physics states, by MuJoCo's own energy flag."""
+def _energies(p, states, still=()):
+    """Potential plus kinetic energy of physics states by MuJoCo's own energy flag, the joints
+    named in ``still`` taken at rest."""
     m = mujoco.MjModel.from_xml_path(str(p.model_path))
     m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
     d = mujoco.MjData(m)
     out = []
     for s in states:
         mujoco.mj_setState(m, d, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        for j in still:
+            d.qvel[m.joint(j).dofadr[0]] = 0.0
         mujoco.mj_forward(m, d)
         out.append(d.energy.sum())
     return np.array(out)
 
 
-def test_energy_tournament_keeps_the_draw_with_the_goals_energy(pendulum, monkeypatch):
-    """energy_tournament = 3 on the pendulum: until the first path each source is the draw whose
-    energy lies nearest the upright pendulum's at rest (MuJoCo's energy, computed here); after
-    it the plain draw; the plan replays at its cost. A goal without a centre turns it off."""
-    p = pendulum
+@pytest.mark.parametrize("name, kinetic, still, seed", [("acrobot", "unactuated", ("elbow",), 1),
+                                                      ("pendulum", "all", (), 1)])
+def test_energy_tournament_keeps_the_draw_with_the_goals_energy(name, kinetic, still, seed, monkeypatch):
+    """energy_tournament = 3: until the first path each source is the draw whose energy lies
+    nearest that of the goal's centre at rest (MuJoCo's energy, computed here; by default
+    without the actuated elbow's velocity); after it the plain draw; the plan replays at its
+    cost."""
+    p = aomj.load_problem(name)
     drawn: list[np.ndarray] = []
     used: list[tuple[np.ndarray, np.ndarray, float]] = []
     draw, extend = EST._draw_sources, base.SearchContext.extend
@@ -231,12 +237,14 @@ def test_energy_tournament_keeps_the_draw_with_the_goals_energy(pendulum, monkey
 
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
-    r = aomj.plan(p, "ao-est", iterations=1500, seed=1, nthread=1,
-                  settings={"strategies": [{"name": "energy_tournament", "size": 3}]})
+    settings = {"name": "energy_tournament", "size": 3} | ({} if kinetic == "unactuated" else {"kinetic": kinetic})
+    r = aomj.plan(p, "ao-est", iterations=400 if name == "acrobot" else 1500, seed=seed, nthread=1,
+                  settings={"strategies": [settings]})
+    assert r.settings["strategies"] == [{"name": "energy_tournament", "size": 3, "kinetic": kinetic}]
     _assert_replays(p, r)
     goal_state = p.start_state.copy()
     goal_state[p.space.columns[p.goal.columns]] = p.goal.center
-    e_goal = _energies(p, [goal_state])[0]
+    e_goal = _energies(p, [goal_state], still)[0]
     before = after = 0
     for d, (src, states, bound) in zip(drawn, used):
         if np.isfinite(bound):
@@ -247,7 +255,7 @@ def test_energy_tournament_keeps_the_draw_with_the_goals_energy(pendulum, monkey
         if before > 12:
             continue
         groups = d.reshape(len(src), 3)
-        gap = np.abs(_energies(p, states[groups.ravel()]) - e_goal).reshape(groups.shape)
+        gap = np.abs(_energies(p, states[groups.ravel()], still) - e_goal).reshape(groups.shape)
         chosen = gap[np.arange(len(src)), np.argmax(groups == src[:, None], axis=1)]
         np.testing.assert_allclose(chosen, gap.min(axis=1), atol=1e-9)
     assert before > 0 and after > 0

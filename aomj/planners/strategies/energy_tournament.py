@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from aomj.planners.strategies.base import SourceRanking
-from aomj.settings import positive
+from aomj.settings import one_of, positive
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,12 @@ class EnergyTournamentSettings:
     size: int = field(default=4, metadata={
         "help": "density draws per source before the first path; the one with energy nearest the goal's is kept"})
 
+    kinetic: str = field(default="unactuated", metadata={
+        "help": "kinetic energy counted: 'unactuated' (the actuated joints' velocities taken as 0) or 'all'"})
+
     def validate(self) -> None:
         positive(self, "size")
+        one_of(self, "kinetic", ("all", "unactuated"))
 
     def noop(self) -> bool:
         return self.size == 1
@@ -56,6 +60,11 @@ class EnergyTournament(SourceRanking):
             p = self.ctx.problem
             m = p.model
             self._data = mujoco.MjData(m)
+            self._still = np.empty(0, dtype=np.int64)  # dofs whose velocity the kinetic energy leaves out
+            if self.settings.kinetic == "unactuated":
+                joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)
+                          if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)]
+                self._still = np.array([m.jnt_dofadr[j] for j in joints], dtype=np.int64)
             self._goal_energy = self._goal()
 
     def active(self, bounded: bool) -> bool:
@@ -69,6 +78,8 @@ class EnergyTournament(SourceRanking):
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
         mujoco.mj_energyPos(m, d)
+        if len(self._still):
+            d.qvel[self._still] = 0.0
         mujoco.mj_energyVel(m, d)
         return float(d.energy[0] + d.energy[1])
 

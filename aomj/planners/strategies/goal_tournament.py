@@ -123,9 +123,10 @@ class GoalTournament(SourceRanking):
             return none, -1
         mine = _subtree(m, body)
         tcols = getattr(p.goal, "target_columns", None)
-        for f in p.features if tcols is not None and len(tcols) else ():
-            if f.start == int(tcols[0]):
-                mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
+        if tcols is not None and len(tcols):  # the target entity's body does not reach for the entity
+            for f in p.features:
+                if f.start == int(tcols[0]):
+                    mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
         ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
         return np.flatnonzero(ok), body
 
