@@ -8,7 +8,9 @@ how far their total mechanical energy (MuJoCo's potential plus kinetic) lies fro
 extends the nodes that have pumped the right amount. The paper's EST draws every source by
 density alone; from the first path on this strategy does nothing. The goal's energy is that of
 the start state with the goal region's centre put in (the centre of a box or ball goal's
-coordinates); for other goals it does nothing.
+coordinates); for other goals it does nothing. By default (``kinetic = "unactuated"``) the
+kinetic energy leaves out the actuated joints' velocities: what must be pumped is the energy of
+the part no actuator drives, and a cart's own speed is no part of it.
 """
 
 from __future__ import annotations
@@ -45,9 +47,9 @@ class EnergyTournamentSettings:
 
 class EnergyTournament(SourceRanking):
     """Before a first path bounds the cost, each source is the draw whose potential plus kinetic
-    energy lies nearest the goal state's, of ``size`` of the planner's density draws; the paper
-    draws one. Once bounded, or for a goal without a centre in the planning state, it does
-    nothing."""
+    energy (``kinetic``: without the actuated joints' velocities, or all) lies nearest the goal
+    state's, of ``size`` of the planner's density draws; the paper draws one. Once bounded, or
+    for a goal without a centre in the planning state, it does nothing."""
 
     name = "energy_tournament"
     when = "unbounded"
