@@ -18,7 +18,8 @@ from aomj.planners.strategies.split_edges import SplitEdges
 from aomj.planners.strategies.tournament import Tournament
 
 EST_STRATEGIES: dict[str, type[Strategy]] = {
-    s.name: s for s in (Tournament, GoalTournament, EnergyTournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges)}
+    s.name: s for s in (Tournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges, GoalTournament,
+                        EnergyTournament)}
 RRT_STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (Informed, LowCostTargets)}
 
 __all__ = ["Strategy", "ShareSettings", "SourceRanking", "SourceProposal", "ControlProposal", "StartProposal",
