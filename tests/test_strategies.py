@@ -227,8 +227,28 @@ def test_goal_bias_source_is_the_node_nearest_the_goal(problems, monkeypatch):
 
     monkeypatch.setattr(GoalBias, "nearest", check)
     r = aomj.plan(problems["pendulum"], "ao-est", iterations=3000, seed=0, nthread=1)
-    assert r.settings["strategies"][-1] == {"name": "goal_bias", "share": 0.05}  # the pendulum's own default
+    assert r.settings["strategies"][-1] == {"name": "goal_bias", "share": 0.05, "until_first": False}  # the pendulum's own
     assert r.solved and r.pruned > 0 and len(calls) > 100
+
+
+@pytest.mark.parametrize("until_first", [False, True])
+def test_goal_bias_until_first_stops_at_the_first_path(problems, monkeypatch, until_first):
+    """With until_first, goal_bias proposes sources only before the first path (the iteration
+    that found it included); without, after it too."""
+    its = []
+    propose = GoalBias.propose
+
+    def spy(self, k):
+        its.append(self.ctx.iteration)  # the iteration its planner call started at
+        return propose(self, k)
+
+    monkeypatch.setattr(GoalBias, "propose", spy)
+    r = aomj.plan(problems["pendulum"], "ao-est", iterations=1500, seed=0, nthread=1,
+                  settings={"goal_bias.until_first": until_first})
+    _assert_replays(problems["pendulum"], r)
+    first = r.history[0][1]
+    assert its and min(its) <= first
+    assert (max(its) <= first) == until_first
 
 
 def test_reuse_control_perturbs_the_sources_own_control(problems, monkeypatch):

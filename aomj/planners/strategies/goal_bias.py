@@ -16,6 +16,7 @@ class GoalBiasSettings(ShareSettings):
 
     name: ClassVar[str] = "goal_bias"
     share: float = field(default=0.05, metadata={"help": "share of the sources that are the node nearest the goal"})
+    until_first: bool = field(default=False, metadata={"help": "act only until the first path (False: always)"})
 
 
 class GoalBias(SourceProposal):
@@ -29,6 +30,9 @@ class GoalBias(SourceProposal):
 
     name = "goal_bias"
     Settings = GoalBiasSettings
+
+    def active(self, bounded: bool) -> bool:
+        return not (bounded and self.settings.until_first)
 
     def tree_changed(self) -> None:
         self._near = (0, -1, np.inf)  # (rows seen, the row nearest the goal, its distance)
