@@ -21,8 +21,10 @@ The rules (each documented where it is computed):
 * **durations**: the longest extension is ``DURATION_SHARE`` of the median time a powered
   degree of freedom takes to cross its position box at its speed bound; the shortest a tenth of it
   (whole timesteps, at least one).
-* **metric weights**: every coordinate's box has the same size in the metric,
-  ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1).
+* **metric weights**: every position coordinate's box has the same size in the metric,
+  ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1);
+  a velocity weighs as the position difference it makes over a mean extension ``T``: its
+  position's weight times ``T^2``.
 * **w_c**: 1, the paper's. :func:`matched_cost_weight` gives the alternative that makes the
   cost of a typical extension weigh as much as its typical motion in the metric.
 """
@@ -30,6 +32,7 @@ The rules (each documented where it is computed):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -40,7 +43,7 @@ from aomj.space import coordinate_names
 #: a limited joint's box extends past its range by this share of the range on each side
 LIMIT_MARGIN = 0.02
 #: the longest extension is this share of the median box-crossing time
-DURATION_SHARE = 0.75
+DURATION_SHARE = 0.5
 #: the shortest extension is this share of the longest
 MIN_DURATION_SHARE = 0.1
 #: a velocity-servoed joint's speed bound is this multiple of its fastest command
@@ -281,14 +284,28 @@ def _dof_widths(model: mujoco.MjModel, boxes: list[tuple[float, float, bool, str
     return width, rot
 
 
-def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
+def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
+          bounds: Mapping[str, tuple[float, float]] | None = None,
+          planning: Sequence[str] | None = None) -> Guess:
     """Guess the box, metric weights, durations and w_c of every coordinate of ``model``.
 
     ``qpos``: the start pose the accelerations are taken at (default :func:`start_qpos`).
+    ``bounds``: boxes a spec fixes, by coordinate name: a position's replaces its guessed box
+    (and so its speed bound and the weights), a velocity's is its speed bound
+    (``max(|lower|, |upper|)``). ``planning``: the planning coordinates; when given, the
+    durations come from the powered degrees of freedom among theirs and the metric's reference
+    box is the narrowest of their position boxes (each falls back to the whole model's where
+    the planning coordinates have none).
     """
     m = model
     qpos_names, qvel_names = coordinate_names(m)
+    stated = dict(bounds or {})
     boxes = _position_boxes(m)
+    for i, n in enumerate(qpos_names):
+        if n in stated:
+            lo, hi = (float(v) for v in stated[n])
+            boxes[i] = (lo, hi, boxes[i][2] and (lo, hi) == (-math.pi, math.pi),
+                        boxes[i][3] if boxes[i][3] == "quaternion component" else f"the spec's bound [{lo:g}, {hi:g}]")
     width, rot = _dof_widths(m, boxes)
     a_act, a_grav, force = accelerations(m, qpos)
     # round-off through a transmission (a tendon's coupling) is no actuation
@@ -320,10 +337,31 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
             why[u] = ("unpowered: the fastest " + ("rotation" if kind else "translation") + " bound"
                       if powered.any() else "unpowered: one box width a second")
     speed = np.array([round_sig(v) for v in speed])
-    crossing = width / speed
+    vel_box = [(-float(v), float(v)) for v in speed]
+    for i, n in enumerate(qvel_names):  # a velocity bound the spec states is the speed bound
+        if n in stated:
+            lo, hi = (float(v) for v in stated[n])
+            vel_box[i] = (lo, hi)
+            speed[i] = max(abs(lo), abs(hi))
+            unpowered[i] = speed[i] <= 0
+            why[i] = f"the spec's bound [{lo:g}, {hi:g}]"
+    crossing = width / np.where(speed > 0, speed, np.inf)
     dt = float(m.opt.timestep)
+    q_dof = _qpos_dof(m)
+    timed_mask = ~unpowered
+    if planning is not None:  # the degrees of freedom the planning coordinates speak of
+        names_q = {n: i for i, n in enumerate(qpos_names)}
+        names_v = {n: i for i, n in enumerate(qvel_names)}
+        planned = np.zeros(m.nv, dtype=bool)
+        for n in planning:
+            if n in names_v:
+                planned[names_v[n]] = True
+            elif n in names_q and q_dof[names_q[n]] >= 0:
+                planned[q_dof[names_q[n]]] = True
+        if (planned & ~unpowered).any():
+            timed_mask = planned & ~unpowered
     # the median over the powered degrees of freedom (an unpowered one's bound is borrowed)
-    timed = crossing[~unpowered] if (~unpowered).any() else crossing
+    timed = crossing[timed_mask] if timed_mask.any() else crossing
     median = float(np.median(timed)) if m.nv else dt / DURATION_SHARE
     dmax = DURATION_SHARE * median
     dmax = max(dt, round(round_sig(dmax) / dt) * dt)
@@ -336,7 +374,12 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
     # (the same metric for a turn as a hinge's [-pi, pi] gets)
     quat = np.array([b[3] == "quaternion component" for b in boxes], dtype=bool)
     metric_w = np.array([math.pi if q else hi - lo for (lo, hi, _, _), q in zip(boxes, quat)])
-    ref = float(metric_w[~quat].min()) if (~quat).any() else math.pi
+    ref_mask = ~quat
+    if planning is not None:
+        in_plan = np.array([n in set(planning) for n in qpos_names], dtype=bool)
+        if (in_plan & ~quat).any():
+            ref_mask = in_plan & ~quat
+    ref = float(metric_w[ref_mask].min()) if ref_mask.any() else math.pi
     jtype = {_HINGE: "hinge", _SLIDE: "slide", _BALL: "ball", _FREE: "free"}
     q_jnt = np.zeros(m.nq, dtype=int)
     v_jnt = np.zeros(m.nv, dtype=int)
@@ -359,13 +402,41 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Guess:
         coords.append(Coordinate(qpos_names[i], _joint_name(m, j), jtype[int(m.jnt_type[j])], False,
                                  round_sig(lo, 4), round_sig(hi, 4), wrap, round_sig((ref / metric_w[i]) ** 2),
                                  float(rate_q[i]), w))
+    # a velocity difference weighs as the position difference it makes over a mean extension T:
+    # its position's weight times T^2 (a turn of a ball or free joint: a quaternion component's
+    # weight times (T / 2)^2, as a component moves by half the angle)
+    T = 0.5 * (dmin + dmax)
+    w_pos = np.zeros(m.nv)
+    for j in range(m.njnt):
+        t, a, v = int(m.jnt_type[j]), int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        if t in (_HINGE, _SLIDE):
+            w_pos[v] = coords[a].weight
+        elif t == _FREE:
+            w_pos[v : v + 3] = [coords[a + k].weight for k in range(3)]
+            w_pos[v + 3 : v + 6] = coords[a + 3].weight / 4
+        else:
+            w_pos[v : v + 3] = coords[a].weight / 4
     for i in range(m.nv):
         j = int(v_jnt[i])
-        top = float(speed[i])
-        coords.append(Coordinate(qvel_names[i], _joint_name(m, j), jtype[int(m.jnt_type[j])], True, -top, top, False,
-                                 round_sig((ref / (2 * top)) ** 2), float(acc[i]), why[i]))
+        lo, hi = vel_box[i]
+        coords.append(Coordinate(qvel_names[i], _joint_name(m, j), jtype[int(m.jnt_type[j])], True, lo, hi, False,
+                                 round_sig(w_pos[i] * T * T), float(acc[i]), why[i]))
     return Guess(coordinates=tuple(coords), duration=(round_sig(dmin, 3), round_sig(dmax, 3)), cost_weight=1.0,
                  crossing_time=crossing, median_crossing=median, acceleration=acc, timestep=dt)
+
+
+def _qpos_dof(model: mujoco.MjModel) -> np.ndarray:
+    """(nq,) the degree of freedom each qpos coordinate moves along (a hinge's or slide's, a
+    free joint's translations); -1 for quaternion components."""
+    m = model
+    out = np.full(m.nq, -1, dtype=int)
+    for j in range(m.njnt):
+        t, a, v = int(m.jnt_type[j]), int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        if t in (_HINGE, _SLIDE):
+            out[a] = v
+        elif t == _FREE:
+            out[a : a + 3] = np.arange(v, v + 3)
+    return out
 
 
 def _data_at(model: mujoco.MjModel, qpos: np.ndarray) -> mujoco.MjData:

@@ -75,6 +75,9 @@ class Problem:
         planner_defaults: ``[planners.NAME]``: this problem's own defaults for planner NAME's
             settings, validated at load; :func:`aomj.plan` applies them under the caller's
             ``settings``.
+        guessed: the values the spec is silent about that the loader guessed from the model
+            (:mod:`aomj.autoconfig`), by field: ``"state.bounds"`` and ``"metric.weights"`` (by
+            coordinate), ``"metric.cost_weight"``, ``"controls.duration"``.
     """
 
     name: str
@@ -98,6 +101,7 @@ class Problem:
     cost_weight: float = 1.0
     steering: Steering | None = None
     planner_defaults: dict[str, dict[str, Any]] = field(default_factory=dict)
+    guessed: dict[str, Any] = field(default_factory=dict)
 
     @property
     def nstate(self) -> int:
@@ -273,6 +277,18 @@ def _compile_model(top: Field, path: Path) -> tuple[Path, mujoco.MjSpec, mujoco.
     return model_path, mspec, base
 
 
+def _start_qpos(start: Field, model: mujoco.MjModel, names: ModelNames) -> np.ndarray | None:
+    """The start's qpos, for the guesses' accelerations; None where ``[start]`` is malformed
+    (read_start raises its error once the rest of the spec has been read)."""
+    try:
+        s = read_start(start, model, names)
+    except ProblemError:
+        return None
+    d = mujoco.MjData(model)
+    mujoco.mj_setState(model, d, s, STATE_SPEC)
+    return d.qpos.copy()
+
+
 def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
     """Validate a parsed spec (the TOML file at ``path``) into a Problem."""
     src = Source(str(path))
@@ -281,11 +297,15 @@ def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
     names = ModelNames(base)
     features = FeatureList()
 
-    state = read_state(top["state"], top["metric"], names)
+    state = read_state(top["state"], top["metric"], names, _start_qpos(top["start"], base, names))
     space = state.space
+    guessed = dict(state.guessed)
     obstacles = read_obstacles(top["obstacles"], names)
     goal = GoalReader(space, names, features).read(top["goal"])
-    controls = read_controls(top["controls"], names)
+    guess_duration = state.guess.duration if state.guess is not None else None
+    controls = read_controls(top["controls"], names, guess_duration)
+    if not top["controls"].has("duration") and guess_duration is not None:
+        guessed["controls.duration"] = list(guess_duration)
     cost = CostReader(space, names, features).cost(top["cost"], top["heuristic"], goal)
     view = read_view(top["view"], space, names, features)
     steering = read_steering(top["steering"], space, controls)
@@ -315,7 +335,7 @@ def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
         obstacle_geoms=obstacles.geoms, contact_sensors=contact_sensors, site_sensors=site_sensors,
         features=tuple(features.features), start_state=start, view=view,
         digest=problem_digest(spec, model, src.functions), spec=spec, obstacle_pairs=obstacles.forbidden,
-        cost_weight=state.cost_weight, steering=steering, planner_defaults=planner_defaults,
+        cost_weight=state.cost_weight, steering=steering, planner_defaults=planner_defaults, guessed=guessed,
     )
     check_start(start, space, model, obstacles.forbidden, names, top["start"])
     check_goal_in_bounds(goal, space, top["goal"])

@@ -1,6 +1,7 @@
 """``[controls]``: the control set (a box from the actuators' ctrlrange, a finite set of
 control vectors, per-actuator finite values, a norm bound or shell), the extension durations
-and RRT's samples per extension.
+and RRT's samples per extension. Without ``duration``, the durations
+:func:`aomj.autoconfig.guess` derives from the model and the state bounds.
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ from aomj.spec.fields import Field
 from aomj.spec.model import ModelNames
 
 
-def read_controls(c: Field, names: ModelNames) -> ControlSpace:
+def read_controls(c: Field, names: ModelNames, duration: tuple[float, float] | None = None) -> ControlSpace:
+    """Read ``[controls]``; ``duration``: the (shortest, longest) extension in seconds used when
+    the table has no ``duration`` (without it a missing one is an error)."""
     c.table(required=True).keys({"type", "lower", "upper", "values", "discrete", "duration", "max_norm",
                                  "min_norm", "samples"})
     m = names.model
@@ -60,9 +63,12 @@ def read_controls(c: Field, names: ModelNames) -> ControlSpace:
         if min_norm > reach:
             raise f.err(f"no control in the box has norm >= {min_norm:g}")
     dur = c["duration"]
-    if not dur.present:
+    if dur.present:
+        dmin, dmax = dur.range(allow_equal=True)
+    elif duration is not None:
+        dmin, dmax = duration
+    else:
         raise dur.err("missing: extension duration range [min, max] in seconds")
-    dmin, dmax = dur.range(allow_equal=True)
     if dmin < 0:
         raise dur.err("durations must be >= 0")
     dt = float(m.opt.timestep)

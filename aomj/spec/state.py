@@ -2,7 +2,9 @@
 bounds, SO(2) wrapping, the metric weights and w_c.
 
 Bounds. A coordinate's sampling box is its ``[state.bounds]`` entry, else its joint's range,
-else [-pi, pi] for a wrapped angle; any other coordinate needs an entry. Leaving an entry of
+else [-pi, pi] for a wrapped angle, else the box :mod:`aomj.autoconfig` guesses from the model
+(a velocity: its speed bound; a free joint's position: the model's size around its centre; an
+unlimited slide likewise; a quaternion component: [-1, 1]), which bounds sampling only. Leaving an entry of
 ``[state.bounds]`` is infeasible. A joint range is a feasibility bound only where MuJoCo does
 not enforce it (the model disables limits): MuJoCo's limits are soft constraints, so a joint
 pushed into its limit passes it by an amount that grows with the effort and the speed of
@@ -13,11 +15,13 @@ format's "Joint limits").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from aomj.autoconfig import Guess, guess
 from aomj.space import StateSpace
 from aomj.spec.fields import Field
 from aomj.spec.model import ModelNames
@@ -25,10 +29,20 @@ from aomj.spec.model import ModelNames
 
 @dataclass(frozen=True)
 class StateSpec:
-    """What ``[state]`` and ``[metric]`` give: the space and w_c."""
+    """What ``[state]`` and ``[metric]`` give: the space and w_c, and what the loader guessed.
+
+    Attributes:
+        guess: the model's guesses (:func:`aomj.autoconfig.guess`) for these coordinates and
+            their bounds; :func:`aomj.spec.controls.read_controls` takes its durations.
+        guessed: each value the spec is silent about and the guess supplied, by field
+            (``"state.bounds"``: {coordinate: [lower, upper]}, ``"metric.weights"``:
+            {coordinate: weight}, ``"metric.cost_weight"``: w_c).
+    """
 
     space: StateSpace
     cost_weight: float
+    guess: Guess | None = None
+    guessed: dict[str, Any] = field(default_factory=dict)
 
 
 def limits_enforced(model: mujoco.MjModel) -> bool:
@@ -37,7 +51,10 @@ def limits_enforced(model: mujoco.MjModel) -> bool:
     return not (int(model.opt.disableflags) & int(off))
 
 
-def read_state(state: Field, metric: Field, names: ModelNames) -> StateSpec:
+def read_state(state: Field, metric: Field, names: ModelNames, qpos: np.ndarray | None = None) -> StateSpec:
+    """Read ``[state]`` and ``[metric]``; where they are silent, the guesses of
+    :func:`aomj.autoconfig.guess` (accelerations taken at ``qpos``, default the model's start
+    keyframe or qpos0) for the planning coordinates and the bounds the spec gives."""
     state.table().keys({"coordinates", "wrap", "bounds"})
     m = names.model
     all_names = names.qpos_names + names.qvel_names
@@ -80,14 +97,20 @@ def read_state(state: Field, metric: Field, names: ModelNames) -> StateSpec:
         names.coordinate(Field(f.src, f.path, k))
         explicit[k] = f.range()
     box = {**joint_range, **explicit}
+    known = dict(box)
+    for n in coords:
+        if n not in known and n in wrap:
+            known[n] = (-math.pi, math.pi)
+    g = guess(m, qpos, bounds=known, planning=coords)
+    guessed: dict[str, Any] = {}
     lower, upper = [], []
     for n in coords:
-        if n in box:
-            lo, hi = box[n]
-        elif n in wrap:
-            lo, hi = -math.pi, math.pi
-        else:
-            raise state["bounds"].err(f"coordinate {n!r} needs a bound (a joint range or an entry here)")
+        if n in known:
+            lo, hi = known[n]
+        else:  # the model's guess: a sampling box only
+            c = g.coordinate(n)
+            lo, hi = c.lower, c.upper
+            guessed.setdefault("state.bounds", {})[n] = [lo, hi]
         lower.append(lo)
         upper.append(hi)
     # feasibility: the spec's bounds, and joint ranges MuJoCo does not enforce; never a wrapped angle
@@ -96,12 +119,20 @@ def read_state(state: Field, metric: Field, names: ModelNames) -> StateSpec:
                if n in feasible and n not in wrap]
 
     metric.table().keys({"weights", "cost_weight"})
-    weights = np.ones(len(coords))
+    weights = np.array([g.coordinate(n).weight for n in coords])
+    stated = set()
     for k, f in metric["weights"].table().entries():
         if k not in coords:
             raise metric["weights"].unknown("planning coordinate", k, coords)
         weights[coords.index(k)] = f.number(nonnegative=True)
-    cost_weight = metric["cost_weight"].number(1.0, nonnegative=True)
+        stated.add(k)
+    if len(stated) < len(coords):
+        guessed["metric.weights"] = {n: float(w) for n, w in zip(coords, weights) if n not in stated}
+    if metric.has("cost_weight"):
+        cost_weight = metric["cost_weight"].number(nonnegative=True)
+    else:
+        cost_weight = g.cost_weight
+        guessed["metric.cost_weight"] = cost_weight
     col = names.col_of
     space = StateSpace(
         names=tuple(coords),
@@ -112,4 +143,4 @@ def read_state(state: Field, metric: Field, names: ModelNames) -> StateSpec:
         check_lower=np.array([feasible[n][0] for n in checked]),
         check_upper=np.array([feasible[n][1] for n in checked]),
     )
-    return StateSpec(space, cost_weight)
+    return StateSpec(space, cost_weight, g, guessed)
