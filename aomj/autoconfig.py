@@ -22,7 +22,9 @@ The rules (each documented where it is computed):
   degree of freedom takes to cross its position box at its speed bound; the shortest a tenth of it
   (whole timesteps, at least one).
 * **metric weights**: every position coordinate's box has the same size in the metric,
-  ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1);
+  ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1),
+  except that translations (slides, free joints' positions) all count the narrowest
+  translation box, so that the metric is the same in every direction in space;
   a velocity weighs as the position difference it makes over a mean extension ``T``: its
   position's weight times ``T^2``.
 * **w_c**: 1, the paper's. :func:`matched_cost_weight` gives the alternative that makes the
@@ -379,6 +381,18 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
         in_plan = np.array([n in set(planning) for n in qpos_names], dtype=bool)
         if (in_plan & ~quat).any():
             ref_mask = in_plan & ~quat
+    # translations (slides, free joints' positions) are metres along any axis: they share the
+    # narrowest translation box, so that the metric is the same in every direction in space
+    trans = np.zeros(m.nq, dtype=bool)
+    for j in range(m.njnt):
+        t, a = int(m.jnt_type[j]), int(m.jnt_qposadr[j])
+        if t == _SLIDE:
+            trans[a] = True
+        elif t == _FREE:
+            trans[a : a + 3] = True
+    if trans.any():
+        pick = trans & ref_mask if (trans & ref_mask).any() else trans
+        metric_w[trans] = float(metric_w[pick].min())
     ref = float(metric_w[ref_mask].min()) if ref_mask.any() else math.pi
     jtype = {_HINGE: "hinge", _SLIDE: "slide", _BALL: "ball", _FREE: "free"}
     q_jnt = np.zeros(m.nq, dtype=int)
