@@ -181,9 +181,10 @@ def _placeholder_goal(g: autoconfig.Guess, qpos: np.ndarray) -> tuple[str, float
 
 
 def _goal_radius(g: autoconfig.Guess) -> float:
-    """A tenth of the narrowest box, in the metric: each coordinate alone may be off by a tenth
-    of its box (the weights make every box the same size)."""
-    ref = min((c.width * math.sqrt(c.weight) for c in g.coordinates if c.width > 0), default=1.0)
+    """A tenth of the narrowest position box, in the metric: each position coordinate alone may
+    be off by a tenth of its box (the weights make those boxes the same size; translations share
+    the narrowest translation's)."""
+    ref = min((c.width * math.sqrt(c.weight) for c in g.coordinates if c.width > 0 and not c.velocity), default=1.0)
     return autoconfig.round_sig(autoconfig.GOAL_RADIUS_SHARE * ref)
 
 
@@ -210,11 +211,13 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     if require_goal:
         L += [f"# Inferred by `aomj plan` from {model_path.name} (keyframes \"start\" and \"goal\", no sidecar):",
               "# a ball goal around the goal keyframe's state, a time cost, controls from the ctrlranges, no",
-              "# obstacles, bounds, weights and durations guessed from the model (aomj/autoconfig.py).",
+              "# obstacles, bounds guessed from the model (aomj/autoconfig.py); the lines marked \"guessed\" are",
+              "# commented out: the loader guesses those values from the model and these bounds.",
               f"# Save it as {model_path.with_suffix('.toml').name} beside the model to edit it."]
     else:
         L += [f"# Problem spec for {model_path.name}, written by `aomj init` from the model alone.",
-              "# Every number is a guess (aomj/autoconfig.py) explained beside it. Edit what is marked TODO,",
+              "# Every number is a guess (aomj/autoconfig.py) explained beside it; the lines marked \"guessed\" are",
+              "# commented out, as the loader guesses those values when the spec is silent. Edit what is marked TODO,",
               "# then `aomj check` this file and `aomj plan` it. The format: docs/problem-format.md."]
     L += [f"name = {toml_value(name)}", f"model = {toml_value(model_ref)}",
           f"description = {toml_value('reach the goal keyframe from the start keyframe' if goal is not None else 'TODO: one line saying what the task is')}",
@@ -243,11 +246,24 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
     L.append("")
-    med = g.median_crossing
-    L += ["[metric]   # every coordinate's box the same size: w = (narrowest box / its box)^2",
-          "weights = { " + ", ".join(f"{toml_key(c.name)} = {toml_value(c.weight)}" for c in coords) + " }",
-          f"cost_weight = {toml_value(g.cost_weight)}   # w_c in sqrt(d^2 + w_c (c1 - c2)^2): the paper's value", ""]
-    radius = _goal_radius(g)
+    # what the loader guesses for the fields this spec leaves out, given the bounds it states
+    known: dict[str, tuple[float, float]] = {}
+    for c in coords:
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, c.joint)
+        if c.wrap:
+            known[c.name] = (-math.pi, math.pi)
+        elif not c.velocity and c.kind in ("hinge", "slide") and j >= 0 and m.jnt_limited[j]:
+            known[c.name] = (float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1]))
+        else:
+            known[c.name] = (c.lower, c.upper)
+    lg = autoconfig.guess(m, q0, bounds=known, planning=[c.name for c in coords])
+    L += ["[metric]   # left to the loader, which guesses (docs/problem-format.md, \"Defaults\"): every position",
+          "# box the same size (translations share the narrowest), a velocity as the position difference it makes",
+          "# over a mean extension, w_c 1 (the paper's). Uncomment a line to fix it:",
+          "# weights = { " + ", ".join(f"{toml_key(c.name)} = {toml_value(lg.coordinate(c.name).weight)}"
+                                    for c in coords) + " }   # guessed",
+          f"# cost_weight = {toml_value(lg.cost_weight)}   # guessed", ""]
+    radius = _goal_radius(lg)
     L.append("[goal]")
     if goal is not None:
         centre = {}
@@ -280,9 +296,10 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
               f"lower = {toml_value(lo)}", f"upper = {toml_value(hi)}"]
     else:
         L.append('type = "box"   # every actuator over its ctrlrange')
-    L += [f"duration = {toml_value(list(g.duration))}   # seconds: the longest {autoconfig.DURATION_SHARE:g} x the "
-          f"median time ({med:.3g} s) a powered joint", f"# takes to cross its box at its speed bound, the shortest "
-          f"{autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of {g.timestep:g} s)", ""]
+    L += [f"# duration = {toml_value(list(lg.duration))}   # guessed by the loader (no duration here): the longest "
+          f"{autoconfig.DURATION_SHARE:g} x", f"# the median time ({lg.median_crossing:.3g} s) a powered joint takes to cross "
+          f"its box at its speed bound, the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of "
+          f"{lg.timestep:g} s)", ""]
     L += ["[cost]", 'type = "time"   # minimum time; others: path_length, control_effort, sum, callable', ""]
     ws = [c.name for c in coords if not c.velocity and not c.wrap and c.kind != "ball"
           and not (c.kind == "free" and c.name.endswith((".qw", ".qx", ".qy", ".qz")))][:3]

@@ -1,0 +1,151 @@
+"""Defaults that work untuned: where a spec is silent, the loader takes the guesses of
+aomj.autoconfig (sampling boxes of unbounded coordinates, metric weights, w_c, extension
+durations); a stated value wins; the bundled paper problems keep their numbers."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import aomj
+from aomj import autoconfig
+
+# A puck on two slides (x in [-1, 1], y in [-0.5, 0.5]) with an unlimited heading, each driven by a motor
+PUCK_XML = """<mujoco model="puck">
+  <option timestep="0.01" gravity="0 0 0"/>
+  <worldbody>
+    <body name="puck">
+      <joint name="x" type="slide" axis="1 0 0" range="-1 1" damping="0.2"/>
+      <joint name="y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="0.2"/>
+      <joint name="th" type="hinge" axis="0 0 1" damping="0.05"/>
+      <geom type="box" size="0.05 0.03 0.02" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="fx" joint="x" ctrlrange="-2 2"/>
+    <motor name="fy" joint="y" ctrlrange="-2 2"/>
+    <motor name="tau" joint="th" ctrlrange="-0.05 0.05"/>
+  </actuator>
+</mujoco>
+"""
+
+SILENT = """model = "puck.xml"
+[state]
+coordinates = ["x", "y", "th", "x.vel", "y.vel", "th.vel"]
+[goal]
+type = "box"
+lower = { x = 0.8 }
+upper = { x = 1.0 }
+[controls]
+type = "box"
+[cost]
+type = "time"
+"""
+
+
+def load(tmp_path: Path, spec: str) -> aomj.Problem:
+    (tmp_path / "puck.xml").write_text(PUCK_XML)
+    p = tmp_path / "puck.toml"
+    p.write_text(spec)
+    return aomj.load_problem(p)
+
+
+def steps(seconds: float, dt: float) -> int:
+    return int(round(seconds / dt))
+
+
+def test_a_silent_spec_gets_the_guesses(tmp_path):
+    p = load(tmp_path, SILENT)
+    sp, dt = p.space, p.dt
+    w = dict(zip(sp.names, sp.weights))
+    # positions: every box the same size, the two slides sharing the narrowest translation box
+    # (y's, width 1) so that the metric is the same along x and y; the wrapped heading's box is 2 pi
+    assert w["x"] == w["y"] == 1.0
+    assert w["th"] == autoconfig.round_sig((1.0 / (2 * math.pi)) ** 2)
+    # velocities: unbounded in the spec, so sampled in their guessed speed box, which is no
+    # feasibility bound; each weighs as the position difference it makes over a mean extension
+    g = autoconfig.guess(p.model)
+    for n in ("x.vel", "y.vel", "th.vel"):
+        i = sp.index(n)
+        speed = g.coordinate(n).upper
+        assert speed > 0 and (sp.lower[i], sp.upper[i]) == (-speed, speed)
+        assert sp.columns[i] not in sp.check_columns
+    T = 0.5 * (p.controls.min_steps + p.controls.max_steps) * dt
+    for n in ("x", "y", "th"):
+        assert w[n + ".vel"] == pytest.approx(w[n] * T * T, rel=0.03)
+    # durations: the longest DURATION_SHARE of the median time a powered joint takes to cross
+    # its box at its speed bound, the shortest a tenth of it, whole timesteps
+    crossing = [(sp.upper[sp.index(n)] - sp.lower[sp.index(n)]) / sp.upper[sp.index(n + ".vel")] for n in ("x", "y", "th")]
+    dmax = autoconfig.DURATION_SHARE * float(np.median(crossing))
+    assert abs(p.controls.max_steps - dmax / dt) <= max(1.0, 0.01 * dmax / dt)
+    assert p.controls.min_steps == max(1, steps(autoconfig.round_sig(0.1 * p.controls.max_steps * dt), dt))
+    assert p.cost_weight == 1.0
+    # and the problem says what it guessed
+    assert set(p.guessed) == {"state.bounds", "metric.weights", "metric.cost_weight", "controls.duration"}
+    assert set(p.guessed["state.bounds"]) == {"x.vel", "y.vel", "th.vel"}
+    assert p.guessed["metric.weights"] == w
+    assert p.guessed["controls.duration"] == pytest.approx([p.controls.min_steps * dt, p.controls.max_steps * dt])
+
+
+def test_stated_values_win(tmp_path):
+    spec = SILENT.replace("[goal]", """[state.bounds]
+"x.vel" = [-3.0, 3.0]
+"y.vel" = [-3.0, 3.0]
+"th.vel" = [-20.0, 20.0]
+[metric]
+weights = { th = 0.5 }
+cost_weight = 2.5
+[goal]""")
+    p = load(tmp_path, spec)
+    sp = p.space
+    w = dict(zip(sp.names, sp.weights))
+    assert w["th"] == 0.5 and p.cost_weight == 2.5
+    assert (sp.lower[sp.index("x.vel")], sp.upper[sp.index("x.vel")]) == (-3.0, 3.0)
+    assert sp.columns[sp.index("x.vel")] in sp.check_columns  # a stated bound is a feasibility bound
+    assert "state.bounds" not in p.guessed and "metric.cost_weight" not in p.guessed
+    assert set(p.guessed["metric.weights"]) == {"x", "y", "x.vel", "y.vel", "th.vel"}
+    # the stated speeds are the speed bounds the durations come from: crossing times 2/3, 1/3, 2 pi/20
+    dmax = autoconfig.DURATION_SHARE * float(np.median([2 / 3, 1 / 3, 2 * math.pi / 20]))
+    assert p.guessed["controls.duration"][1] == pytest.approx(dmax, abs=p.dt)
+    stated = load(tmp_path, spec.replace('[controls]\n', '[controls]\nduration = [0.1, 0.3]\n'))
+    assert (stated.controls.min_steps, stated.controls.max_steps) == (10, 30)
+    assert "controls.duration" not in stated.guessed
+
+
+# The bundled paper problems keep every number they loaded with before the loader guessed:
+# their weights (written out where the specs relied on today's default of 1), w_c 1, durations,
+# and a hash of every sampling and feasibility bound.
+PAPER = {  # weights, (min, max) steps, numbers_digest recorded before the loader guessed anything
+    "kink": ([1.0, 1.0], (10, 30), "497171c3b4c7a710"),
+    "box": ([1.0, 1.0], (10, 30), "497171c3b4c7a710"),
+    "dubins": ([1.0, 1.0, 0.15915494309189535], (1, 25), "f842690866543b29"),
+    "double_integrator": ([1.0, 1.0, 1.0, 1.0], (1, 10), "0434cf07d8783a31"),
+    "pendulum": ([1.0, 1.0], (1, 50), "17ecd3d9424445ef"),
+    "flappy": ([1.0, 1.0, 1.0], (1, 50), "52f2396beffb7155"),
+    "flappy_low": ([1.0, 1.0, 1.0], (1, 50), "52f2396beffb7155"),
+}
+
+
+def numbers_digest(p: aomj.Problem) -> str:
+    sp = p.space
+    h = hashlib.sha256()
+    for a in (sp.columns, sp.wrap, sp.lower, sp.upper, sp.weights, sp.check_columns, sp.check_lower, sp.check_upper):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((p.cost_weight, p.controls.min_steps, p.controls.max_steps, p.controls.samples)).encode())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_paper_specs_keep_their_numbers(name):
+    p = aomj.load_problem(name)
+    weights, dur, digest = PAPER[name]
+    assert p.space.weights.tolist() == weights
+    assert p.cost_weight == 1.0
+    assert (p.controls.min_steps, p.controls.max_steps) == dur
+    assert "metric.weights" not in p.guessed and "controls.duration" not in p.guessed
+    assert numbers_digest(p) == digest
