@@ -82,6 +82,15 @@ def init_into(tmp_path: Path, model: Path) -> Path:
     return out
 
 
+def guessed_lines(text: str) -> dict:
+    """The commented ``# key = value   # guessed`` lines of a written spec, parsed."""
+    out: dict = {}
+    for ln in text.splitlines():
+        if ln.startswith("# ") and "# guessed" in ln[2:]:
+            out.update(tomllib.loads(ln[2:].split("   # guessed")[0]))
+    return out
+
+
 # ---- aomj init -------------------------------------------------------------------------------
 @pytest.mark.parametrize("xml", MODEL_XMLS, ids=lambda p: p.stem)
 def test_init_spec_loads_for_every_bundled_model(tmp_path, xml):
@@ -111,6 +120,15 @@ def test_init_spec_loads_for_every_bundled_model(tmp_path, xml):
                 assert name in text, (obj, name)
     # the durations are whole timesteps, at least one
     assert 1 <= p.controls.min_steps <= p.controls.max_steps
+    # weights, w_c and durations are left to the loader, and the commented lines marked
+    # "guessed" show exactly what it guessed
+    assert "metric" not in raw or not raw["metric"]
+    assert "duration" not in raw["controls"]
+    shown = guessed_lines(text)
+    assert shown["weights"] == dict(zip(p.space.names, p.space.weights.tolist())) == p.guessed["metric.weights"]
+    assert shown["cost_weight"] == p.cost_weight == p.guessed["metric.cost_weight"]
+    assert shown["duration"] == p.guessed["controls.duration"]
+    assert [round(v / p.dt) for v in shown["duration"]] == [p.controls.min_steps, p.controls.max_steps]
     # no keyframe "goal" in the bundled models: the goal is a marked placeholder away from the start
     assert "TODO" in text and p.goal.kind == "ball"
     assert not p.goal.contains(p.start_x, p.start_sites())
@@ -132,10 +150,13 @@ def test_init_goal_keyframe_gives_a_ball_around_it(tmp_path):
     assert p.goal.kind == "ball"
     centre = dict(zip((p.space.names[i] for i in p.goal.columns), p.goal.center))
     assert centre == {"q": 0.5, "q.vel": 0.0}
-    # each coordinate alone may be off by a tenth of its box
-    for i, c in enumerate(p.goal.columns):
-        reach = p.goal.radius / math.sqrt(p.goal.weights[i])
-        assert reach == pytest.approx(autoconfig.GOAL_RADIUS_SHARE * (p.space.upper[c] - p.space.lower[c]), rel=0.05)
+    # the position alone may be off by a tenth of its box, the velocity by what moves it that far
+    # in a mean extension (a velocity weighs as the position difference it makes over one)
+    reach = dict(zip((p.space.names[c] for c in p.goal.columns), p.goal.radius / np.sqrt(p.goal.weights)))
+    width = p.space.upper[p.space.index("q")] - p.space.lower[p.space.index("q")]
+    T = 0.5 * (p.controls.min_steps + p.controls.max_steps) * p.dt
+    assert reach["q"] == pytest.approx(autoconfig.GOAL_RADIUS_SHARE * width, rel=0.05)
+    assert reach["q.vel"] == pytest.approx(autoconfig.GOAL_RADIUS_SHARE * width / T, rel=0.05)
 
 
 def test_init_without_start_keyframe_starts_at_qpos0(tmp_path):
@@ -237,8 +258,9 @@ def test_guess_rules_on_a_rail(tmp_path):
     dmax = autoconfig.DURATION_SHARE * W / speed
     assert g.duration[1] == pytest.approx(dmax, abs=m.opt.timestep)
     assert round(g.duration[1] / m.opt.timestep, 9) % 1 == 0
-    # the metric makes both boxes the same size
-    assert q.weight * q.width**2 == pytest.approx(v.weight * v.width**2, rel=0.05)
+    # the velocity weighs as the position difference it makes over a mean extension
+    T = 0.5 * (g.duration[0] + g.duration[1])
+    assert v.weight == pytest.approx(q.weight * T * T, rel=0.05)
 
 
 def test_guess_velocity_servo_and_damping(tmp_path):
@@ -264,6 +286,10 @@ def test_bare_model_plans_to_its_goal_keyframe_and_replays(tmp_path, capsys):
     assert Path(inferred["model"]) == model.resolve()
     problem, text = scaffold.load_bare(model)
     assert tomllib.loads(text) == inferred
+    # the printout says what the loader guessed: weights, w_c and durations, as commented lines
+    shown = guessed_lines(err)
+    assert shown["weights"] == problem.guessed["metric.weights"] == {"q": 1.0, "q.vel": problem.space.weights[1]}
+    assert shown["duration"] == problem.guessed["controls.duration"] and shown["cost_weight"] == 1.0
     traj = aomj.Trajectory.load(out)
     rep = aomj.replay(problem, traj)
     assert report_verified(rep.report())
