@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 import aomj
+from aomj import autoconfig
 from aomj.errors import AomjError, ProblemError, UnknownNameError
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
@@ -356,9 +357,15 @@ def test_negative_and_zero_values(tmp_path):
     assert "controls.samples" in str(load_err(tmp_path, edited(controls__samples=0)))
 
 
-def test_coordinate_without_bound(tmp_path):
-    e = load_err(tmp_path, edited(state__coordinates=["x", "y", "x.vel"]))
-    assert "x.vel" in str(e) and "bound" in str(e)
+def test_coordinate_without_bound_samples_in_its_guessed_box(tmp_path):
+    """A coordinate with no bound (neither a joint range nor an entry) is sampled in the box
+    aomj.autoconfig guesses (a velocity: its speed bound), which bounds sampling only."""
+    p = aomj.load_problem(write_spec(tmp_path, edited("pendulum", state__bounds={}), base="pendulum"))
+    i = p.space.index("hinge.vel")
+    speed = autoconfig.guess(p.model).coordinate("hinge.vel").upper
+    assert speed > 0 and (p.space.lower[i], p.space.upper[i]) == (-speed, speed)
+    assert p.guessed["state.bounds"] == {"hinge.vel": [-speed, speed]}
+    assert p.space.columns[i] not in p.space.check_columns
 
 
 # ---- callables ----------------------------------------------------------------------------
