@@ -270,8 +270,9 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
         for i, c in enumerate(coords):
             v = float(np.concatenate([goal[0], goal[1]])[i])
             centre[c.name] = float(wrap_angle(np.array(v))) if c.wrap else v
-        L += [f'# a ball around the keyframe "goal": within {radius:g} in the metric above, so each coordinate',
-              "# alone within a tenth of its box. TODO: keep only the coordinates the task cares about",
+        L += [f'# a ball around the keyframe "goal": within {radius:g} in the guessed metric, so each position',
+              "# alone within a tenth of its box, each velocity within what moves its position that far in a mean",
+              "# extension. TODO: keep only the coordinates the task cares about",
               'type = "ball"', f"center = {toml_value(centre)}", f"radius = {toml_value(radius)}"]
     else:
         cn, cv, sv = _placeholder_goal(g, q0)
