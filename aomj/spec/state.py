@@ -108,8 +108,8 @@ def read_state(state: Field, metric: Field, names: ModelNames, qpos: np.ndarray 
         if n in known:
             lo, hi = known[n]
         else:  # the model's guess: a sampling box only
-            c = g.coordinate(n)
-            lo, hi = c.lower, c.upper
+            gc = g.coordinate(n)
+            lo, hi = gc.lower, gc.upper
             guessed.setdefault("state.bounds", {})[n] = [lo, hi]
         lower.append(lo)
         upper.append(hi)
