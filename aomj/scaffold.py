@@ -1,9 +1,10 @@
 """Problem specs written from a bare MJCF model: ``aomj init`` and ``aomj plan model.xml``.
 
 :func:`init_toml` writes a commented spec from the model alone: what the model has (joints
-with ranges, actuators with ctrlranges, sites, bodies, geoms, keyframes), every coordinate's
-bounds and metric weight, the extension durations and w_c as guessed by
-:mod:`aomj.autoconfig`, each choice explained in a comment. The goal is a ball around the
+with ranges, actuators with ctrlranges, sites, bodies, geoms, keyframes) and every
+coordinate's bounds as guessed by :mod:`aomj.autoconfig`, each choice explained in a comment;
+the metric weights, w_c and the extension durations are left to the loader, which guesses them
+from the model and those bounds, and are shown as commented lines marked ``guessed``. The goal is a ball around the
 keyframe ``goal`` when the model has one, else a placeholder marked TODO that still loads.
 
 :func:`bare_toml` is the spec ``aomj plan model.xml`` infers for a model with keyframes
