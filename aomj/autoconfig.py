@@ -45,7 +45,7 @@ from aomj.space import coordinate_names
 #: a limited joint's box extends past its range by this share of the range on each side
 LIMIT_MARGIN = 0.02
 #: the longest extension is this share of the median box-crossing time
-DURATION_SHARE = 0.5
+DURATION_SHARE = 0.75
 #: the shortest extension is this share of the longest
 MIN_DURATION_SHARE = 0.1
 #: a velocity-servoed joint's speed bound is this multiple of its fastest command
