@@ -316,7 +316,9 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
     acc = a_act + a_grav
     mom = _moment(m, _data_at(m, start_qpos(m) if qpos is None else qpos))
     servo = _velocity_servo_speed(m, mom)
-    speed = np.sqrt(acc * width)
+    with np.errstate(over="ignore", invalid="ignore"):  # a degenerate model's accelerations overflow
+        speed = np.sqrt(acc * width)
+    speed[~np.isfinite(speed)] = 0.0  # no usable bound: filled in below as an unpowered one's
     why = [f"sqrt(a W): a = {a:.3g} (actuators {aa:.3g} + gravity {ag:.3g}), W = {w:.3g}"
            for a, aa, ag, w in zip(acc, a_act, a_grav, width)]
     damp = m.dof_damping

@@ -149,3 +149,15 @@ def test_paper_specs_keep_their_numbers(name):
     assert (p.controls.min_steps, p.controls.max_steps) == dur
     assert "metric.weights" not in p.guessed and "controls.duration" not in p.guessed
     assert numbers_digest(p) == digest
+
+
+def test_a_model_whose_speed_bound_overflows_still_gets_finite_guesses(tmp_path):
+    """A gear of 1e30 across a box of 2e300 overflows sqrt(a W): that joint falls back to an
+    unpowered one's bound, finite, without a floating-point warning."""
+    xml = PUCK_XML.replace('<motor name="fx" joint="x" ctrlrange="-2 2"/>',
+                           '<motor name="fx" joint="x" gear="1e30" ctrlrange="-2 2"/>')
+    (tmp_path / "puck.xml").write_text(xml)
+    with np.errstate(all="raise"):
+        g = autoconfig.guess(mujoco.MjModel.from_xml_path(str(tmp_path / "puck.xml")), bounds={"x": (-1e300, 1e300)})
+    assert all(math.isfinite(v) for c in g.coordinates for v in (c.lower, c.upper, c.weight))
+    assert all(math.isfinite(v) and v > 0 for v in g.duration)
