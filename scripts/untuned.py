@@ -12,6 +12,7 @@ untuned / tuned ratios (the target is at most 1.5).
 
     nice python scripts/untuned.py                                  # 7 problems, 3 seeds, 30 s
     nice python scripts/untuned.py --problems car --planners ao-est,ao-rrt --seeds 1 --time 10
+    nice python scripts/untuned.py --problems acrobot --planners ao-est --stop-at-first --time 20
     python scripts/untuned.py --write-only --keep out/untuned       # just the stripped specs
 """
 
@@ -84,15 +85,17 @@ def median_or_inf(vals: list[float]) -> float:
     return statistics.median(vals) if vals else math.inf
 
 
-def run(problem: aomj.Problem, planner: str, seed: int, time_limit: float) -> dict:
-    res = aomj.plan(problem, planner, time_limit=time_limit, seed=seed, nthread=1)
+def run(problem: aomj.Problem, planner: str, seed: int, time_limit: float, stop_at_first: bool = False) -> dict:
+    found: list[int] = []
+    res = aomj.plan(problem, planner, time_limit=time_limit, seed=seed, nthread=1,
+                    on_improve=lambda t, it, c: found.append(it), stop=(lambda: bool(found)) if stop_at_first else None)
     ok = False
     if res.solved and res.trajectory is not None:
         ok = report_verified(aomj.replay(problem, res.trajectory).report())
     hist = [(w, i, c) for w, i, c in res.history]
     return {"solved": bool(res.solved and ok), "verified": ok, "time_to_first": res.time_to_first if ok else None,
             "cost": res.cost if ok else math.inf, "cost_10": cost_at(hist, 10.0) if ok else math.inf,
-            "iterations": res.iterations}
+            "iterations": res.iterations, "iterations_to_first": found[0] if found and ok else None}
 
 
 def fmt(x: float | None) -> str:
@@ -108,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", default=None, help="write the stripped specs here (default: a temporary folder)")
     ap.add_argument("--write-only", action="store_true", help="write the stripped specs and stop")
     ap.add_argument("--json", default=None, help="write every run to this file")
+    ap.add_argument("--stop-at-first", action="store_true",
+                    help="end each run at its first solution (time and iterations to first only)")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
     with tempfile.TemporaryDirectory() as tmp:
@@ -128,12 +133,13 @@ def main(argv: list[str] | None = None) -> int:
                 res: dict[str, list[dict]] = {"tuned": [], "untuned": []}
                 for seed in range(args.seeds):
                     for variant, prob in (("tuned", tuned), ("untuned", untuned)):
-                        r = run(prob, pl, seed, args.time)
+                        r = run(prob, pl, seed, args.time, args.stop_at_first)
                         r.update(problem=name, planner=pl, variant=variant, seed=seed)
                         res[variant].append(r)
                         runs.append(r)
-                        print(f"{name} {pl} {variant} seed {seed}: first {fmt(r['time_to_first'])} s, "
-                              f"cost {fmt(r['cost'])}", file=sys.stderr, flush=True)
+                        print(f"{name} {pl} {variant} seed {seed}: first {fmt(r['time_to_first'])} s "
+                              f"(iteration {r['iterations_to_first']}), cost {fmt(r['cost'])}", file=sys.stderr,
+                              flush=True)
                 med = {}
                 for variant, rs in res.items():
                     solved = [r for r in rs if r["solved"]]

@@ -161,3 +161,31 @@ def test_a_model_whose_speed_bound_overflows_still_gets_finite_guesses(tmp_path)
         g = autoconfig.guess(mujoco.MjModel.from_xml_path(str(tmp_path / "puck.xml")), bounds={"x": (-1e300, 1e300)})
     assert all(math.isfinite(v) for c in g.coordinates for v in (c.lower, c.upper, c.weight))
     assert all(math.isfinite(v) and v > 0 for v in g.duration)
+
+
+def _untuned_script():
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "untuned.py"
+    spec = importlib.util.spec_from_file_location("untuned", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name", ["car", "kink"])
+def test_untuned_script_deletes_only_the_tuned_entries(tmp_path, name):
+    """scripts/untuned.py's copy lacks [metric], controls.duration and [planners.*], keeps every
+    other entry, and loads with those values guessed."""
+    untuned = _untuned_script()
+    path = untuned.write_stripped(name, tmp_path)
+    root = Path(__file__).resolve().parent.parent / "models"
+    tuned, left = (aomj.problem.tomllib.loads(p.read_text()) for p in (root / f"{name}.toml", path))
+    tuned.pop("metric", None)
+    tuned.pop("planners", None)
+    tuned["controls"].pop("duration")
+    assert Path(left.pop("model")) == (root / tuned.pop("model")).resolve()
+    assert left == tuned
+    p = aomj.load_problem(path)
+    assert {"metric.weights", "metric.cost_weight", "controls.duration"} <= set(p.guessed)
+    assert p.planner_defaults == {}
