@@ -177,6 +177,7 @@ class Problem:
             "goal": self.goal.kind,
             "obstacles": int(len(self.obstacle_geoms)),
             "planner_defaults": self.planner_defaults,
+            "guessed": self.guessed,
             "spec": str(self.spec_path),
         }
 

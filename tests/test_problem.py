@@ -523,6 +523,14 @@ def test_cost_quantum_holds_on_a_plan(name):
     assert np.abs(k - np.round(k)).max() < 1e-4, k
 
 
+def test_the_summary_says_what_the_loader_guessed():
+    """`aomj problems --json` shows the values a spec left to the loader: bugtrap states no
+    metric weights and no w_c."""
+    p = aomj.load_problem("bugtrap")
+    assert p.summary()["guessed"] == p.guessed
+    assert p.guessed == {"metric.weights": {"x": 1.0, "y": 1.0}, "metric.cost_weight": 1.0}
+
+
 # ---- [planners]: the problem's own planner defaults ------------------------------------------
 def test_planner_defaults_apply_under_the_callers_settings(tmp_path):
     path = write_spec(tmp_path, edited(planners={"ao-est": {"goal_bias": 0.05, "candidates": "6"}}))
