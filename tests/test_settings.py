@@ -27,7 +27,7 @@ def names(s) -> list[str]:
 
 def test_defaults_and_scalars_are_typed():
     s = make_settings(est())
-    assert (s.candidates, s.picks, s.cost_axis, s.grids) == (10, 5, "f", None) and names(s) == ["tournament"]
+    assert (s.candidates, s.picks, s.cost_axis, s.grids) == (10, 5, "f", None) and names(s) == ["tournament", "goal_bias"]
     s = make_settings(est(), {"candidates": "6", "grid_size": "0.05", "truncate": "yes", "grids": "none"})
     assert (s.candidates, s.grid_size, s.truncate, s.grids) == (6, 0.05, True, None)
     for bad, words in [({"candidates": 2.5}, ["'candidates'", "expects int"]),
@@ -45,7 +45,8 @@ def test_an_unknown_name_lists_the_settings_and_the_strategies():
         make_settings(est(), {"goal_bais": 0.05})
     msg = str(e.value)
     assert "unknown setting 'goal_bais'" in msg and "candidates (int, default 10)" in msg
-    assert "goal_bias (float share, on or off; default off)" in msg and "tournament (int size, on or off; default on)" in msg
+    assert "goal_bias (float share, on or off; default on)" in msg and "tournament (int size, on or off; default on)" in msg
+    assert "split_edges (float share, on or off; default off)" in msg
     with pytest.raises(SettingsError, match="unknown setting 'bogus' for planner 'sst'"):
         make_settings(aomj.get_planner("sst").settings, {"bogus": 1})
     with pytest.raises(SettingsError, match=r"unknown strategy 'split' for planner 'ao-est' \(in 'split.share'\); "
@@ -74,14 +75,14 @@ def test_strategy_names_on_off_and_shorthand():
     assert names(make_settings(est(), {"strategies": "none"})) == []
     assert names(make_settings(est(), {"strategies": ""})) == []
     assert names(make_settings(est(), {"strategies": "split_edges, tournament"})) == ["tournament", "split_edges"]
-    s = make_settings(est(), {"split_edges": "on", "tournament": "off"})
+    s = make_settings(est(), {"split_edges": "on", "tournament": "off", "goal_bias": "off"})
     assert names(s) == ["split_edges"] and s.strategies[0].share == 0.25
     s = make_settings(est(), {"cost_levels": 0.4, "tournament": 3})  # the main setting: share, size
-    assert names(s) == ["tournament", "cost_levels"] and s.strategies[0].size == 3 and s.strategies[1].share == 0.4
+    assert names(s) == ["tournament", "cost_levels", "goal_bias"] and s.strategies[0].size == 3 and s.strategies[1].share == 0.4
     s = make_settings(est(), {"cost_levels": {"share": 0.3, "window": 4}, "cost_levels.window": 6})
     assert (s.strategies[1].share, s.strategies[1].window) == (0.3, 6)
     # a strategy that would do nothing is left out: no draws, the same trees as without it
-    assert names(make_settings(est(), {"cost_levels": 0, "tournament": 1})) == []
+    assert names(make_settings(est(), {"cost_levels": 0, "tournament": 1, "goal_bias": 0})) == []
     assert names(make_settings(rrt(), {"informed": "false", "low_cost_targets": 0})) == []
     assert names(make_settings(rrt(), {"informed": True})) == ["informed", "low_cost_targets"]
 
@@ -113,7 +114,7 @@ def test_layers_override_in_order():
     s = make_settings(est(), problem, {"strategies": "none"})
     assert names(s) == [] and s.candidates == 6
     s = make_settings(est(), problem, {"split_edges.share": 0.5, "candidates": 7})
-    assert names(s) == ["tournament", "cost_levels", "split_edges"] and s.strategies[2].share == 0.5
+    assert names(s) == ["tournament", "cost_levels", "goal_bias", "split_edges"] and s.strategies[3].share == 0.5
     assert s.candidates == 7
     s = make_settings(est(), {"strategies": ["goal_bias"]}, {"split_edges": "on"})
     assert names(s) == ["goal_bias", "split_edges"]
@@ -131,7 +132,8 @@ def test_plain_data_round_trips():
     assert make_settings(est(), d) == s
     rows = {r["name"]: r for r in describe(est())}
     json.dumps(list(rows.values()))
-    assert rows["strategies"]["type"] == "list" and rows["strategies"]["default"] == [{"name": "tournament", "size": 4}]
+    assert rows["strategies"]["type"] == "list" and rows["strategies"]["default"] == [
+        {"name": "tournament", "size": 4}, {"name": "goal_bias", "share": 0.05, "until_first": True}]
     assert rows["split_edges.share"]["default"] == 0.25 and rows["split_edges.share"]["help"]
     assert all(r["help"] for r in rows.values())
     assert all("\n" not in r["help"] for r in rows.values())

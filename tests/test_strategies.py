@@ -106,14 +106,16 @@ def test_the_papers_rrt_is_the_empty_strategy_list(problems, monkeypatch):
 
 
 def test_registered_defaults_and_the_baselines_are_the_papers():
-    """AO-EST runs the tournament, AO-RRT informed and low-cost targets; the M-x baselines run
+    """AO-EST runs the tournament and goal bias until the first path, AO-RRT informed and low-cost
+    targets; the M-x baselines run
     the paper's planners (no strategies; for EST also the paper's sampling settings)."""
     def strategies(name):
         d = {s["name"]: s for s in aomj.get_planner(name).describe()["settings"]}
         return d, [t["name"] for t in d["strategies"]["default"]]
 
     d, names = strategies("ao-est")
-    assert names == ["tournament"] and d["tournament.size"]["default"] == 4 and d["picks"]["default"] == 5
+    assert names == ["tournament", "goal_bias"] and d["tournament.size"]["default"] == 4 and d["picks"]["default"] == 5
+    assert d["strategies"]["default"][1] == {"name": "goal_bias", "share": 0.05, "until_first": True}
     assert strategies("ao-rrt")[1] == ["informed", "low_cost_targets"]
     for name in ("m-rrt", "m-rrt-prune"):
         assert strategies(name)[1] == []
@@ -158,7 +160,7 @@ def test_tournament_keeps_the_lowest_f_source_once_bounded(problems, monkeypatch
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
     monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
     r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1,
-                  settings={"tournament": 3, "cost_levels": 0, "split_edges": "off"})
+                  settings={"tournament": 3, "cost_levels": 0, "split_edges": "off", "goal_bias": "off"})
     assert len(drawn) == len(used) > 0
     bounded = 0
     for d, (src, f, bound) in zip(drawn, used):
@@ -428,7 +430,7 @@ def test_kink_composes_its_strategies_in_its_file(problems):
     """kink's [planners.ao-est.*] tables add four strategies to the planner's tournament, in
     the planner's order; plan(settings=...) and strategies = "none" override them."""
     r = aomj.plan(problems["kink"], "ao-est", iterations=16, seed=0, nthread=1)
-    assert [s["name"] for s in r.settings["strategies"]] == ["tournament", "cost_levels", "reuse_control",
+    assert [s["name"] for s in r.settings["strategies"]] == ["tournament", "cost_levels", "goal_bias", "reuse_control",
                                                             "cell_controls", "split_edges"]
     r = aomj.plan(problems["kink"], "ao-est", iterations=16, seed=0, nthread=1,
                   settings={"split_edges.share": 0.5, "cost_levels": "off"})

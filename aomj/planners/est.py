@@ -22,8 +22,9 @@ Scalar settings where the defaults depart from the paper, each with the paper's 
   count a batch's new nodes from the next batch on.
 
 Everything else that departs from the paper is a strategy (``strategies``; see
-:mod:`aomj.planners.strategies`): the draw of sources (``tournament``, on by default;
-``cost_levels``, ``goal_bias``), of controls (``reuse_control``, ``cell_controls``) and where
+:mod:`aomj.planners.strategies`): the draw of sources (``tournament`` and, until the first
+path, ``goal_bias``, both on by default; ``cost_levels``, ``goal_tournament``,
+``energy_tournament``), of controls (``reuse_control``, ``cell_controls``) and where
 an extension starts (``split_edges``). ``strategies = []`` with ``cell_power = 0,
 min_grids = 1, picks = 1, cost_axis = "cost", batch = 1`` is exactly the paper's EST (and the
 meta-planner's ``quantum = false`` its bound).
@@ -44,6 +45,7 @@ from aomj.planners.base import MAX_CALL_CANDIDATES, Candidates, FeasiblePlanner,
 from aomj.planners.strategies import EST_STRATEGIES
 from aomj.planners.strategies.base import (ControlProposal, SourceProposal, SourceRanking, StartProposal, Strategy,
                                            build, claims)
+from aomj.planners.strategies.goal_bias import GoalBiasSettings
 from aomj.planners.strategies.tournament import TournamentSettings
 from aomj.settings import nonnegative, one_of, positive
 
@@ -74,7 +76,7 @@ class ESTSettings:
         "help": "EST iterations whose candidates go to MuJoCo as one batch (1: textbook sequential EST)"})
     truncate: bool = field(default=False, metadata={
         "help": "a candidate that collides or leaves the bounds ends at its last valid state instead of being discarded"})
-    strategies: tuple[Any, ...] = field(default=(TournamentSettings(),), metadata={
+    strategies: tuple[Any, ...] = field(default=(TournamentSettings(), GoalBiasSettings(until_first=True)), metadata={
         "help": "the departures from the paper's draws, as strategy tables ([]: the paper's EST)"})
 
     def validate(self) -> None:
