@@ -40,6 +40,7 @@ import numpy as np
 
 import aomj
 from aomj import bench
+from aomj.bench.cli import parse_sets
 from aomj.exitcodes import EXIT_SIGINT, EXIT_SIGTERM
 from aomj.trajectory import report_verified
 
@@ -213,7 +214,7 @@ def as_run(rec: dict) -> dict:
 
 
 def run_all(problems: list[str], planners: list[str], seeds: int, budgets: dict[str, float], out: Path,
-            workers: int) -> tuple[list[dict], list[dict], int]:
+            workers: int, settings: dict[str, dict[str, str]] | None = None) -> tuple[list[dict], list[dict], int]:
     """Every (problem, planner, seed) through ``aomj.bench`` into ``out`` (its run log: resumable),
     one bench per budget; (runs, failed records, exit status)."""
     by_budget: dict[float, list[str]] = {}
@@ -221,7 +222,8 @@ def run_all(problems: list[str], planners: list[str], seeds: int, budgets: dict[
         by_budget.setdefault(budgets[name], []).append(name)
     code = 0
     for budget, names in by_budget.items():
-        res = bench.run_bench(bench.BenchConfig(names, planners, trials=seeds, time_limit=budget), out,
+        res = bench.run_bench(bench.BenchConfig(names, planners, trials=seeds, time_limit=budget,
+                                                settings=settings or {}), out,
                               workers=workers, plot=False, progress=sys.stderr, show_finished=True)
         code = max(code, res.exit_code)
         if res.interrupted:
@@ -359,6 +361,8 @@ def main() -> int:
     ap.add_argument("--out", default="out/bench_ao", help="folder of the run log (aomj.bench's) and the summaries")
     ap.add_argument("--resume", action="store_true", help="continue the runs already in --out")
     ap.add_argument("--scale", action="store_true", help="run the scale study instead")
+    ap.add_argument("--set", action="append", default=[], metavar="PLANNER:NAME=VALUE",
+                    help="a planner setting, as aomj bench's --set (repeatable)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -382,7 +386,8 @@ def main() -> int:
     speed_before = machine_speed()
     print(f"machine before: {speed_before}", file=sys.stderr)
     t0 = time.time()
-    records, failed, code = run_all(problems, planners, args.seeds, budgets, out, args.workers)
+    records, failed, code = run_all(problems, planners, args.seeds, budgets, out, args.workers,
+                                    parse_sets(args.set, planners))
     if code in (EXIT_SIGINT, EXIT_SIGTERM):
         print(f"interrupted: rerun with --resume to continue in {out}", file=sys.stderr)
         return code
