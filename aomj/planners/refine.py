@@ -180,7 +180,6 @@ class Refiner:
         if len(seg) == 0:
             return none
         u, k = t.control[seg], t.steps[seg]
-        K = len(k)
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
         for _ in range(self.variants):

@@ -98,6 +98,34 @@ class SourceRanking(Strategy):
         raise NotImplementedError
 
 
+class KeyedRanking(SourceRanking):
+    """A source ranking by a key per tree row (lower extends first), each row's key computed once:
+    every source is the lowest-keyed of ``settings.size`` of the planner's draws."""
+
+    def tree_changed(self) -> None:
+        self._key = np.full(0, np.nan)  # each row's key, computed on demand (rows only append)
+
+    def compute_keys(self, rows: np.ndarray) -> np.ndarray:
+        """The keys of tree ``rows`` (distinct, not computed yet)."""
+        raise NotImplementedError
+
+    def keys(self, rows: np.ndarray) -> np.ndarray:
+        """The keys of tree ``rows`` (any shape), computing those not known yet."""
+        n = self.ctx.tree.n
+        if len(self._key) < n:
+            self._key = np.concatenate([self._key, np.full(max(n, 2 * len(self._key)) - len(self._key), np.nan)])
+        flat = np.ravel(rows)
+        todo = np.unique(flat[np.isnan(self._key[flat])])
+        if len(todo):
+            self._key[todo] = self.compute_keys(todo)
+        return self._key[flat].reshape(np.shape(rows))
+
+    def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
+        size = self.settings.size
+        rows = draw(k * size).reshape(k, size)
+        return rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
+
+
 class SourceProposal(Strategy):
     """Stage "source": supplies the sources of the candidates it claims."""
 

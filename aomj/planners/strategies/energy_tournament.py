@@ -15,14 +15,13 @@ the part no actuator drives, and a cart's own speed is no part of it.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import mujoco
 import numpy as np
 
-from aomj.planners.strategies.base import SourceRanking
+from aomj.planners.strategies.base import KeyedRanking
 from aomj.settings import one_of, positive
 
 
@@ -45,7 +44,7 @@ class EnergyTournamentSettings:
         return self.size == 1
 
 
-class EnergyTournament(SourceRanking):
+class EnergyTournament(KeyedRanking):
     """Before a first path bounds the cost, each source is the draw whose potential plus kinetic
     energy (``kinetic``: without the actuated joints' velocities, or all) lies nearest the goal
     state's, of ``size`` of the planner's density draws; the paper draws one. Once bounded, or
@@ -57,7 +56,7 @@ class EnergyTournament(SourceRanking):
     Settings = EnergyTournamentSettings
 
     def tree_changed(self) -> None:
-        self._key = np.full(0, np.nan)
+        super().tree_changed()
         if not hasattr(self, "_goal_energy"):
             p = self.ctx.problem
             m = p.model
@@ -96,19 +95,10 @@ class EnergyTournament(SourceRanking):
         state[cols] = g.center
         return self._energy(state)
 
-    def keys(self, rows: np.ndarray) -> np.ndarray:
-        """|E(row) - E(goal)| of tree rows, computed once a row."""
+    def compute_keys(self, rows: np.ndarray) -> np.ndarray:
+        """|E(row) - E(goal)| of tree rows."""
         t = self.ctx.tree
-        if len(self._key) < t.n:
-            self._key = np.concatenate([self._key, np.full(max(t.n, 2 * len(self._key)) - len(self._key), np.nan)])
-        flat = np.ravel(rows)
-        todo = np.unique(flat[np.isnan(self._key[flat])])
         assert self._goal_energy is not None
-        for r in todo.tolist():
-            self._key[r] = abs(self._energy(t.state[r]) - self._goal_energy)
-        return self._key[flat].reshape(np.shape(rows))
+        return np.array([abs(self._energy(t.state[r]) - self._goal_energy) for r in rows.tolist()])
 
-    def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
-        size = self.settings.size
-        rows = draw(k * size).reshape(k, size)
-        return rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
+

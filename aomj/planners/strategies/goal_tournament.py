@@ -26,7 +26,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from aomj.planners.strategies.base import SourceRanking
+from aomj.planners.strategies.base import KeyedRanking
 from aomj.settings import in_unit, nonnegative, positive
 
 
@@ -88,7 +88,7 @@ def _subtree(model: mujoco.MjModel, root: int) -> np.ndarray:
     return mask
 
 
-class GoalTournament(SourceRanking):
+class GoalTournament(KeyedRanking):
     """Before a first path bounds the cost, each source is the draw with the lowest rank, the
     distance to the goal region (the goal's own distance, plus ``reach`` times the actuated
     geoms' distance to an unactuated goal entity), of ``size`` of the planner's density draws;
@@ -102,7 +102,7 @@ class GoalTournament(SourceRanking):
     Settings = GoalTournamentSettings
 
     def tree_changed(self) -> None:
-        self._key = np.full(0, np.nan)  # each row's rank, computed on demand (rows only append)
+        super().tree_changed()
         self._best = (0, 0)  # (rows ranked so far, the lowest-ranked of them)
         if not hasattr(self, "_geoms"):
             self._geoms, self._entity = self._reach_geoms()
@@ -145,19 +145,13 @@ class GoalTournament(SourceRanking):
             out[i] = max(float(gap.min()), 0.0)
         return out
 
-    def keys(self, rows: np.ndarray) -> np.ndarray:
+    def compute_keys(self, rows: np.ndarray) -> np.ndarray:
         """The rank of tree rows (lower extends first): goal distance, plus the reach term."""
         t = self.ctx.tree
-        if len(self._key) < t.n:
-            self._key = np.concatenate([self._key, np.full(max(t.n, 2 * len(self._key)) - len(self._key), np.nan)])
-        flat = np.ravel(rows)
-        todo = np.unique(flat[np.isnan(self._key[flat])])
-        if len(todo):
-            k = self.ctx.goal_distance(t.x[todo], t.sites[todo])
-            if len(self._geoms):
-                k = k + self.settings.reach * self._reach(todo)
-            self._key[todo] = k
-        return self._key[flat].reshape(np.shape(rows))
+        k = self.ctx.goal_distance(t.x[rows], t.sites[rows])
+        if len(self._geoms):
+            k = k + self.settings.reach * self._reach(rows)
+        return k
 
     def lowest(self) -> int:
         """The lowest-ranked row (the first of equals); only rows added since the last call are ranked."""
@@ -170,9 +164,7 @@ class GoalTournament(SourceRanking):
         return best
 
     def rank(self, draw: Callable[[int], np.ndarray], k: int) -> np.ndarray:
-        size = self.settings.size
-        rows = draw(k * size).reshape(k, size)
-        src = rows[np.arange(k), np.argmin(self.keys(rows), axis=1)]
+        src = super().rank(draw, k)
         if self.settings.share > 0:
             src[self.ctx.rng.uniform(size=k) < self.settings.share] = self.lowest()
         return src
