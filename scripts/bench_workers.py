@@ -73,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
                          "it_N/it_1 is the same on any machine and under any load)")
     ap.add_argument("--workers", type=int, default=2, help="workers of the parallel runs")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
-    ap.add_argument("--share", choices=["paths", "costs"], default="paths",
-                    help="what the workers share: best paths (aomj.plan's way) or only best costs")
+    ap.add_argument("--share", choices=["paths", "costs"], default="costs",
+                    help="what the workers share: only best costs (aomj.plan's way) or best paths too")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write every run and the table as JSON")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
@@ -91,10 +91,10 @@ def main(argv: list[str] | None = None) -> int:
                 order = (1, args.workers) if seed % 2 == 0 else (args.workers, 1)
                 res = {}
                 for w in order:
-                    if w > 1 and args.share == "costs":
+                    if w > 1:
                         res[w] = plan_parallel(problem, planner, w, time_limit=limit, iterations=args.iterations, seed=seed,
                                                rng=None, settings=None, on_improve=None, listeners=[], nthread=None,
-                                               blas_threads=1, stop=None, share_paths=False)
+                                               blas_threads=1, stop=None, share_paths=args.share == "paths")
                     else:
                         res[w] = aomj.plan(problem, planner, time_limit=limit, iterations=args.iterations, seed=seed, workers=w,
                                            nthread=args.nthread if w == 1 else None)
