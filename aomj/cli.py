@@ -376,10 +376,25 @@ def cmd_problems(args: argparse.Namespace) -> int:
     else:
         w = max(len(r["name"]) for r in rows)
         for r in rows:
-            own = "".join(f"; {pl} defaults: " + ", ".join(f"{k}={v}" for k, v in kv.items())
+            own = "".join(f"; {pl} defaults: " + ", ".join(_setting_items(kv))
                           for pl, kv in r["planner_defaults"].items())
             print(f"{r['name']:<{w}}  n={r['state_dim']:<2} {r['controls']}; cost: {r['cost']}{own}")
     return EXIT_OK
+
+
+def _setting_items(kv: dict[str, Any]) -> list[str]:
+    """A problem's planner defaults as ``--set`` takes them: a strategy's table as
+    ``STRATEGY.SETTING=value``, TOML booleans lower case."""
+    def show(v: Any) -> str:
+        return str(v).lower() if isinstance(v, bool) else str(v)
+
+    out = []
+    for k, v in kv.items():
+        if isinstance(v, dict):
+            out += [f"{k}.{sk}={show(sv)}" for sk, sv in v.items()]
+        else:
+            out.append(f"{k}={show(v)}")
+    return out
 
 
 def cmd_planners(args: argparse.Namespace) -> int:
