@@ -25,7 +25,7 @@ Everything else that departs from the paper is a strategy (``strategies``; see
 :mod:`aomj.planners.strategies`): the draw of sources (``tournament`` and, until the first
 path, ``goal_bias``, both on by default; ``cost_levels``, ``goal_tournament``,
 ``energy_tournament``), of controls (``reuse_control``, ``cell_controls``) and where
-an extension starts (``split_edges``). ``strategies = []`` with ``cell_power = 0,
+an extension starts (``split_edges``); ``lookahead_controls`` sets durations as well. ``strategies = []`` with ``cell_power = 0,
 min_grids = 1, picks = 1, cost_axis = "cost", batch = 1`` is exactly the paper's EST (and the
 meta-planner's ``quantum = false`` its bound).
 """
@@ -315,17 +315,24 @@ class EST(FeasiblePlanner):
                     src[mine] = p.propose(int(mine.sum()))
         return src
 
-    def _controls(self, src: np.ndarray, bounded: bool) -> np.ndarray | None:
-        """The candidates' controls: uniform (the paper's; drawn by extend when no control
-        proposal is active), with each active proposal's claims overwritten in order."""
+    def _controls(self, src: np.ndarray, bounded: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The candidates' controls and durations: uniform (the paper's; drawn by extend when
+        no control proposal is active, the durations unless one sets them), with each active
+        proposal's claims overwritten in order."""
         props = [p for p in self._controllers if p.active(bounded)]
         if not props:
-            return None
+            return None, None
         rng = self.ctx.rng
-        controls = self.ctx.problem.controls.sample(rng, len(src))
+        cs = self.ctx.problem.controls
+        controls = cs.sample(rng, len(src))
+        steps = cs.sample_steps(rng, len(src)) if any(p.sets_steps for p in props) else None
         for p in props:
-            p.propose(src, np.flatnonzero(rng.uniform(size=len(src)) < p.settings.share), controls)
-        return controls
+            claimed = np.flatnonzero(rng.uniform(size=len(src)) < p.settings.share)
+            if p.sets_steps:
+                p.propose_steps(src, claimed, controls, steps)
+            else:
+                p.propose(src, claimed, controls)
+        return controls, steps
 
     def _starts(self, src: np.ndarray, bound: float) -> np.ndarray:
         """Where the candidates start: at their sources (the paper's), unless a start proposal
@@ -358,9 +365,9 @@ class EST(FeasiblePlanner):
         for lo in range(0, total, MAX_CALL_CANDIDATES):
             k = min(MAX_CALL_CANDIDATES, total - lo)
             src = self._sources(k, bounded)
-            controls = self._controls(src, bounded)
+            controls, steps = self._controls(src, bounded)
             src = self._starts(src, bound)
-            parts.append(ctx.extend(src, bound, controls=controls, truncate=s.truncate))
+            parts.append(ctx.extend(src, bound, controls=controls, steps=steps, truncate=s.truncate))
             if ctx.out_of_time() and lo + k < total:
                 break
         cand = Candidates.concat(parts)

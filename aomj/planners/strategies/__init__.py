@@ -12,6 +12,7 @@ from aomj.planners.strategies.energy_tournament import EnergyTournament
 from aomj.planners.strategies.goal_bias import GoalBias
 from aomj.planners.strategies.goal_tournament import GoalTournament
 from aomj.planners.strategies.informed import Informed
+from aomj.planners.strategies.lookahead_controls import LookaheadControls
 from aomj.planners.strategies.low_cost_targets import LowCostTargets
 from aomj.planners.strategies.reuse_control import ReuseControl
 from aomj.planners.strategies.split_edges import SplitEdges
@@ -19,9 +20,9 @@ from aomj.planners.strategies.tournament import Tournament
 
 EST_STRATEGIES: dict[str, type[Strategy]] = {
     s.name: s for s in (Tournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges, GoalTournament,
-                        EnergyTournament)}
+                        EnergyTournament, LookaheadControls)}
 RRT_STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (Informed, LowCostTargets)}
 
 __all__ = ["Strategy", "ShareSettings", "SourceRanking", "SourceProposal", "ControlProposal", "StartProposal",
-           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "EnergyTournament", "ReuseControl", "CellControls",
+           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "EnergyTournament", "LookaheadControls", "ReuseControl", "CellControls",
            "SplitEdges", "Informed", "LowCostTargets", "EST_STRATEGIES", "RRT_STRATEGIES"]

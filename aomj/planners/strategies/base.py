@@ -112,10 +112,19 @@ class ControlProposal(Strategy):
     """Stage "control": supplies the controls of the candidates it claims (over a uniform draw)."""
 
     stage = "control"
+    #: whether it supplies durations too (:meth:`propose_steps`); the planner then draws the
+    #: candidates' durations before the proposals instead of at the rollout
+    sets_steps: ClassVar[bool] = False
 
     def propose(self, src: np.ndarray, claimed: np.ndarray, controls: np.ndarray) -> None:
         """Overwrite ``controls[i]`` (in place) for those of the ``claimed`` indices it can
         serve; ``src`` are all the candidates' source rows."""
+        self.propose_steps(src, claimed, controls, None)
+
+    def propose_steps(self, src: np.ndarray, claimed: np.ndarray, controls: np.ndarray,
+                      steps: np.ndarray | None) -> None:
+        """As :meth:`propose`, and may overwrite ``steps[i]`` too (None: durations are drawn
+        later; only a strategy with ``sets_steps`` gets them)."""
         raise NotImplementedError
 
 

@@ -1,0 +1,136 @@
+"""Lookahead controls: a share of the candidates takes the best of several trial rollouts.
+
+The paper draws each extension's control and duration uniformly and lets density decide which
+extensions to keep. Where the goal is reached only through a long run of small, consistent
+moves (pushing an object: each push moves it a few millimetres), a run of uniform draws almost
+never lines up. For a claimed candidate this strategy rolls out ``tries`` uniform controls and
+durations from its source (with ``reuse``, the first of them is the source's own control,
+perturbed: the move that reached the source, continued) and gives the candidate the one whose
+end state ranks lowest: the distance to the goal region plus, for a goal on an entity that no
+actuator moves, ``reach`` times the gap from that entity to the nearest actuated geom (the rank
+of ``goal_tournament``). Infeasible trials never win; a candidate with no feasible trial keeps
+its uniform draw. The trials are real rollouts, counted as extensions; only the candidate
+joins the tree, so the planner's own draws and picks are unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from aomj.planners.strategies.base import ControlProposal, ShareSettings
+from aomj.planners.strategies.goal_tournament import _entity_body, _subtree, actuated_bodies
+from aomj.settings import nonnegative, one_of, positive
+
+
+@dataclass(frozen=True)
+class LookaheadControlsSettings(ShareSettings):
+    """Settings of :class:`LookaheadControls`."""
+
+    name: ClassVar[str] = "lookahead_controls"
+    share: float = field(default=0.25, metadata={
+        "help": "share of the candidates whose control is the best of several trial rollouts"})
+    tries: int = field(default=8, metadata={"help": "trial rollouts per claimed candidate"})
+    reuse: bool = field(default=True, metadata={
+        "help": "the first trial is the source's own control, perturbed (the root's: a uniform one)"})
+    noise: float = field(default=0.1, metadata={
+        "help": "Gaussian noise on the reused control's continuous actuators, times their range"})
+    reach: float = field(default=1.0, metadata={
+        "help": "weight of the gap from an unactuated goal entity to the nearest actuated geom (0: off)"})
+    when: str = field(default="unbounded", metadata={
+        "help": "'unbounded': until the first path; 'always': also under a cost bound"})
+
+    def validate(self) -> None:
+        super().validate()
+        positive(self, "tries")
+        nonnegative(self, "noise", "reach")
+        one_of(self, "when", ("unbounded", "always"))
+
+
+class LookaheadControls(ControlProposal):
+    """A share of the candidates gets, instead of one uniform control and duration, the best
+    (lowest goal rank at its end) of ``tries`` trial rollouts from its source; the paper draws
+    one uniformly. It sets durations as well as controls."""
+
+    name = "lookahead_controls"
+    when = "unbounded"
+    Settings = LookaheadControlsSettings
+    sets_steps = True
+
+    def active(self, bounded: bool) -> bool:
+        return self.settings.when == "always" or not bounded
+
+    def tree_changed(self) -> None:
+        if not hasattr(self, "_geoms"):
+            self._geoms, self._entity = self._reach_geoms()
+            self._data = mujoco.MjData(self.ctx.problem.model) if len(self._geoms) else None
+
+    def _reach_geoms(self) -> tuple[np.ndarray, int]:
+        """The collidable geoms the actuators move and the goal entity's body, when the goal is
+        on an entity no actuator moves and ``reach`` is on (else no geoms)."""
+        p = self.ctx.problem
+        m = p.model
+        entity = getattr(p.goal, "entity", None)
+        none = np.empty(0, dtype=np.int64)
+        if self.settings.reach == 0 or not isinstance(entity, str):
+            return none, -1
+        body = _entity_body(m, entity)
+        moved = actuated_bodies(m)
+        if body <= 0 or moved[body]:
+            return none, -1
+        mine = _subtree(m, body)
+        tcols = getattr(p.goal, "target_columns", None)
+        if tcols is not None and len(tcols):
+            for f in p.features:
+                if f.start == int(tcols[0]):
+                    mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
+        ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
+        return np.flatnonzero(ok), body
+
+    def rank(self, state: np.ndarray, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
+        """The goal rank of end states (lower is better): goal distance plus the reach term."""
+        r = self.ctx.goal_distance(x, sites)
+        if not len(self._geoms):
+            return r
+        m, d, g = self.ctx.problem.model, self._data, self._geoms
+        assert d is not None
+        rb = m.geom_rbound[g]
+        gap = np.empty(len(state))
+        for i in range(len(state)):
+            mujoco.mj_setState(m, d, state[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_kinematics(m, d)
+            gap[i] = max(float((np.linalg.norm(d.geom_xpos[g] - d.xpos[self._entity], axis=1) - rb).min()), 0.0)
+        return r + self.settings.reach * gap
+
+    def propose_steps(self, src: np.ndarray, claimed: np.ndarray, controls: np.ndarray,
+                      steps: np.ndarray | None) -> None:
+        """Overwrite ``controls[i]`` and ``steps[i]`` of the claimed candidates with the best trial."""
+        if not len(claimed):
+            return
+        ctx = self.ctx
+        cs, t, rng = ctx.problem.controls, ctx.tree, ctx.rng
+        k = self.settings.tries
+        parents = np.repeat(src[claimed], k)
+        u = cs.sample(rng, len(parents))
+        n = cs.sample_steps(rng, len(parents))
+        if self.settings.reuse:
+            first = np.arange(0, len(parents), k)
+            own = t.parent[parents[first]] >= 0
+            if own.any():
+                u[first[own]] = cs.perturb(rng, t.control[parents[first[own]]], self.settings.noise)
+        cand = ctx.roll(parents, u, n)
+        score = np.full(len(parents), np.inf)
+        ok = np.flatnonzero(cand.ok)
+        if len(ok):
+            ext = cand.ext
+            score[ok] = self.rank(ext.state[ok], ext.x[ok], ext.sites[ok])
+        score = score.reshape(len(claimed), k)
+        best = np.argmin(score, axis=1)
+        won = np.isfinite(score[np.arange(len(claimed)), best])
+        pick = (np.arange(len(claimed)) * k + best)[won]
+        controls[claimed[won]] = u[pick]
+        if steps is not None:
+            steps[claimed[won]] = n[pick]
