@@ -1,0 +1,154 @@
+"""lookahead_controls: a claimed EST candidate gets the control and duration of the
+lowest-ranked of its trial rollouts (goal distance plus the reach term), only until the first
+path; off by default; a push planned with it replays at the planner's cost."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import aomj
+from aomj.errors import SettingsError
+from aomj.planners import base
+from aomj.planners.strategies import EST_STRATEGIES, LookaheadControls
+
+# A round pusher (motors on two slide joints) and a puck nothing actuates, on a plane without
+# gravity: the goal is on the puck; the pusher starts beside the puck's way to the goal.
+NUDGE_XML = """<mujoco model="nudge">
+  <option timestep="0.01" gravity="0 0 0"/>
+  <worldbody>
+    <body name="pusher" pos="0 0.25 0">
+      <joint name="px" type="slide" axis="1 0 0" damping="4"/>
+      <joint name="py" type="slide" axis="0 1 0" damping="4"/>
+      <geom name="pusher" type="sphere" size="0.05" mass="1"/>
+    </body>
+    <body name="puck" pos="0.3 0 0">
+      <joint name="bx" type="slide" axis="1 0 0" damping="2"/>
+      <joint name="by" type="slide" axis="0 1 0" damping="2"/>
+      <geom name="puck" type="sphere" size="0.05" mass="0.5"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="fx" joint="px" gear="4" ctrlrange="-1 1"/>
+    <motor name="fy" joint="py" gear="4" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+NUDGE_TOML = """name = "nudge"
+model = "nudge.xml"
+[state]
+coordinates = ["px", "py", "bx", "by", "px.vel", "py.vel", "bx.vel", "by.vel"]
+[state.bounds]
+px = [-0.3, 0.8]
+py = [-0.4, 0.4]
+bx = [-0.3, 0.3]
+by = [-0.3, 0.3]
+"px.vel" = [-2, 2]
+"py.vel" = [-2, 2]
+"bx.vel" = [-2, 2]
+"by.vel" = [-2, 2]
+[goal]
+type = "position"
+entity = "body:puck"
+target = [0.5, 0.0, 0.0]
+radius = 0.05
+axes = ["x", "y"]
+[controls]
+duration = [0.05, 0.3]
+[cost]
+type = "time"
+"""
+
+
+@pytest.fixture(scope="module")
+def nudge(tmp_path_factory):
+    d = tmp_path_factory.mktemp("nudge")
+    (d / "nudge.xml").write_text(NUDGE_XML)
+    (d / "nudge.toml").write_text(NUDGE_TOML)
+    return aomj.load_problem(d / "nudge.toml")
+
+
+def _spy(monkeypatch):
+    """Record each trial batch (parents, controls, steps, ranks of its end states) and each
+    extension (parents, controls, steps, bound)."""
+    trials: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    used: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []
+    roll, extend = base.SearchContext.roll, base.SearchContext.extend
+    rank = LookaheadControls.rank
+    ranks: list[np.ndarray] = []
+
+    def spy_rank(self, state, x, sites):
+        ranks.append(rank(self, state, x, sites))
+        return ranks[-1]
+
+    def spy_roll(self, parents, controls, steps):
+        cand = roll(self, parents, controls, steps)
+        trials.append((np.asarray(parents).copy(), controls.copy(), steps.copy(), cand.ok.copy()))
+        return cand
+
+    def spy_extend(self, parents, bound, controls=None, steps=None, **kw):
+        used.append((np.asarray(parents).copy(), None if controls is None else controls.copy(),
+                     None if steps is None else steps.copy(), bound))
+        return extend(self, parents, bound, controls, steps, **kw)
+
+    monkeypatch.setattr(base.SearchContext, "roll", spy_roll)
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    monkeypatch.setattr(LookaheadControls, "rank", spy_rank)
+    return trials, ranks, used
+
+
+def test_each_candidate_gets_its_lowest_ranked_trial_until_the_first_path(nudge, monkeypatch):
+    """share = 1, tries = 5, alone: before the first path every extension's control and duration
+    is that of the lowest-ranked feasible trial from its own source (the first trial from a
+    non-root source is its own control, perturbed), and trials really differ in rank; once a
+    path bounds the cost, no trials and the planner's own draw."""
+    trials, ranks, used = _spy(monkeypatch)
+    r = aomj.plan(nudge, "ao-est", iterations=300, seed=1, nthread=1,
+                  settings={"strategies": [{"name": "lookahead_controls", "share": 1.0, "tries": 5}]})
+    assert r.solved
+    k = 5
+    before = [u for u in used if not np.isfinite(u[3])]
+    after = [u for u in used if np.isfinite(u[3])]
+    assert len(trials) == len(before) > 0 and after
+    assert all(u[1] is None and u[2] is None for u in after)
+    spread = 0
+    it = iter(ranks)
+    for (tp, tu, ts, tok), (src, u, st, _) in zip(trials, before):
+        assert np.array_equal(tp, np.repeat(src, k))
+        score = np.full(len(tp), np.inf)
+        if tok.any():
+            score[tok] = next(it)
+        score = score.reshape(len(src), k)
+        for i in range(len(src)):
+            if np.isfinite(score[i]).any():
+                j = i * k + int(np.argmin(score[i]))
+                assert np.array_equal(u[i], tu[j]) and st[i] == ts[j]
+                spread += np.ptp(score[i][np.isfinite(score[i])]) > 1e-6
+    assert spread > len(before)  # the choice mattered: the trials' ranks differ
+
+
+def test_a_seeded_push_with_it_solves_and_replays(nudge):
+    """With goal_tournament's hill climb, a push planned with lookahead_controls replays to the
+    goal at the planner's cost (same seed, same tree), on a seed that the hill climb alone
+    leaves unsolved in the same iterations."""
+    base_settings = {"goal_tournament.share": 0.5}
+    settings = {**base_settings, "lookahead_controls.share": 1.0}
+    r = aomj.plan(nudge, "ao-est", iterations=150, seed=2, nthread=1, settings=settings)
+    assert r.solved
+    rep = aomj.replay(nudge, r.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.out_of_bounds == 0
+    assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
+    again = aomj.plan(nudge, "ao-est", iterations=150, seed=2, nthread=1, settings=settings)
+    assert again.cost == r.cost and again.nodes == r.nodes
+    assert not aomj.plan(nudge, "ao-est", iterations=150, seed=2, nthread=1, settings=base_settings).solved
+
+
+def test_off_by_default_and_bad_settings_are_refused():
+    assert "lookahead_controls" in EST_STRATEGIES and list(EST_STRATEGIES)[-1] == "lookahead_controls"
+    r = aomj.plan("pendulum", "ao-est", iterations=5, seed=0, nthread=1)
+    assert all(s["name"] != "lookahead_controls" for s in r.settings["strategies"])
+    with pytest.raises(SettingsError, match="tries"):
+        aomj.plan("pendulum", "ao-est", iterations=5, settings={"lookahead_controls.tries": 0})
+    with pytest.raises(SettingsError, match="unbounded"):
+        aomj.plan("pendulum", "ao-est", iterations=5, settings={"lookahead_controls.when": "never"})
