@@ -122,12 +122,12 @@ class LookaheadControls(ControlProposal):
             if own.any():
                 u[first[own]] = cs.perturb(rng, t.control[parents[first[own]]], self.settings.noise)
         cand = ctx.roll(parents, u, n)
-        score = np.full(len(parents), np.inf)
+        flat = np.full(len(parents), np.inf)
         ok = np.flatnonzero(cand.ok)
         if len(ok):
             ext = cand.ext
-            score[ok] = self.rank(ext.state[ok], ext.x[ok], ext.sites[ok])
-        score = score.reshape(len(claimed), k)
+            flat[ok] = self.rank(ext.state[ok], ext.x[ok], ext.sites[ok])
+        score = flat.reshape(len(claimed), k)
         best = np.argmin(score, axis=1)
         won = np.isfinite(score[np.arange(len(claimed)), best])
         pick = (np.arange(len(claimed)) * k + best)[won]
