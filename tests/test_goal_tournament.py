@@ -191,7 +191,9 @@ def test_off_by_default_and_the_papers_est_is_untouched():
         assert "goal_tournament" not in [t["name"] for t in d["strategies"]["default"]]
     info = next(s for s in aomj.get_planner("ao-est").describe()["strategies"] if s["name"] == "goal_tournament")
     assert info["stage"] == "source" and info["when"] == "unbounded" and "paper" in info["help"]
-    assert GoalTournament.when == "unbounded" and list(EST_STRATEGIES)[-2:] == ["goal_tournament", "energy_tournament"]
+    names = list(EST_STRATEGIES)
+    assert GoalTournament.when == "unbounded" and names.index("split_edges") < names.index("goal_tournament") < \
+        names.index("energy_tournament")
     with pytest.raises(SettingsError, match="goal_tournament"):
         aomj.plan("pendulum", "ao-est", iterations=10, settings={"goal_tournament.size": 0})
     with pytest.raises(SettingsError, match="reach"):
