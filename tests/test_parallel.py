@@ -185,7 +185,8 @@ def test_a_worker_that_raises_is_one_clear_error(kink, monkeypatch):
 
     monkeypatch.setattr(RRT, "iterate", boom)  # the forked workers inherit it
     t0 = time.monotonic()
-    with pytest.raises(aomj.PlannerError, match=r"worker 0 of 2 \(ao-rrt on kink\) failed: RuntimeError: boom"):
+    # both workers raise; whichever is heard first is the one named
+    with pytest.raises(aomj.PlannerError, match=r"worker [01] of 2 \(ao-rrt on kink\) failed: RuntimeError: boom"):
         aomj.plan(kink, "ao-rrt", time_limit=60, seed=0, workers=2)
     assert time.monotonic() - t0 < 30
 
