@@ -86,7 +86,7 @@ for k, delay in enumerate((0.1, 0.25, 0.4, 0.55)):
             armed[0].start()
 
     r = aomj.plan(p, "ao-rrt" if k % 2 == 0 else "ao-est", time_limit=20, seed=k, nthread=1, listeners=[arm])
-    assert r.stop_reason == "interrupted" and r.diverged > 0, r.to_json()
+    assert r.stop_reason == "interrupted" and r.diverged > 0, (r.stop_reason, r.diverged, r.iterations, r.wall_time)
     print("interrupted", k, flush=True)
 """
 
