@@ -70,6 +70,8 @@ PATH_FLOATS = 1 << 20
 PATH_ENTRIES = 4096
 #: seconds stopped workers get to return their results before they are terminated
 STOP_GRACE = 10.0
+#: seconds a worker may be gone before its result is given up for lost
+DEAD_GRACE = 5.0
 #: the result's counters that are sums over the workers (wall_time is the plan's own)
 SUMMED = ("iterations", "nodes", "pruned", "rollout_steps", "extensions", "feasible", "collided",
           "out_of_bounds", "diverged", "truncated", "physics_time", "propagate_time")
@@ -332,7 +334,9 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
             if procs[i].exitcode is None:
                 continue
             dead_since.setdefault(i, now)
-            if now - dead_since[i] > 1.0:  # its result would have arrived by now
+            # a worker puts its result before it exits, but reading a large one from the queue
+            # can take a while on a loaded machine: only a long silence after the exit is a loss
+            if now - dead_since[i] > DEAD_GRACE:
                 errors[i] = ("exit", f"exited with status {procs[i].exitcode} without a result", "")
                 board.stop.value = 1
 

@@ -3,6 +3,7 @@ quiet, other kinds reported once, and MuJoCo's handler put back however collecto
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import threading
@@ -91,6 +92,13 @@ for k, delay in enumerate((0.1, 0.25, 0.4, 0.55)):
 """
 
 
+def _signals_as_in_a_terminal() -> None:
+    """In the child before exec: SIGINT delivered as to a command typed in a terminal (a suite
+    started as a background job inherits SIGINT ignored, and Python then keeps ignoring it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def test_ctrl_c_on_a_blowing_up_model_returns_the_best_so_far(tmp_path):
     """Ctrl-C while MuJoCo is warning about unstable steps in the planning thread. With a
     Python function as MuJoCo's warning handler, Python delivered the KeyboardInterrupt inside
@@ -100,7 +108,7 @@ def test_ctrl_c_on_a_blowing_up_model_returns_the_best_so_far(tmp_path):
     (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
     (tmp_path / "run.py").write_text(CTRL_C_SCRIPT)
     r = subprocess.run([sys.executable, "run.py", "blowup.toml"], cwd=tmp_path, capture_output=True, text=True,
-                       timeout=120)
+                       timeout=120, preexec_fn=_signals_as_in_a_terminal)
     assert r.returncode == 0, (r.returncode, r.stdout, r.stderr[-2000:])
     assert r.stdout.split() == ["interrupted", "0", "interrupted", "1", "interrupted", "2", "interrupted", "3"]
     assert "WARNING" not in r.stderr and not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -85,6 +85,7 @@ def test_strategy_names_on_off_and_shorthand():
     assert names(make_settings(est(), {"cost_levels": 0, "tournament": 1, "goal_bias": 0})) == []
     assert names(make_settings(rrt(), {"informed": "false", "low_cost_targets": 0})) == []
     assert names(make_settings(rrt(), {"informed": True})) == ["informed", "low_cost_targets"]
+    assert names(make_settings(rrt())) == ["low_cost_targets"]
 
 
 def test_bad_strategy_values_name_the_strategy():

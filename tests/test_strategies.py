@@ -106,8 +106,8 @@ def test_the_papers_rrt_is_the_empty_strategy_list(problems, monkeypatch):
 
 
 def test_registered_defaults_and_the_baselines_are_the_papers():
-    """AO-EST runs the tournament and goal bias until the first path, AO-RRT informed and low-cost
-    targets; the M-x baselines run
+    """AO-EST runs the tournament and goal bias until the first path, AO-RRT low-cost targets;
+    the M-x baselines run
     the paper's planners (no strategies; for EST also the paper's sampling settings)."""
     def strategies(name):
         d = {s["name"]: s for s in aomj.get_planner(name).describe()["settings"]}
@@ -116,7 +116,7 @@ def test_registered_defaults_and_the_baselines_are_the_papers():
     d, names = strategies("ao-est")
     assert names == ["tournament", "goal_bias"] and d["tournament.size"]["default"] == 4 and d["picks"]["default"] == 5
     assert d["strategies"]["default"][1] == {"name": "goal_bias", "share": 0.05, "until_first": True}
-    assert strategies("ao-rrt")[1] == ["informed", "low_cost_targets"]
+    assert strategies("ao-rrt")[1] == ["low_cost_targets"]
     for name in ("m-rrt", "m-rrt-prune"):
         assert strategies(name)[1] == []
     for name in ("m-est", "m-est-prune"):
@@ -396,14 +396,14 @@ def test_rrt_shapes_its_targets_by_the_cost_bound(problems, monkeypatch):
         return g(x) + p.cost.h(x, np.zeros((len(x), 0))) < bound
 
     monkeypatch.setattr(Informed, "sample", spy_informed)
-    r = aomj.plan(p, "ao-rrt", iterations=6000, seed=3, nthread=1)
+    r = aomj.plan(p, "ao-rrt", iterations=6000, seed=3, nthread=1, settings={"informed": True})
     assert r.solved
     rng = np.random.default_rng(0)
     tight = [(x, b) for x, b in seen if inside(p.space.sample(rng, 400), b).mean() < 0.6]
     assert len(tight) > 20
     assert np.mean(np.concatenate([inside(x, b) for x, b in tight])) > 0.9
     seen.clear()
-    r0 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"informed": False})
+    r0 = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1)  # informed is opt-in
     assert r0.solved and not seen
     rb = aomj.plan(p, "m-rrt-prune", iterations=3000, seed=3, nthread=1)
     assert rb.solved and not seen and rb.settings["strategies"] == []

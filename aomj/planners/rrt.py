@@ -10,8 +10,9 @@ lands nearest the target. A share ``goal_bias`` of the targets lies in the goal 
 
 ``batch`` (64; the paper's 1) targets go to MuJoCo as one batch. The departures from the
 paper's draw of targets are strategies (``strategies``; see :mod:`aomj.planners.strategies`),
-both on by default and both needing the problem's lower bound g(x) on the cost from the start
-(:meth:`aomj.cost.Cost.from_start`): ``informed`` target states and ``low_cost_targets``.
+both needing the problem's lower bound g(x) on the cost from the start
+(:meth:`aomj.cost.Cost.from_start`): ``low_cost_targets`` (on by default) and ``informed``
+target states.
 ``strategies = []`` with ``batch = 1`` is the paper's RRT (and the meta-planner's
 ``quantum = false`` its bound).
 """
@@ -27,7 +28,6 @@ from aomj.nn import NearestNeighbors
 from aomj.planners.base import MAX_CALL_CANDIDATES, FeasiblePlanner, SearchContext
 from aomj.planners.strategies import RRT_STRATEGIES
 from aomj.planners.strategies.base import Strategy, TargetCosts, TargetStates, build
-from aomj.planners.strategies.informed import InformedSettings
 from aomj.planners.strategies.low_cost_targets import LowCostTargetsSettings
 from aomj.settings import in_unit, nonnegative, positive
 
@@ -52,7 +52,7 @@ class RRTSettings:
         "help": "an extension that collides or leaves the bounds ends at its last valid state instead of being discarded"})
     batch: int = field(default=64, metadata={
         "help": "targets extended per MuJoCo batch (each one RRT iteration; 1: textbook sequential RRT)"})
-    strategies: tuple[Any, ...] = field(default=(InformedSettings(), LowCostTargetsSettings()), metadata={
+    strategies: tuple[Any, ...] = field(default=(LowCostTargetsSettings(),), metadata={
         "help": "the departures from the paper's draw of targets, as strategy tables ([]: the paper's RRT)"})
 
     def validate(self) -> None:
