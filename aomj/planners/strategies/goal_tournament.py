@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from aomj.planners.strategies.base import KeyedRanking
+from aomj.problem import Problem
 from aomj.settings import in_unit, nonnegative, positive
 
 
@@ -88,6 +89,47 @@ def _subtree(model: mujoco.MjModel, root: int) -> np.ndarray:
     return mask
 
 
+class Reach:
+    """The gap from a goal's entity that no actuator moves (an object to push or carry) to the
+    nearest collidable geom the actuators move, by bounding spheres: what the distance to the goal
+    does not say until the entity is touched. Empty (``bool(reach)`` False) for a goal whose
+    entity an actuator moves, or that has no entity."""
+
+    def __init__(self, problem: Problem):
+        m = problem.model
+        self.model = m
+        self.geoms = np.empty(0, dtype=np.int64)
+        self.body = -1
+        entity = getattr(problem.goal, "entity", None)
+        body = _entity_body(m, entity) if isinstance(entity, str) else -1
+        moved = actuated_bodies(m)
+        if body <= 0 or moved[body]:
+            return
+        mine = _subtree(m, body)
+        tcols = getattr(problem.goal, "target_columns", None)
+        if tcols is not None and len(tcols):  # the target entity's body does not reach for the entity
+            for f in problem.features:
+                if f.start == int(tcols[0]):
+                    mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
+        ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
+        self.geoms, self.body = np.flatnonzero(ok), body
+        self._data = mujoco.MjData(m)
+
+    def __bool__(self) -> bool:
+        return len(self.geoms) > 0
+
+    def gaps(self, states: np.ndarray) -> np.ndarray:
+        """The gap (>= 0) at each physics state of ``states`` (n, nstate)."""
+        m, d, g = self.model, self._data, self.geoms
+        rb = m.geom_rbound[g]
+        out = np.empty(len(states))
+        for i in range(len(states)):
+            mujoco.mj_setState(m, d, states[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_kinematics(m, d)
+            out[i] = max(float((np.linalg.norm(d.geom_xpos[g] - d.xpos[self.body], axis=1) - rb).min()), 0.0)
+        return out
+
+
 class GoalTournament(KeyedRanking):
     """Before a first path bounds the cost, each source is the draw with the lowest rank, the
     distance to the goal region (the goal's own distance, plus ``reach`` times the actuated
@@ -104,53 +146,15 @@ class GoalTournament(KeyedRanking):
     def tree_changed(self) -> None:
         super().tree_changed()
         self._best = (0, 0)  # (rows ranked so far, the lowest-ranked of them)
-        if not hasattr(self, "_geoms"):
-            self._geoms, self._entity = self._reach_geoms()
-            self._data = mujoco.MjData(self.ctx.problem.model) if len(self._geoms) else None
-
-    def _reach_geoms(self) -> tuple[np.ndarray, int]:
-        """The collidable geoms the actuators move, and the goal entity's body, when the goal is
-        on an entity no actuator moves and ``reach`` is on (else no geoms)."""
-        p = self.ctx.problem
-        m = p.model
-        entity = getattr(p.goal, "entity", None)
-        none = np.empty(0, dtype=np.int64)
-        if self.settings.reach == 0 or not isinstance(entity, str):
-            return none, -1
-        body = _entity_body(m, entity)
-        moved = actuated_bodies(m)
-        if body <= 0 or moved[body]:
-            return none, -1
-        mine = _subtree(m, body)
-        tcols = getattr(p.goal, "target_columns", None)
-        if tcols is not None and len(tcols):  # the target entity's body does not reach for the entity
-            for f in p.features:
-                if f.start == int(tcols[0]):
-                    mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
-        ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
-        return np.flatnonzero(ok), body
-
-    def _reach(self, rows: np.ndarray) -> np.ndarray:
-        """The distance from the goal entity to the nearest actuated geom's bounding sphere, per row."""
-        p = self.ctx.problem
-        m, d, t = p.model, self._data, self.ctx.tree
-        assert d is not None
-        out = np.empty(len(rows))
-        g = self._geoms
-        rb = m.geom_rbound[g]
-        for i, r in enumerate(rows.tolist()):
-            mujoco.mj_setState(m, d, t.state[r], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            mujoco.mj_kinematics(m, d)
-            gap = np.linalg.norm(d.geom_xpos[g] - d.xpos[self._entity], axis=1) - rb
-            out[i] = max(float(gap.min()), 0.0)
-        return out
+        if not hasattr(self, "_reach"):
+            self._reach = Reach(self.ctx.problem) if self.settings.reach > 0 else None
 
     def compute_keys(self, rows: np.ndarray) -> np.ndarray:
         """The rank of tree rows (lower extends first): goal distance, plus the reach term."""
         t = self.ctx.tree
         k = self.ctx.goal_distance(t.x[rows], t.sites[rows])
-        if len(self._geoms):
-            k = k + self.settings.reach * self._reach(rows)
+        if self._reach:
+            k = k + self.settings.reach * self._reach.gaps(t.state[rows])
         return k
 
     def lowest(self) -> int:

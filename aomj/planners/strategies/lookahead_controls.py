@@ -18,11 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-import mujoco
 import numpy as np
 
 from aomj.planners.strategies.base import ControlProposal, ShareSettings
-from aomj.planners.strategies.goal_tournament import _entity_body, _subtree, actuated_bodies
+from aomj.planners.strategies.goal_tournament import Reach
 from aomj.settings import nonnegative, one_of, positive
 
 
@@ -64,46 +63,15 @@ class LookaheadControls(ControlProposal):
         return self.settings.when == "always" or not bounded
 
     def tree_changed(self) -> None:
-        if not hasattr(self, "_geoms"):
-            self._geoms, self._entity = self._reach_geoms()
-            self._data = mujoco.MjData(self.ctx.problem.model) if len(self._geoms) else None
-
-    def _reach_geoms(self) -> tuple[np.ndarray, int]:
-        """The collidable geoms the actuators move and the goal entity's body, when the goal is
-        on an entity no actuator moves and ``reach`` is on (else no geoms)."""
-        p = self.ctx.problem
-        m = p.model
-        entity = getattr(p.goal, "entity", None)
-        none = np.empty(0, dtype=np.int64)
-        if self.settings.reach == 0 or not isinstance(entity, str):
-            return none, -1
-        body = _entity_body(m, entity)
-        moved = actuated_bodies(m)
-        if body <= 0 or moved[body]:
-            return none, -1
-        mine = _subtree(m, body)
-        tcols = getattr(p.goal, "target_columns", None)
-        if tcols is not None and len(tcols):
-            for f in p.features:
-                if f.start == int(tcols[0]):
-                    mine |= _subtree(m, max(_entity_body(m, f"{f.kind}:{f.name}"), 0))
-        ok = moved[m.geom_bodyid] & ~mine[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
-        return np.flatnonzero(ok), body
+        if not hasattr(self, "_reach"):
+            self._reach = Reach(self.ctx.problem) if self.settings.reach > 0 else None
 
     def rank(self, state: np.ndarray, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """The goal rank of end states (lower is better): goal distance plus the reach term."""
         r = self.ctx.goal_distance(x, sites)
-        if not len(self._geoms):
+        if not self._reach:
             return r
-        m, d, g = self.ctx.problem.model, self._data, self._geoms
-        assert d is not None
-        rb = m.geom_rbound[g]
-        gap = np.empty(len(state))
-        for i in range(len(state)):
-            mujoco.mj_setState(m, d, state[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            mujoco.mj_kinematics(m, d)
-            gap[i] = max(float((np.linalg.norm(d.geom_xpos[g] - d.xpos[self._entity], axis=1) - rb).min()), 0.0)
-        return r + self.settings.reach * gap
+        return r + self.settings.reach * self._reach.gaps(state)
 
     def propose_steps(self, src: np.ndarray, claimed: np.ndarray, controls: np.ndarray,
                       steps: np.ndarray | None) -> None:
