@@ -55,3 +55,53 @@ duration = [0.01, 0.5]
 [cost]
 type = "time"
 """
+
+
+# A round pusher (motors on two slide joints) and a puck that nothing actuates, on a plane
+# without gravity: the goal is on the puck, which moves only when the pusher touches it; the
+# pusher starts beside the puck's way to the goal.
+NUDGE_XML = """<mujoco model="nudge">
+  <option timestep="0.01" gravity="0 0 0"/>
+  <worldbody>
+    <body name="pusher" pos="0 0.25 0">
+      <joint name="px" type="slide" axis="1 0 0" damping="4"/>
+      <joint name="py" type="slide" axis="0 1 0" damping="4"/>
+      <geom name="pusher" type="sphere" size="0.05" mass="1"/>
+    </body>
+    <body name="puck" pos="0.3 0 0">
+      <joint name="bx" type="slide" axis="1 0 0" damping="2"/>
+      <joint name="by" type="slide" axis="0 1 0" damping="2"/>
+      <geom name="puck" type="sphere" size="0.05" mass="0.5"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="fx" joint="px" gear="4" ctrlrange="-1 1"/>
+    <motor name="fy" joint="py" gear="4" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+NUDGE_TOML = """name = "nudge"
+model = "nudge.xml"
+[state]
+coordinates = ["px", "py", "bx", "by", "px.vel", "py.vel", "bx.vel", "by.vel"]
+[state.bounds]
+px = [-0.3, 0.8]
+py = [-0.4, 0.4]
+bx = [-0.3, 0.3]
+by = [-0.3, 0.3]
+"px.vel" = [-2, 2]
+"py.vel" = [-2, 2]
+"bx.vel" = [-2, 2]
+"by.vel" = [-2, 2]
+[goal]
+type = "position"
+entity = "body:puck"
+target = [0.5, 0.0, 0.0]
+radius = 0.05
+axes = ["x", "y"]
+[controls]
+duration = [0.05, 0.3]
+[cost]
+type = "time"
+"""

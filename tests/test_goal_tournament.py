@@ -14,55 +14,7 @@ from aomj.planners import base
 from aomj.planners.est import EST
 from aomj.planners.strategies import EST_STRATEGIES, GoalTournament
 from aomj.planners.strategies.goal_tournament import actuated_bodies
-
-# A round pusher (motors on two slide joints) and a puck that nothing actuates, on a plane
-# without gravity: the goal is on the puck, which moves only when the pusher touches it; the
-# pusher starts beside the puck's way to the goal.
-NUDGE_XML = """<mujoco model="nudge">
-  <option timestep="0.01" gravity="0 0 0"/>
-  <worldbody>
-    <body name="pusher" pos="0 0.25 0">
-      <joint name="px" type="slide" axis="1 0 0" damping="4"/>
-      <joint name="py" type="slide" axis="0 1 0" damping="4"/>
-      <geom name="pusher" type="sphere" size="0.05" mass="1"/>
-    </body>
-    <body name="puck" pos="0.3 0 0">
-      <joint name="bx" type="slide" axis="1 0 0" damping="2"/>
-      <joint name="by" type="slide" axis="0 1 0" damping="2"/>
-      <geom name="puck" type="sphere" size="0.05" mass="0.5"/>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor name="fx" joint="px" gear="4" ctrlrange="-1 1"/>
-    <motor name="fy" joint="py" gear="4" ctrlrange="-1 1"/>
-  </actuator>
-</mujoco>
-"""
-
-NUDGE_TOML = """name = "nudge"
-model = "nudge.xml"
-[state]
-coordinates = ["px", "py", "bx", "by", "px.vel", "py.vel", "bx.vel", "by.vel"]
-[state.bounds]
-px = [-0.3, 0.8]
-py = [-0.4, 0.4]
-bx = [-0.3, 0.3]
-by = [-0.3, 0.3]
-"px.vel" = [-2, 2]
-"py.vel" = [-2, 2]
-"bx.vel" = [-2, 2]
-"by.vel" = [-2, 2]
-[goal]
-type = "position"
-entity = "body:puck"
-target = [0.5, 0.0, 0.0]
-radius = 0.05
-axes = ["x", "y"]
-[controls]
-duration = [0.05, 0.3]
-[cost]
-type = "time"
-"""
+from models_for_tests import NUDGE_TOML, NUDGE_XML
 
 
 @pytest.fixture(scope="module")
@@ -85,9 +37,14 @@ def _assert_replays(p, r) -> None:
     assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
 
 
-def _spy_draws(monkeypatch):
-    """Record each grid draw and each extension's sources, the tree's goal distances then and
-    the bound it ran under."""
+def _goal_distances(ctx):
+    t = ctx.tree
+    return ctx.goal_distance(t.x[: t.n], t.sites[: t.n])
+
+
+def _spy_draws(monkeypatch, snapshot=_goal_distances):
+    """Record each grid draw and each extension's sources, ``snapshot`` of the search context
+    then (default: the tree's goal distances) and the bound it ran under."""
     drawn: list[np.ndarray] = []
     used: list[tuple[np.ndarray, np.ndarray, float]] = []
     draw, extend = EST._draw_sources, base.SearchContext.extend
@@ -97,8 +54,7 @@ def _spy_draws(monkeypatch):
         return drawn[-1]
 
     def spy_extend(self, parents, bound, *a, **kw):
-        t = self.tree
-        used.append((np.asarray(parents).copy(), self.goal_distance(t.x[: t.n], t.sites[: t.n]), bound))
+        used.append((np.asarray(parents).copy(), snapshot(self), bound))
         return extend(self, parents, bound, *a, **kw)
 
     monkeypatch.setattr(EST, "_draw_sources", spy_draw)
@@ -225,20 +181,7 @@ def test_energy_tournament_keeps_the_draw_with_the_goals_energy(name, kinetic, s
     without the actuated elbow's velocity); after it the plain draw; the plan replays at its
     cost."""
     p = aomj.load_problem(name)
-    drawn: list[np.ndarray] = []
-    used: list[tuple[np.ndarray, np.ndarray, float]] = []
-    draw, extend = EST._draw_sources, base.SearchContext.extend
-
-    def spy_draw(self, k):
-        drawn.append(draw(self, k))
-        return drawn[-1]
-
-    def spy_extend(self, parents, bound, *a, **kw):
-        used.append((np.asarray(parents).copy(), self.tree.state[: self.tree.n].copy(), bound))
-        return extend(self, parents, bound, *a, **kw)
-
-    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
-    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    drawn, used = _spy_draws(monkeypatch, lambda ctx: ctx.tree.state[: ctx.tree.n].copy())
     settings = {"name": "energy_tournament", "size": 3} | ({} if kinetic == "unactuated" else {"kinetic": kinetic})
     r = aomj.plan(p, "ao-est", iterations=400 if name == "acrobot" else 1500, seed=seed, nthread=1,
                   settings={"strategies": [settings]})
