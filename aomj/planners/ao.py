@@ -131,7 +131,7 @@ class MetaPlanner(AnytimeSearch):
         path = np.searchsorted(t.uid[: t.n], self.best_uids)
         rows = self.refiner.round(path, self.bound)
         if len(rows):
-            self.sub.nodes_added(rows)
+            self.nodes_added(rows)
         else:
             self.refine_due -= 1
         return rows
@@ -152,18 +152,25 @@ class MetaPlanner(AnytimeSearch):
             ctx.counters.pruned += tree.n - 1
             self.sub.tree_changed()
             return None
+        return self._bounded(self.best_path)
+
+    def _bounded(self, best_path: np.ndarray | None) -> str | None:
+        """After the bound dropped: "converged" where the root's heuristic certifies that no
+        cheaper path exists, else prune to the bound (keeping ``best_path``, if given)."""
         if self.problem.cost.heuristic is not None and self.h_root >= self.bound:
             return "converged"
-        if s.prune:
-            self._prune(self.bound, self.best_path)
+        if self.settings.prune:
+            self._prune(self.bound, best_path)
         return None
 
-    def _prune(self, bound: float, best_path: np.ndarray) -> None:
-        """Drop every node with c + h(x) > bound, except the best path and ancestors of kept nodes."""
+    def _prune(self, bound: float, best_path: np.ndarray | None) -> None:
+        """Drop every node with c + h(x) > bound, except the best path (if given) and ancestors
+        of kept nodes."""
         t = self.ctx.tree
         n = t.n
         keep = self.ctx.f(np.arange(n)) <= bound
-        keep[best_path] = True
+        if best_path is not None:
+            keep[best_path] = True
         self._drop(keep)
 
     def _cap(self) -> None:
@@ -204,11 +211,7 @@ class MetaPlanner(AnytimeSearch):
             ctx.emit(BoundChanged(self.it, time.perf_counter() - ctx.t0, bound))
         if s.restart:
             return None
-        if self.problem.cost.heuristic is not None and self.h_root >= bound:
-            return "converged"
-        if s.prune:
-            self._drop(ctx.f(np.arange(ctx.tree.n)) <= bound)
-        return None
+        return self._bounded(None)
 
     def adopts(self) -> bool:
         """Another search's best path joins the tree unless the tree restarts (M-x) or is unbounded."""

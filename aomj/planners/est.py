@@ -24,10 +24,11 @@ Scalar settings where the defaults depart from the paper, each with the paper's 
 Everything else that departs from the paper is a strategy (``strategies``; see
 :mod:`aomj.planners.strategies`): the draw of sources (``tournament`` and, until the first
 path, ``goal_bias``, both on by default; ``cost_levels``, ``goal_tournament``,
-``energy_tournament``), of controls (``reuse_control``, ``cell_controls``) and where
-an extension starts (``split_edges``); ``lookahead_controls`` sets durations as well. ``strategies = []`` with ``cell_power = 0,
-min_grids = 1, picks = 1, cost_axis = "cost", batch = 1`` is exactly the paper's EST (and the
-meta-planner's ``quantum = false`` its bound).
+``energy_tournament``), of controls (``reuse_control``, ``cell_controls``;
+``lookahead_controls`` sets durations as well) and where an extension starts
+(``split_edges``). ``strategies = []`` with ``cell_power = 0, min_grids = 1, picks = 1,
+cost_axis = "cost", batch = 1`` is exactly the paper's EST (and the meta-planner's
+``quantum = false`` its bound).
 """
 
 from __future__ import annotations
