@@ -24,11 +24,14 @@ import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from aomj.errors import AomjError, OutputError, PlannerError, SettingsError
 from aomj.exitcodes import EPILOG, EXIT_FAILED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
 from aomj.signals import HoldSignals, Signals
+
+if TYPE_CHECKING:
+    from aomj.problem import Problem
 
 EXIT_NO_SOLUTION = EXIT_FAILED
 
@@ -260,6 +263,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
             why = result.infeasible_summary()
             if why:
                 print(f"  {why}; `aomj check` probes the spec")
+            if result.closest is not None:
+                print(f"  the tree's state nearest the goal is {result.closest:.3g} outside it"
+                      f" ({_goal_units(problem)})")
         path = _recording_path(args)
         if path and recording is not None and not recording.closed:
             print(f"recording: {path} (written when serving stops)")
@@ -521,6 +527,20 @@ def build_parser() -> argparse.ArgumentParser:
     else:
         bench.add_parser(sub)
     return ap
+
+
+def _goal_units(problem: Problem) -> str:
+    """What the goal's distance (:meth:`aomj.goal.Goal.distance_to`) is measured in."""
+    kind = problem.goal.kind
+    if kind in ("box", "ball"):
+        return "over the goal's coordinates"
+    if kind in ("site", "position"):
+        g = problem.goal
+        extra = [getattr(g, k, None) is not None for k in ("max_speed", "orientation_tolerance", "yaw_tolerance")]
+        return "m, with speed and angle excesses in m/s and rad added in quadrature" if any(extra) else "m"
+    if kind == "callable":
+        return "by the goal's distance function"
+    return "the nearest part's distance" if kind == "any" else "the farthest part's distance"
 
 
 def _one_line(e: BaseException | str) -> str:

@@ -35,6 +35,9 @@ class PlanResult:
         workers: a plan over several worker processes (:mod:`aomj.parallel`): per worker its
             solved, cost, time_to_first, iterations, nodes, pruned and stop_reason (the
             counters above are then sums over the workers); empty for one search.
+        closest: how far outside the goal region the tree's state nearest to it lies
+            (:meth:`aomj.goal.Goal.distance_to`, 0 inside), measured when the plan ends unsolved;
+            None when solved or not measured.
     """
 
     problem: str
@@ -62,6 +65,7 @@ class PlanResult:
     settings: dict[str, Any] = field(default_factory=dict)
     out_of_bounds_by_coordinate: dict[str, int] = field(default_factory=dict)
     workers: list[dict[str, Any]] = field(default_factory=list)
+    closest: float | None = None
 
     def cost_at(self, t: float) -> float:
         """Best cost reached by wall time ``t`` (inf before the first solution)."""
@@ -80,10 +84,10 @@ class PlanResult:
             return ""
         parts = []
         for k, v in bad:
-            text = f"{100 * v / n:.0f} % {k.replace('_', ' ')}"
+            text = f"{_percent(v, n)} {k.replace('_', ' ')}"
             if k == "out_of_bounds" and self.out_of_bounds_by_coordinate:
                 top = list(self.out_of_bounds_by_coordinate.items())[:3]
-                text += " (" + ", ".join(f"{name} {100 * c / v:.0f} %" for name, c in top) + ")"
+                text += " (of those: " + ", ".join(f"{name} {_percent(c, v)}" for name, c in top) + ")"
             parts.append(text)
         return f"of {n} candidate extensions: " + ", ".join(parts)
 
@@ -99,8 +103,16 @@ class PlanResult:
             "out_of_bounds_by_coordinate": self.out_of_bounds_by_coordinate,
             "wall_time": self.wall_time, "physics_time": self.physics_time,
             "propagate_time": self.propagate_time,
-            "stop_reason": self.stop_reason,
+            "stop_reason": self.stop_reason, "closest": self.closest,
             "history": [[t, i, c] for t, i, c in self.history],
             "settings": self.settings,
             **({"workers": self.workers} if self.workers else {}),
         }
+
+
+def _percent(part: int, whole: int) -> str:
+    """``part`` of ``whole`` as a percentage that a small share does not round to 0."""
+    share = 100 * part / whole
+    if share >= 1 or share == 0:
+        return f"{share:.0f} %"
+    return f"{share:.1f} %" if share >= 0.1 else "< 0.1 %"

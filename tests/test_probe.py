@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -201,3 +202,30 @@ def test_plan_reports_out_of_bounds_by_coordinate(tmp_path):
     assert "elbow.vel" in res.infeasible_summary()
     loose = aomj.plan(arm(tmp_path), "ao-est", iterations=300, seed=0, nthread=1)
     assert loose.out_of_bounds == 0 and loose.out_of_bounds_by_coordinate == {}
+
+
+def test_an_unsolved_plan_says_how_close_it_came(tmp_path, capsys):
+    """Unsolved, the result gives how far outside the goal the tree's nearest state is: for a tip
+    goal beyond the arm's reach (0.9) that is at least the gap left by the reach, at most the
+    start's distance, and it does not grow with more iterations (no pruning before a path)."""
+    far = SITE_GOAL.replace("[-0.6, 0.0, 0.0]", "[-3.0, 0.0, 0.0]")
+    p = arm(tmp_path, goal=far)
+    d = mujoco.MjData(p.model)
+    mujoco.mj_resetDataKeyframe(p.model, d, 0)
+    mujoco.mj_kinematics(p.model, d)
+    start = float(np.linalg.norm(d.site("tip").xpos - [-3.0, 0.0, 0.0])) - 0.05
+    short = aomj.plan(p, "ao-est", iterations=100, seed=0, nthread=1)
+    longer = aomj.plan(p, "ao-est", iterations=400, seed=0, nthread=1)
+    assert not short.solved and short.closest is not None
+    assert 3.0 - 0.9 - 0.05 - 1e-9 <= longer.closest <= short.closest < start - 0.3
+    assert short.to_json()["closest"] == short.closest
+    assert main(["plan", str(tmp_path / "twolink.toml"), "--iterations", "50", "--seed", "0"]) == 1
+    assert "the tree's state nearest the goal is" in capsys.readouterr().out
+    solved = aomj.plan(arm(tmp_path), "ao-est", iterations=300, seed=0, nthread=1)
+    assert solved.solved and solved.closest is None
+
+
+def test_a_rare_reason_is_not_rounded_away():
+    from aomj.result import _percent
+    assert _percent(1, 5000) == "< 0.1 %" and _percent(3, 1000) == "0.3 %" and _percent(1, 2) == "50 %"
+    assert _percent(0, 10) == "0 %"

@@ -101,6 +101,13 @@ def out_of_bounds_by_coordinate(problem: Problem, by_column: np.ndarray | None) 
     return dict(sorted(pairs, key=lambda kv: -kv[1]))
 
 
+def closest_to_goal(problem: Problem, tree: Tree) -> float | None:
+    """How far outside the goal region the tree's state nearest to it lies (None: empty tree)."""
+    if tree.n == 0:
+        return None
+    return float(np.min(problem.goal.distance_to(tree.x[:tree.n], tree.sites[:tree.n])))
+
+
 class AnytimeSearch(ABC):
     """A planner run under a budget: the loop, with hooks for the planner.
 
@@ -282,6 +289,7 @@ class AnytimeSearch(ABC):
             wall_time=time.perf_counter() - t0, physics_time=prop.rollout_time, propagate_time=c.propagate_time,
             stop_reason=stop, settings=settings_dict(self.settings),
             out_of_bounds_by_coordinate=out_of_bounds_by_coordinate(p, c.out_of_bounds_by_column),
+            closest=None if traj is not None else closest_to_goal(p, ctx.tree),
         )
         if failure is not None:
             failure.result = result
