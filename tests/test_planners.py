@@ -455,3 +455,44 @@ def test_est_keys_of_different_grids_never_coincide(problems):
     assert len(set(keys.ravel().tolist())) == sum(per_grid)
     _cell_table(est)
     assert all(len(_grid_cells(est, g)) == per_grid[g] for g in range(70))
+
+
+def test_rrt_goal_bias_over_features_extends_the_node_nearest_the_goal(monkeypatch):
+    """A site goal has no states to draw: until the first path, each goal-biased RRT iteration
+    extends the tree's node nearest the goal and keeps its candidate that ends nearest it. With
+    every iteration biased (goal_bias 1) every parent is that node and the kept end is the
+    nearest of its candidates; a box goal (the pendulum's) keeps drawing targets in it; with the
+    default share the plan solves and replays."""
+    from aomj.planners import base
+    arm = aomj.load_problem("arm")
+    assert arm.goal.kind == "site" and len(arm.goal.state_columns) == 0
+    seen: list[tuple[np.ndarray, int, float]] = []
+    kept: list[tuple[float, float]] = []
+    extend, insert = base.SearchContext.extend, base.SearchContext.insert
+
+    def spy_extend(self, parents, bound, *a, **kw):
+        t = self.tree
+        d = self.goal_distance(t.x[: t.n], t.sites[: t.n])
+        seen.append((np.asarray(parents).copy(), int(np.argmin(d)), bound))
+        return extend(self, parents, bound, *a, **kw)
+
+    def spy_insert(self, cand, which):
+        if np.isinf(seen[-1][2]) and len(which):
+            d = self.goal_distance(cand.ext.x, cand.ext.sites)
+            d[~cand.ok] = np.inf
+            kept.append((float(d[which].min()), float(d.min())))
+        return insert(self, cand, which)
+
+    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    monkeypatch.setattr(base.SearchContext, "insert", spy_insert)
+    aomj.plan(arm, "ao-rrt", iterations=60, seed=0, nthread=1, settings={"goal_bias": 1.0})
+    unbounded = [(par, near) for par, near, b in seen if np.isinf(b)]
+    assert len(unbounded) > 3
+    assert all((par == near).all() for par, near in unbounded)
+    assert kept and all(k == pytest.approx(best) for k, best in kept)
+    del seen[:]
+    aomj.plan(aomj.load_problem("pendulum"), "ao-rrt", iterations=64, seed=0, nthread=1, settings={"goal_bias": 1.0})
+    assert any(len(np.unique(par)) > 1 for par, _, b in seen if np.isinf(b))
+    monkeypatch.setattr(base.SearchContext, "extend", extend)
+    monkeypatch.setattr(base.SearchContext, "insert", insert)
+    _assert_replays(arm, aomj.plan(arm, "ao-rrt", iterations=600, seed=0, nthread=1))

@@ -6,7 +6,9 @@ the nearest one's distance: much cheaper on large trees, whose targets mostly li
 node), rolls out k sampled controls/durations from it in one batch (the steered control among
 them where the problem has a steering function), and keeps the feasible extension whose end
 lands nearest the target. A share ``goal_bias`` of the targets lies in the goal (the paper's
-"goal biasing").
+"goal biasing"). A goal over features (a site or entity position, a callable) has no states to
+draw: until the first path, its biased iterations instead extend the node nearest the goal
+(:meth:`aomj.goal.Goal.distance_to`) and keep the candidate that ends nearest it.
 
 ``batch`` (64; the paper's 1) targets go to MuJoCo as one batch. The departures from the
 paper's draw of targets are strategies (``strategies``; see :mod:`aomj.planners.strategies`),
@@ -96,8 +98,22 @@ class RRT(FeasiblePlanner):
             self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio, eps=s.nn_eps)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
+        self._near = (0, -1, np.inf)  # goal bias over features: (rows seen, row nearest the goal, its distance)
         for st in self.strategies:
             st.tree_changed()
+
+    def _nearest_goal_row(self) -> int:
+        """The row nearest the goal (the first of equals); rows are only appended between tree
+        changes, so only the new ones are measured."""
+        t = self.ctx.tree
+        seen, best, dist = self._near
+        if seen < t.n:
+            d = self.ctx.goal_distance(t.x[seen: t.n], t.sites[seen: t.n])
+            j = int(np.argmin(d))
+            if d[j] < dist:
+                best, dist = seen + j, float(d[j])
+            self._near = (t.n, best, dist)
+        return best
 
     def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
         return np.concatenate([x * self.sqw, (self.sqwc * c)[:, None]], axis=1)
@@ -108,25 +124,30 @@ class RRT(FeasiblePlanner):
         for st in self.strategies:
             st.nodes_added(rows)
 
-    def _targets(self, m: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    def _targets(self, m: int, bound: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``m`` targets (states and costs): states uniform in the box (the paper's, unless a
         target-state strategy is active), a share ``goal_bias`` in the goal; costs uniform in
         [0, cbar] (before a first path: [0, the tree's highest cost]) except those a target-cost
-        strategy claims."""
+        strategy claims. Third: for a goal over features before the first path, which targets
+        are goal-biased (they go toward the goal, not to their drawn state); None otherwise."""
         ctx = self.ctx
         p, rng, t = ctx.problem, ctx.rng, ctx.tree
         sp = p.space
         states = [s for s in self._states if s.active(self.bounded)]
         targets = states[-1].sample(m, bound) if states else sp.sample(rng, m)
         biased = rng.uniform(size=m) < self.settings.goal_bias
+        toward: np.ndarray | None = None
         if biased.any():
-            targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
+            if len(p.goal.state_columns) or self.bounded:
+                targets[biased] = p.goal.sample(rng, int(biased.sum()), sp.lower, sp.upper)
+            else:
+                toward = biased
         cmax = bound if np.isfinite(bound) else float(t.cost[: t.n].max())
         tc = rng.uniform(0.0, cmax, size=m) if cmax > 0 else np.zeros(m)
         for s in self._costs:
             if s.active(self.bounded):
                 s.propose(targets, np.flatnonzero(rng.uniform(size=m) < s.settings.share), tc)
-        return targets, tc
+        return targets, tc, toward
 
     def iterate(self, bound: float) -> np.ndarray:
         """``batch`` RRT iterations whose k candidate extensions each go to MuJoCo as one batch."""
@@ -141,8 +162,10 @@ class RRT(FeasiblePlanner):
         if np.isfinite(bound) != self.bounded:
             self.bounded = bool(np.isfinite(bound))
             self.tree_changed()
-        targets, tc = self._targets(m, bound)
+        targets, tc, toward = self._targets(m, bound)
         near, _ = self.nn.nearest(self._embed(targets, tc))
+        if toward is not None:
+            near[toward] = self._nearest_goal_row()
         parents = np.repeat(near, k)
         controls = p.controls.sample(rng, m * k)
         steps = p.controls.sample_steps(rng, m * k)
@@ -158,6 +181,9 @@ class RRT(FeasiblePlanner):
         tt = np.repeat(targets, k, axis=0)
         diff = sp.difference(ext.x, tt)
         d2 = np.einsum("bi,i,bi->b", diff, sp.weights, diff) + self.sqwc**2 * (ext.cost - np.repeat(tc, k)) ** 2
+        if toward is not None:
+            sel = np.repeat(toward, k) & cand.ok
+            d2[sel] = self.ctx.goal_distance(ext.x[sel], ext.sites[sel])
         # an extension that reached the goal within the bound wins outright (cheapest first)
         goal_hit = cand.ok & ext.in_goal
         score = np.where(goal_hit, ext.cost - 1e300, d2)
