@@ -77,7 +77,7 @@ class EnergyTournament(KeyedRanking):
         mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
+        mujoco.mj_makeM(m, d)  # the inertia matrix mj_energyVel reads (mj_crb alone fills it only in newer MuJoCo)
         mujoco.mj_energyPos(m, d)
         if len(self._still):
             d.qvel[self._still] = 0.0
