@@ -94,7 +94,7 @@ def test_the_papers_rrt_is_the_empty_strategy_list(problems, monkeypatch):
     r = aomj.plan(p, "ao-rrt", iterations=3000, seed=3, nthread=1, settings={"strategies": "none", "quantum": False})
     assert targets[0][0].strategies == [] and r.settings["strategies"] == []
     g = p.cost.from_start(p.start_x)
-    bounded = [(x, c, b) for (rrt, (m, b), (x, c)) in targets if np.isfinite(b)]
+    bounded = [(x, c, b) for (rrt, (m, b), (x, c, _)) in targets if np.isfinite(b)]
     assert len(bounded) > 20
     x = np.concatenate([x for x, _, _ in bounded])
     c = np.concatenate([c / b for _, c, b in bounded])
