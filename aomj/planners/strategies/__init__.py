@@ -8,6 +8,7 @@ from aomj.planners.strategies.base import (ControlProposal, ShareSettings, Sourc
                                            StartProposal, Strategy, TargetCosts, TargetStates)
 from aomj.planners.strategies.cell_controls import CellControls
 from aomj.planners.strategies.cost_levels import CostLevels
+from aomj.planners.strategies.energy_pump import EnergyPump
 from aomj.planners.strategies.energy_tournament import EnergyTournament
 from aomj.planners.strategies.goal_bias import GoalBias
 from aomj.planners.strategies.goal_tournament import GoalTournament
@@ -20,9 +21,9 @@ from aomj.planners.strategies.tournament import Tournament
 
 EST_STRATEGIES: dict[str, type[Strategy]] = {
     s.name: s for s in (Tournament, CostLevels, GoalBias, ReuseControl, CellControls, SplitEdges, GoalTournament,
-                        EnergyTournament, LookaheadControls)}
+                        EnergyTournament, LookaheadControls, EnergyPump)}
 RRT_STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (Informed, LowCostTargets)}
 
 __all__ = ["Strategy", "ShareSettings", "SourceRanking", "SourceProposal", "ControlProposal", "StartProposal",
-           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "EnergyTournament", "LookaheadControls", "ReuseControl", "CellControls",
+           "TargetStates", "TargetCosts", "Tournament", "CostLevels", "GoalBias", "GoalTournament", "EnergyTournament", "LookaheadControls", "EnergyPump", "ReuseControl", "CellControls",
            "SplitEdges", "Informed", "LowCostTargets", "EST_STRATEGIES", "RRT_STRATEGIES"]
