@@ -9,11 +9,14 @@ iteration of it (the same seed gives the same iteration on any machine).
 
 A problem is a bundled name or an acceptance task (``acc:NAME``, ``acc:all`` for every task);
 a variant is ``label:SETTINGS`` with SETTINGS as ``--set`` takes them, joined by ``;``
-(``off:`` is the planner's own defaults).
+(``off:`` is the planner's own defaults); a setting written ``PLANNER:k=v`` applies to that
+planner only (the others run the variant without it).
 
     python scripts/first_solution.py --problems acrobot,cartpole,quadrotor --seeds 5
     python scripts/first_solution.py --problems acc:all --planners ao-est --time 10 \\
         --variant off: --variant on:goal_tournament=on
+    python scripts/first_solution.py --problems acrobot,cartpole --variant off: \\
+        --variant energy:ao-est:energy_tournament=on
 """
 
 from __future__ import annotations
@@ -53,9 +56,22 @@ def parse_variant(text: str) -> tuple[str, dict[str, str]]:
     return label, settings
 
 
+def for_planner(settings: dict[str, str], planner: str) -> dict[str, str]:
+    """The settings that apply to ``planner``: plain keys, and ``PLANNER:key`` ones of its own."""
+    out: dict[str, str] = {}
+    for k, v in settings.items():
+        owner, sep, key = k.rpartition(":")
+        if not sep:
+            out[k] = v
+        elif owner == planner:
+            out[key] = v
+    return out
+
+
 def run_one(problem: aomj.Problem, planner: str, seed: int, time_limit: float, settings: dict[str, str]
             ) -> dict[str, Any]:
     """One run to the first solution: its record, replay-verified."""
+    settings = for_planner(settings, planner)
     first: list[float] = []
     res = aomj.plan(problem, planner, time_limit=time_limit, seed=seed, nthread=1, settings=dict(settings),
                     on_improve=lambda t, i, c: first.append(t), stop=lambda: bool(first))

@@ -179,3 +179,17 @@ def test_energy_tournament_ranks_by_a_site_goals_energy(site_acrobot, monkeypatc
         gap = np.abs(np.array([[_energy(p, states[j]) - goal for j in g] for g in groups]))
         chosen = gap[np.arange(len(src)), np.argmax(groups == src[:, None], axis=1)]
         np.testing.assert_allclose(chosen, gap.min(axis=1), atol=1e-9)
+
+
+def test_first_solution_script_applies_a_planner_prefixed_setting_to_that_planner_alone():
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "scripts" / "first_solution.py"
+    spec = importlib.util.spec_from_file_location("first_solution", path)
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    label, settings = mod.parse_variant("energy:ao-est:energy_tournament=on;goal_bias=0.2")
+    assert label == "energy"
+    assert mod.for_planner(settings, "ao-est") == {"energy_tournament": "on", "goal_bias": "0.2"}
+    assert mod.for_planner(settings, "ao-rrt") == {"goal_bias": "0.2"}
