@@ -5,6 +5,8 @@ defaults untouched) and their plans replay at their cost."""
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 import pytest
@@ -23,11 +25,16 @@ def _assert_replays(p, r) -> None:
     assert rep.cost == pytest.approx(r.cost, rel=1e-9, abs=1e-12)
 
 
+@functools.cache
+def _model(path: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    m = mujoco.MjModel.from_xml_path(path)
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    return m, mujoco.MjData(m)
+
+
 def _energy(p, state, kinetic=True):
     """MuJoCo's potential (+ kinetic) energy of one physics state, by the model's energy flag."""
-    m = mujoco.MjModel.from_xml_path(str(p.model_path))
-    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
-    d = mujoco.MjData(m)
+    m, d = _model(str(p.model_path))
     mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(m, d)
     return float(d.energy[0] + (d.energy[1] if kinetic else 0.0))
@@ -56,8 +63,11 @@ def test_energy_pump_draws_the_acrobots_pumping_torque(monkeypatch):
 
     monkeypatch.setattr(EnergyPump, "propose", spy)
     monkeypatch.setattr(EST, "_controls", spy_controls)
+    first: list[int] = []
+    after = iter(range(30))  # planner steps after the first path, so that some run under a bound
     r = aomj.plan(p, "ao-est", iterations=1200, seed=0, nthread=1,
-                  settings={"energy_pump.kinetic": "all", "energy_pump.share": 0.75})
+                  settings={"energy_pump.kinetic": "all", "energy_pump.share": 0.75},
+                  on_improve=lambda t, i, c: first.append(i), stop=lambda: bool(first) and next(after, -1) < 0)
     _assert_replays(p, r)
     assert r.settings["strategies"][-1] == {"name": "energy_pump", "share": 0.75, "kinetic": "all"}
     assert calls and bounded_calls and not any(bounded_calls)
@@ -171,7 +181,10 @@ def test_energy_tournament_ranks_by_a_site_goals_energy(site_acrobot, monkeypatc
         return out
 
     monkeypatch.setattr(EnergyTournament, "rank", spy_rank)
-    r = aomj.plan(p, "ao-est", iterations=600, seed=0, nthread=1, settings={"energy_tournament.size": 3, "energy_tournament.kinetic": "all"})
+    first: list[int] = []
+    r = aomj.plan(p, "ao-est", iterations=600, seed=0, nthread=1,
+                  settings={"energy_tournament.size": 3, "energy_tournament.kinetic": "all"},
+                  on_improve=lambda t, i, c: first.append(i), stop=lambda: bool(first))
     _assert_replays(p, r)
     assert len(used) > 3 and draw is EST._draw_sources
     for d, (goal, states, src) in list(zip(drawn, used))[:6]:

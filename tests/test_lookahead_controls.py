@@ -98,7 +98,8 @@ def test_a_seeded_push_with_it_solves_and_replays(nudge):
 
 
 def test_off_by_default_and_bad_settings_are_refused():
-    assert "lookahead_controls" in EST_STRATEGIES and list(EST_STRATEGIES)[-1] == "lookahead_controls"
+    names = list(EST_STRATEGIES)
+    assert "lookahead_controls" in names and names.index("lookahead_controls") > names.index("energy_tournament")
     r = aomj.plan("pendulum", "ao-est", iterations=5, seed=0, nthread=1)
     assert all(s["name"] != "lookahead_controls" for s in r.settings["strategies"])
     with pytest.raises(SettingsError, match="tries"):
