@@ -9,7 +9,7 @@ lower, its planner lowers its own cost bound to it and prunes against it
 feasible problem of the global bound while keeping its own tree and its own way to the goal.
 The best path stays with the worker that found it, and the result is that worker's trajectory.
 
-With ``share_paths`` a worker also publishes its best paths, and a worker behind another adopts
+With ``share="paths"`` a worker also publishes its best paths, and a worker behind another adopts
 that path into its tree as a branch from the root and makes it its best
 (:meth:`aomj.planners.anytime.AnytimeSearch.adopt`: pruned and extended as after a path of its
 own). That is not the default: every search then crowds round the same path, and where paths
@@ -60,8 +60,11 @@ from aomj.problem import Problem
 from aomj.result import PlanResult
 from aomj.settings import make_settings
 
-__all__ = ["LAG", "SUMMED", "child_generators", "plan_parallel"]
+__all__ = ["LAG", "SHARES", "SUMMED", "child_generators", "plan_parallel"]
 
+#: what workers take from each other: best costs (the default), best paths too, or nothing
+#: (independent searches, as a baseline for measurements)
+SHARES = ("costs", "paths", "none")
 #: steps a worker may run ahead of another in lockstep sharing (an iteration budget)
 LAG = 4
 _RING = 4 * LAG
@@ -112,10 +115,11 @@ class _Board:
 
 class _Exchange:
     """Worker ``i``'s view of the board (an :class:`aomj.planners.anytime.SharedBest`);
-    ``paths``: publish and read best paths, not only costs."""
+    ``share``: what it takes from the others (one of :data:`SHARES`)."""
 
-    def __init__(self, board: _Board, i: int, lockstep: bool, paths: bool = False):
-        self.board, self.i, self.lockstep, self.share_paths = board, i, lockstep, paths
+    def __init__(self, board: _Board, i: int, lockstep: bool, share: str = "costs"):
+        self.board, self.i, self.lockstep = board, i, lockstep
+        self.share_paths, self.share_none = share == "paths", share == "none"
         self.buf = np.frombuffer(board.paths, dtype=np.float64)[: board.n * board.path_floats].reshape(
             board.n, board.path_floats)
         self.log = np.frombuffer(board.entries, dtype=np.float64)[: board.n * board.path_entries * 4].reshape(
@@ -157,6 +161,10 @@ class _Exchange:
         return SharedPath(float(c), state, x, costs[:, 0], control, steps[:, 0].astype(np.int64), sites)
 
     def exchange(self, step: int, search: AnytimeSearch) -> tuple[float, SharedPath | None]:
+        cost, path = self._exchange(step, search)
+        return (math.inf, None) if self.share_none else (cost, path)
+
+    def _exchange(self, step: int, search: AnytimeSearch) -> tuple[float, SharedPath | None]:
         b, i = self.board, self.i
         b.iterations[i] = search.it
         b.nodes[i] = search.node_count()
@@ -197,7 +205,7 @@ class _Exchange:
 def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] | None,
             rng: np.random.Generator, seed: int | None, time_limit: float | None, iterations: int | None,
             t0: float, nthread: int | None, blas_threads: int | None, board: _Board, results: Any,
-            lockstep: bool, ppid: int, share_paths: bool) -> None:
+            lockstep: bool, ppid: int, share: str) -> None:
     """One worker process: plan, then send (i, result, start offset, error) to ``results``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     term: list[int] = []
@@ -217,7 +225,7 @@ def _worker(i: int, problem: Problem, planner: str, settings: Mapping[str, Any] 
         left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
         with threadpool_limits(limits=blas_threads, user_api="blas") if blas_threads is not None \
                 else nullcontext(), collect():
-            res = runner.run(Budget(left, iterations, stop), seed=seed, shared=_Exchange(board, i, lockstep, share_paths))
+            res = runner.run(Budget(left, iterations, stop), seed=seed, shared=_Exchange(board, i, lockstep, share))
         board.final[i] = runner.best
         board.best[i] = runner.best
         board.done[i] = 1
@@ -268,6 +276,7 @@ def _merge(problem: Problem, planner: str, seed: int | None, got: dict[int, tupl
         per_worker.append({"worker": i, "solved": r.solved, "cost": r.cost if r.solved else None,
                            "time_to_first": r.time_to_first + off if r.time_to_first is not None else None,
                            "iterations": r.iterations, "nodes": r.nodes, "pruned": r.pruned,
+                           "wall_time": r.wall_time, "physics_time": r.physics_time,
                            "stop_reason": r.stop_reason})
     return PlanResult(
         problem=problem.name, planner=planner, seed=seed, solved=traj is not None,
@@ -282,7 +291,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
                   iterations: int | None, seed: int | None, rng: np.random.Generator | None,
                   settings: Mapping[str, Any] | None, on_improve: Callable[[float, int, float], None] | None,
                   listeners: Sequence[Callable[[Event], None]], nthread: int | None, blas_threads: int | None,
-                  stop: Callable[[], bool] | None, share_paths: bool = False) -> PlanResult:
+                  stop: Callable[[], bool] | None, share: str = "costs") -> PlanResult:
     """Plan with ``workers`` searches in worker processes (arguments checked by :func:`aomj.plan`).
 
     ``iterations`` is each worker's budget. Listeners get :class:`aomj.events.Progress` events
@@ -291,13 +300,15 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
     iterations; the other events stay inside the workers. The result's counters are sums over the
     workers, its ``history`` the global best over the plan's wall time (each entry's iteration
     that of the worker that found it), and ``workers`` a summary per worker.
-    ``share_paths``: a worker behind another adopts that worker's best path into its tree, not
-    only its cost (see the module's docstring).
+    ``share``: "costs", "paths" (a worker behind another adopts that worker's best path into its
+    tree, not only its cost; see the module's docstring) or "none" (independent searches).
     """
+    if share not in SHARES:
+        raise PlannerError(f"share must be one of {', '.join(SHARES)}, got {share!r}")
     info = get_planner(planner)
     gens = child_generators(workers, seed, rng)
     ctx = _context()
-    board = _Board(ctx, workers, share_paths)
+    board = _Board(ctx, workers, share == "paths")
     results = ctx.Queue()
     lockstep = time_limit is None and iterations is not None
     emit = Dispatch(listeners) if listeners else None
@@ -309,7 +320,7 @@ def plan_parallel(problem: Problem, planner: str, workers: int, *, time_limit: f
     procs = [ctx.Process(target=_worker, name=f"aomj-plan-worker-{i}", daemon=True,
                          args=(i, problem, info.name, settings, gens[i], seed, time_limit, iterations, t0,
                                1 if nthread is None else nthread, blas_threads, board, results, lockstep,
-                               os.getpid(), share_paths))
+                               os.getpid(), share))
              for i in range(workers)]
     interrupted = False
     failure: ListenerError | None = None

@@ -7,12 +7,21 @@ seed for the same budget, and the script reports when each reached the target: t
 t_N / t_1 (below 1: the workers got there sooner; a run that never reached it counts as inf).
 The two runs of a seed are made back to back, in alternating order, so both see the same load;
 every trajectory is replayed through plain MuJoCo (goal reached, no obstacle contact, the cost
-the planner said). The machine's load average is printed before and after. it_N/it_1 compares
-the iterations the finding worker had done when it reached the target with the one search's:
-the time ratio where every worker has a core of its own and an iteration costs the same.
+the planner said). The machine's load average is printed before and after.
+
+The ratio splits into two factors, t_N / t_1 = (it_N / it_1) x (s_N / s_1):
+
+- it_N / it_1, iterations: those the finding worker had done when it reached the target
+  against the one search's. With ``--iterations`` (an iteration budget, the workers in
+  lockstep) it is the same on any machine and under any load.
+- s_N / s_1, time per iteration: a worker's (its wall time over its iterations) against the
+  one search's, over the whole runs; with the physics share of each (time inside
+  mujoco.rollout over wall time), which says what the one search gained from its rollout
+  threads.
 
     python scripts/bench_workers.py                                  # kink, box, pendulum x AO-RRT, AO-EST x 5 seeds
     python scripts/bench_workers.py --problems kink --planners ao-rrt --seeds 3 --json out/workers.json
+    python scripts/bench_workers.py --planners ao-rrt --iterations 30000 --share none   # independent searches
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ import time
 from typing import Any
 
 import aomj
-from aomj.parallel import plan_parallel
+from aomj.parallel import SHARES, plan_parallel
 
 
 def reached(res: aomj.PlanResult, target: float) -> float | None:
@@ -73,8 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                          "it_N/it_1 is the same on any machine and under any load)")
     ap.add_argument("--workers", type=int, default=2, help="workers of the parallel runs")
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
-    ap.add_argument("--share", choices=["paths", "costs"], default="costs",
-                    help="what the workers share: only best costs (aomj.plan's way) or best paths too")
+    ap.add_argument("--share", choices=SHARES, default="costs",
+                    help="what the workers share: best costs (aomj.plan's way), best paths too, or nothing")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write every run and the table as JSON")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
@@ -94,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                     if w > 1:
                         res[w] = plan_parallel(problem, planner, w, time_limit=limit, iterations=args.iterations, seed=seed,
                                                rng=None, settings=None, on_improve=None, listeners=[], nthread=None,
-                                               blas_threads=1, stop=None, share_paths=args.share == "paths")
+                                               blas_threads=1, stop=None, share=args.share)
                     else:
                         res[w] = aomj.plan(problem, planner, time_limit=limit, iterations=args.iterations, seed=seed, workers=w,
                                            nthread=args.nthread if w == 1 else None)
@@ -104,8 +113,15 @@ def main(argv: list[str] | None = None) -> int:
                 tn = reached(many, target) if one.solved else None
                 a1 = reached_at(one, target) if one.solved else None
                 an = reached_at(many, target) if one.solved else None
+                per_it_1 = one.wall_time / max(1, one.iterations)
+                per_it_n = statistics.mean(w["wall_time"] / max(1, w["iterations"]) for w in many.workers)
                 row = {"problem": name, "planner": planner, "seed": seed, "target": target if one.solved else None,
                        "it_ratio": ((an[1] / a1[1] if an is not None else math.inf) if a1 and a1[1] else None),
+                       "it_1": a1[1] if a1 else None, f"it_{args.workers}": an[1] if an else None,
+                       "speed_ratio": per_it_n / per_it_1,
+                       "physics_share_1": one.physics_time / one.wall_time,
+                       f"physics_share_{args.workers}": statistics.mean(w["physics_time"] / w["wall_time"]
+                                                                         for w in many.workers),
                        "t_1": t1, f"t_{args.workers}": tn,
                        "ratio": (tn / t1 if tn is not None else math.inf) if t1 else None,
                        "cost_1": one.cost if one.solved else None, f"cost_{args.workers}": many.cost if many.solved else None,
@@ -114,13 +130,15 @@ def main(argv: list[str] | None = None) -> int:
                 runs.append(row)
                 print(f"  {name:9s} {planner:7s} seed {seed}: target {fmt(target, '.4g')}  t_1 {fmt(t1 or math.nan)} s  "
                       f"t_{args.workers} {fmt(tn if tn is not None else math.inf)} s  ratio {fmt(row['ratio'] or math.nan)}"
-                      f"  iterations ratio {fmt(row['it_ratio'] or math.nan)}  verified {row['verified']}", flush=True)
+                      f" = iterations {fmt(row['it_ratio'] or math.nan)} x time per iteration {fmt(row['speed_ratio'])}"
+                      f"  physics share {row['physics_share_1']:.2f} / {row[f'physics_share_{args.workers}']:.2f}"
+                      f"  verified {row['verified']}", flush=True)
     load1 = os.getloadavg()
     n = args.workers
     print(f"\n# load average {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f} at the end")
     print(f"\n| problem | planner | seeds | median t_1 (s) | median t_{n} (s) | median t_{n}/t_1 | reached | "
-          f"median cost_1 | median cost_{n} | median it_{n}/it_1 |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          f"median cost_1 | median cost_{n} | median it_{n}/it_1 | median s_{n}/s_1 | physics share 1 / {n} |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     table = []
     for name in problems:
         for planner in planners:
@@ -134,13 +152,20 @@ def main(argv: list[str] | None = None) -> int:
                 "cost_1": median([r["cost_1"] for r in rows]),
                 f"cost_{n}": median([r[f"cost_{n}"] if r[f"cost_{n}"] is not None else math.inf for r in rows]),
                 "it_ratio": median([r["it_ratio"] for r in rows if r["it_ratio"] is not None]),
+                "speed_ratio": median([r["speed_ratio"] for r in rows]),
+                "physics_share_1": median([r["physics_share_1"] for r in rows]),
+                f"physics_share_{n}": median([r[f"physics_share_{n}"] for r in rows]),
             }
             table.append(entry)
             print(f"| {name} | {planner} | {entry['seeds']} | {fmt(entry['t_1'])} | {fmt(entry[f't_{n}'])} | "
                   f"{fmt(entry['ratio'])} | {entry['reached']}/{entry['seeds']} | {fmt(entry['cost_1'], '.4g')} | "
-                  f"{fmt(entry[f'cost_{n}'], '.4g')} | {fmt(entry['it_ratio'])} |")
+                  f"{fmt(entry[f'cost_{n}'], '.4g')} | {fmt(entry['it_ratio'])} | {fmt(entry['speed_ratio'])} | "
+                  f"{fmt(entry['physics_share_1'])} / {fmt(entry[f'physics_share_{n}'])} |")
     ratios = [r["ratio"] for r in runs if r["ratio"] is not None]
-    print(f"\nall runs: median t_{n}/t_1 {fmt(median(ratios))} over {len(ratios)} seeds; "
+    its = [r["it_ratio"] for r in runs if r["it_ratio"] is not None]
+    speeds = [r["speed_ratio"] for r in runs if r["ratio"] is not None]
+    print(f"\nall runs: median t_{n}/t_1 {fmt(median(ratios))} over {len(ratios)} seeds "
+          f"(median it_{n}/it_1 {fmt(median(its))}, median s_{n}/s_1 {fmt(median(speeds))}); "
           f"every trajectory verified: {all(r['verified'] for r in runs)}")
     if args.json:
         with open(args.json, "w") as f:

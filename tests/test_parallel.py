@@ -154,7 +154,7 @@ def test_an_adopted_path_becomes_the_best_and_the_search_improves_on_it(kink, pl
 
 def test_workers_sharing_paths_plan_a_path_that_replays(kink):
     res = plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=400, seed=5, rng=None, settings=None,
-                        on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None, share_paths=True)
+                        on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None, share="paths")
     costs_only = plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=400, seed=5, rng=None, settings=None,
                                on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None)
     assert res.solved and all(w["solved"] for w in res.workers)
