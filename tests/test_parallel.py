@@ -33,6 +33,7 @@ def test_two_workers_plan_a_path_that_replays(kink):
     assert all(w["iterations"] == 400 for w in res.workers) and res.iterations == 800
     assert res.cost == min(w["cost"] for w in res.workers if w["solved"])
     assert res.nodes == sum(w["nodes"] for w in res.workers)
+    assert all(0 < w["physics_time"] < w["wall_time"] <= res.wall_time for w in res.workers)
     costs = [c for _, _, c in res.history]
     assert costs == sorted(costs, reverse=True) and costs[-1] == res.cost
     assert res.time_to_first == res.history[0][0] <= res.wall_time
@@ -71,6 +72,22 @@ def test_same_seed_same_workers_same_trees(kink, monkeypatch):
     assert _fingerprint(other) != _fingerprint(runs[0])
     assert child_generators(2, 5, None)[1].random() == \
         np.random.default_rng(np.random.SeedSequence(5).spawn(2)[1]).random()
+
+
+def test_workers_sharing_nothing_are_the_plain_plans_of_their_seeds(kink):
+    """share="none" (the measurements' baseline): worker i grows exactly the tree of one search
+    drawing from child generator i; sharing costs changes the tree of the worker behind."""
+    alone = plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=400, seed=5, rng=None, settings=None,
+                          on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None, share="none")
+    shared = aomj.plan(kink, "ao-rrt", iterations=400, seed=5, workers=2)
+    for i, gen in enumerate(child_generators(2, 5, None)):
+        one = aomj.plan(kink, "ao-rrt", iterations=400, rng=gen, nthread=1)
+        w = alone.workers[i]
+        assert (w["cost"], w["nodes"], w["pruned"]) == (one.cost, one.nodes, one.pruned)
+    assert _fingerprint(alone) != _fingerprint(shared)
+    with pytest.raises(aomj.PlannerError, match="share must be one of costs, paths, none, got 'all'"):
+        plan_parallel(kink, "ao-rrt", 2, time_limit=None, iterations=10, seed=5, rng=None, settings=None,
+                      on_improve=None, listeners=[], nthread=1, blas_threads=1, stop=None, share="all")
 
 
 def test_one_worker_is_the_plain_plan(kink):
