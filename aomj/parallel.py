@@ -14,7 +14,8 @@ that path into its tree as a branch from the root and makes it its best
 (:meth:`aomj.planners.anytime.AnytimeSearch.adopt`: pruned and extended as after a path of its
 own). That is not the default: every search then crowds round the same path, and where paths
 come in separate classes (kink's corridors) the searches lose the variety that makes N of them
-better than one.
+better than one. ``share="none"`` shares nothing: each worker is the plain search of its child
+seed (a baseline for measuring what sharing gains).
 
 The costs are shared in one of two ways:
 

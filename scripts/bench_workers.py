@@ -17,16 +17,28 @@ The ratio splits into two factors, t_N / t_1 = (it_N / it_1) x (s_N / s_1):
 - s_N / s_1, time per iteration: a worker's (its wall time over its iterations) against the
   one search's, over the whole runs; with the physics share of each (time inside
   mujoco.rollout over wall time), which says what the one search gained from its rollout
-  threads.
+  threads. A model of it: a worker rolls out on one thread, physics share phi; the one search
+  runs the same Python and, at best, its physics on all C cores at once, so s_N / s_1 is at
+  least 1 / (1 - phi + phi / C) (printed as "model").
+
+With ``--iterations`` the first factor alone decides: t_N / t_1 on an idle machine is about
+it_N / it_1 times the model.
+
+``--independent K`` also plans K single searches (seeds 1000 on, one rollout thread, the same
+budget) and prints, over every choice of one of them as the one search and N others as
+workers that share nothing, the median it_N / it_1 of the best of the N: what sharing has to
+beat, and how the iteration factor falls with more workers.
 
     python scripts/bench_workers.py                                  # kink, box, pendulum x AO-RRT, AO-EST x 5 seeds
     python scripts/bench_workers.py --problems kink --planners ao-rrt --seeds 3 --json out/workers.json
     python scripts/bench_workers.py --planners ao-rrt --iterations 30000 --share none   # independent searches
+    python scripts/bench_workers.py --problems pendulum --planners ao-rrt --iterations 30000 --seeds 0 --independent 8
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -61,6 +73,29 @@ def verified(problem: aomj.Problem, res: aomj.PlanResult) -> bool:
     return bool(rep.reached_goal and rep.obstacle_contacts == 0 and abs(rep.cost - res.cost) <= 1e-6 * max(1.0, rep.cost))
 
 
+def independent(problem: aomj.Problem, planner: str, k: int, time_limit: float | None,
+                iterations: int | None) -> dict[int, tuple[float, float]]:
+    """Plan ``k`` single searches; for N = 1 .. k - 1, over every choice of one search and N others,
+    the median iterations ratio of the best of the N against the one, and the share that reached it."""
+    hist = []
+    for s in range(1000, 1000 + k):
+        res = aomj.plan(problem, planner, time_limit=time_limit, iterations=iterations, seed=s, nthread=1)
+        hist.append(res)
+    out = {}
+    for n in range(1, k):
+        ratios = []
+        for i, one in enumerate(hist):
+            a1 = reached_at(one, one.cost) if one.solved else None
+            if not a1 or not a1[1]:
+                continue
+            for combo in itertools.combinations([j for j in range(k) if j != i], n):
+                its = [at[1] for at in (reached_at(hist[j], one.cost) for j in combo) if at is not None]
+                ratios.append(min(its) / a1[1] if its else math.inf)
+        if ratios:
+            out[n] = (median(ratios), sum(math.isfinite(r) for r in ratios) / len(ratios))
+    return out
+
+
 def median(xs: list[float]) -> float:
     return statistics.median(xs) if xs else math.nan
 
@@ -84,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nthread", type=int, default=None, help="rollout threads of the one search (default: cores)")
     ap.add_argument("--share", choices=SHARES, default="costs",
                     help="what the workers share: best costs (aomj.plan's way), best paths too, or nothing")
+    ap.add_argument("--independent", type=int, default=0, metavar="K",
+                    help="also plan K single searches and print the best-of-N iterations ratio of independent searches")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write every run and the table as JSON")
     args = ap.parse_args(argv)
     problems = [p for p in args.problems.split(",") if p]
@@ -164,12 +201,26 @@ def main(argv: list[str] | None = None) -> int:
     ratios = [r["ratio"] for r in runs if r["ratio"] is not None]
     its = [r["it_ratio"] for r in runs if r["it_ratio"] is not None]
     speeds = [r["speed_ratio"] for r in runs if r["ratio"] is not None]
+    cores = os.cpu_count() or 1
+    phi = median([r[f"physics_share_{n}"] for r in runs])
     print(f"\nall runs: median t_{n}/t_1 {fmt(median(ratios))} over {len(ratios)} seeds "
           f"(median it_{n}/it_1 {fmt(median(its))}, median s_{n}/s_1 {fmt(median(speeds))}); "
           f"every trajectory verified: {all(r['verified'] for r in runs)}")
+    if runs:
+        print(f"model: a worker's physics share {phi:.2f}, so with the one search's rollouts perfectly parallel on "
+              f"{cores} cores s_{n}/s_1 >= 1 / (1 - {phi:.2f} + {phi:.2f} / {cores}) = {1 / (1 - phi + phi / cores):.2f}; "
+              f"t_{n}/t_1 <= 0.65 then needs it_{n}/it_1 <= {0.65 * (1 - phi + phi / cores):.2f}")
+    indep = {}
+    for name in problems if args.independent > 1 else []:
+        problem = aomj.load_problem(name)
+        for planner in planners:
+            got = independent(problem, planner, args.independent, limit, args.iterations)
+            indep[f"{name}/{planner}"] = got
+            print(f"independent {name} {planner}, {args.independent} searches: median it_N/it_1 of the best of N "
+                  + ", ".join(f"N={k} {fmt(v[0])} (reached {v[1]:.0%})" for k, v in got.items()), flush=True)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"runs": runs, "table": table, "load": [load0, load1], "argv": sys.argv[1:],
+            json.dump({"runs": runs, "table": table, "independent": indep, "load": [load0, load1], "argv": sys.argv[1:],
                        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
                       f, indent=1, default=lambda x: None)
     return 0 if all(r["verified"] for r in runs) else 1
