@@ -285,6 +285,8 @@ def _merge(problem: Problem, planner: str, seed: int | None, got: dict[int, tupl
         time_to_first=history[0][0] if history else None, wall_time=wall, stop_reason=stop,
         settings=first.settings if first is not None else {}, workers=per_worker,
         out_of_bounds_by_coordinate=dict(sorted(by_coordinate.items(), key=lambda kv: -kv[1])), **sums,
+        closest=None if traj is not None else min((r.closest for r, _ in got.values() if r.closest is not None),
+                                                  default=None),
     )
 
 

@@ -229,3 +229,13 @@ def test_a_rare_reason_is_not_rounded_away():
     from aomj.result import _percent
     assert _percent(1, 5000) == "< 0.1 %" and _percent(3, 1000) == "0.3 %" and _percent(1, 2) == "50 %"
     assert _percent(0, 10) == "0 %"
+
+
+def test_unsolved_workers_report_the_closest_of_their_trees(tmp_path):
+    """With no path found nothing is shared, so each worker grows the plain plan of its child
+    generator, and the merged result's ``closest`` is the least of theirs."""
+    from aomj.parallel import child_generators
+    p = arm(tmp_path, goal=SITE_GOAL.replace("[-0.6, 0.0, 0.0]", "[-3.0, 0.0, 0.0]"))
+    both = aomj.plan(p, "ao-est", iterations=60, seed=3, nthread=1, workers=2)  # worker 1 comes closer
+    alone = [aomj.plan(p, "ao-est", iterations=60, rng=g, nthread=1).closest for g in child_generators(2, 3, None)]
+    assert not both.solved and both.closest == min(alone)
