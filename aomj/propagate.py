@@ -111,6 +111,34 @@ def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray,
     return not (geoms_can_collide(m) & ~forbidden).any()
 
 
+def length_groups(need: np.ndarray, max_calls: int = 16) -> list[np.ndarray]:
+    """Members (indices into ``need``) grouped for separate rollout calls, each group rolled to
+    its own longest ``need``: the batch, sorted by need, is split in two where that saves more
+    steps than an extra call costs (about 8 + 2U steps for a group of U), and each part again,
+    into at most ``max_calls`` groups. A rollout does not depend on the rest of its call, so
+    any grouping gives the same numbers; only the steps simulated past a member's need change."""
+    order = np.argsort(need, kind="stable")
+    if max_calls <= 1 or len(need) < 2:
+        return [order]
+    srt = need[order]
+    parts = [(0, len(need))]  # [lo, hi) ranges of the sorted order; done ones move to `out`
+    out: list[tuple[int, int]] = []
+    while parts:
+        lo, hi = parts.pop()
+        U = hi - lo
+        if U > 1 and len(parts) + len(out) + 2 <= max_calls:
+            s = srt[lo:hi]
+            j = np.arange(1, U)
+            c = j * s[:-1] + (U - j) * s[-1] + 8 + 2 * U
+            best = int(np.argmin(c))
+            if c[best] < U * s[-1]:
+                mid = lo + int(j[best])
+                parts += [(mid, hi), (lo, mid)]
+                continue
+        out.append((lo, hi))
+    return [order[lo:hi] for lo, hi in sorted(out)]
+
+
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 
 
@@ -135,6 +163,9 @@ class Propagator:
         problem: the problem whose model, bounds, obstacles and cost apply.
         nthread: rollout threads (default: the machine's cores).
     """
+
+    #: most rollout calls a batch is split into by length (:func:`length_groups`)
+    max_calls: int = 16
 
     def __init__(self, problem: Problem, nthread: int | None = None):
         self.problem = problem
@@ -316,25 +347,19 @@ class Propagator:
 
     def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
                        need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """Roll member i for ``need[i]`` steps, padded to max(need), in one rollout call or,
-        when that saves enough steps to pay for the extra call, two (split by length)."""
+        """Roll member i for ``need[i]`` steps, padded to max(need), in one rollout call or, where
+        that saves enough steps to pay for the extra calls, several (groups of similar length,
+        see :func:`length_groups`)."""
         U = len(states)
         T = int(need.max())
-        order = np.argsort(need, kind="stable")
-        srt = need[order]
-        # best single split: group A = order[:j] rolled to srt[j-1], group B the rest to T
-        j = np.arange(1, U)
-        c = j * srt[:-1] + (U - j) * T + 8 + 2 * U  # an extra call costs about 8 + 2U steps
-        split = U
-        if U > 1 and c.min() < U * T:
-            split = int(j[np.argmin(c)])
-        if split == U:
+        groups = length_groups(need, self.max_calls)
+        if len(groups) == 1:
             o, se = self._rollout(states, controls, T)
             return o, se, U * T
         out = np.empty((U, T, self.problem.nstate))
         sens = np.empty((U, T, self.model.nsensordata))
         simulated = 0
-        for grp in (order[:split], order[split:]):
+        for grp in groups:
             g_T = int(need[grp].max())
             o, se = self._rollout(states[grp], controls[grp], g_T)
             simulated += len(grp) * g_T

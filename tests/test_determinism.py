@@ -161,3 +161,17 @@ def test_fast_uniform_draws_numpys_numbers(size):
     a, b = np.random.default_rng(3), np.random.default_rng(3)
     assert np.array_equal(uniform(a, lo, hi, size), b.uniform(lo, hi, size=size))
     assert a.random() == b.random()
+
+
+@pytest.mark.parametrize("name, planner", [("kink", "ao-est"), ("pendulum", "ao-rrt"), ("box", "ao-est")])
+def test_rollouts_grouped_by_length_grow_the_same_tree(name, planner, monkeypatch):
+    """A batch rolled out in several calls, grouped by duration (aomj.propagate.length_groups),
+    grows bit for bit the tree that one call per batch grows, in fewer MuJoCo steps."""
+    from aomj.propagate import Propagator
+
+    grouped, dg = run(name, planner, 400, 1, nthread=1)
+    monkeypatch.setattr(Propagator, "max_calls", 1)
+    whole, dw = run(name, planner, 400, 1, nthread=1)
+    assert dg.added > 0 and dg.hexdigest() == dw.hexdigest()
+    assert grouped.cost == whole.cost or (np.isinf(grouped.cost) and np.isinf(whole.cost))
+    assert grouped.rollout_steps < whole.rollout_steps

@@ -587,3 +587,42 @@ def test_only_consistent_heuristics_stop_rollouts_at_the_bound(tmp_path):
         e = prop.propagate(np.repeat(p.start_state[None], 32, axis=0), np.zeros(32), u, k, stop_at_goal=True,
                            cost_bound=0.01, stop_over_bound=True)
         assert not e.over_bound.any()
+
+
+def test_length_groups_partition_the_batch_into_few_calls():
+    from aomj.propagate import length_groups
+
+    rng = np.random.default_rng(0)
+    need = rng.integers(51, 402, 80)
+    for max_calls in (1, 2, 5, 16):
+        groups = length_groups(need, max_calls)
+        assert 1 <= len(groups) <= max_calls
+        np.testing.assert_array_equal(np.sort(np.concatenate(groups)), np.arange(80))
+        rolled = sum(len(g) * need[g].max() for g in groups)
+        assert rolled <= 80 * need.max()
+    # many calls roll little more than each member's own need
+    assert sum(len(g) * need[g].max() for g in length_groups(need)) < 1.1 * need.sum()
+    assert len(length_groups(np.full(80, 200))) == 1  # equal lengths: one call
+
+
+@pytest.mark.parametrize("name", ["pendulum", "kink"])
+def test_length_grouped_rollouts_equal_one_rollout(name, monkeypatch):
+    """Extensions of mixed durations rolled in groups by length give exactly what one call gives."""
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(4)
+    starts = _Starts(p)
+    one, many = Propagator(p, nthread=1), Propagator(p, nthread=1)
+    one.max_calls = 1
+    for _ in range(3):
+        s0, c0, u, k = starts.batch(rng)
+        k = rng.integers(1, 3 * p.controls.max_steps, len(k))
+        a = one.propagate(s0, c0, u, k, record=True, stop_at_goal=True)
+        b = many.propagate(s0, c0, u, k, record=True, stop_at_goal=True)
+        for f in ("feasible", "collided", "out_of_bounds", "diverged", "first_bad", "in_goal", "steps", "state",
+                  "x", "cost", "sites"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        for r in range(len(u)):
+            e = a.steps[r] if a.feasible[r] else a.first_bad[r]
+            np.testing.assert_array_equal(a.path[r, :e + 1], b.path[r, :e + 1])
+        starts.grow(a, a.feasible)
+    assert many.rollout_steps < one.rollout_steps
