@@ -507,6 +507,9 @@ def test_chunked_rollouts_equal_one_rollout(name):
     rng = np.random.default_rng(3)
     whole, chunked = Propagator(p, nthread=1), Propagator(p, nthread=1)
     whole.chunks = 1
+    # at most two calls a rollout, so that the steps saved are the chunks' own (grouping by
+    # length saves steps too, in both, and is tested on its own below)
+    whole.max_calls = chunked.max_calls = 2
     assert chunked.chunks > 1
     starts = _Starts(p)
     infeasible = 0
