@@ -29,6 +29,8 @@ from aomj.propagate import Extensions, Propagator
 
 #: a reason, coordinate or pair this common among the extensions from the start gets an advice line
 ADVICE_SHARE = 0.05
+#: the suffixes of velocity coordinates
+_SPEEDS = (".vel", ".vx", ".vy", ".vz", ".wx", ".wy", ".wz")
 
 
 @dataclass
@@ -404,7 +406,7 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         if jr is not None and math.isclose(lo, jr[0]) and math.isclose(hi, jr[1]):
             msg += (f" past the joint range [{jr[0]:.4g}, {jr[1]:.4g}] (MuJoCo's joint limits are soft: a joint "
                     f"pushed into its limit passes it a little)")
-        elif k.endswith((".vel", ".vx", ".vy", ".vz", ".wx", ".wy", ".wz")):
+        elif k.endswith(_SPEEDS):
             top = max(abs(elo), abs(ehi), abs(lo), abs(hi))
             msg += f" to about +-{1.5 * top:.3g}"
         msg += ", or shorten controls.duration"
@@ -430,6 +432,19 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"{100 * rnd.share(rnd.out_of_bounds):.0f} % of extensions from random states leave the box "
                    f"(most: {worst}): states near its edge are hard to extend; widen state.bounds there or shorten "
                    "controls.duration")
+    speeds: dict[str, float] = {}
+    # from random states only where they mostly leave the box (a state drawn at a bound's edge
+    # often leaves it, whatever the bound)
+    for pop in (s, rnd) if rnd.n and rnd.share(rnd.out_of_bounds) >= 0.5 else (s,):
+        for k, cnt in pop.coordinates.items():
+            if k.endswith(_SPEEDS) and pop.n:  # a guessed speed box bounds sampling only: never left
+                speeds[k] = max(speeds.get(k, 0.0), pop.share(cnt))
+    left = sorted((kv for kv in speeds.items() if kv[1] >= ADVICE_SHARE), key=lambda kv: -kv[1])
+    if left:
+        names = ", ".join(f"{k} {100 * sh:.0f} %" for k, sh in left)
+        out.append(f"speed bounds stated in [state.bounds] end extensions ({names}): a stated bound is a feasibility "
+                   "bound; where the task limits no such speed, leave the entry out (the loader then guesses a box "
+                   "that bounds sampling only)")
     m = s.goal_motion
     if len(m):
         med = float(np.median(m))

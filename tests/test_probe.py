@@ -201,3 +201,16 @@ def test_plan_reports_out_of_bounds_by_coordinate(tmp_path):
     assert "elbow.vel" in res.infeasible_summary()
     loose = aomj.plan(arm(tmp_path), "ao-est", iterations=300, seed=0, nthread=1)
     assert loose.out_of_bounds == 0 and loose.out_of_bounds_by_coordinate == {}
+
+
+def test_a_stated_speed_bound_that_ends_extensions_is_named_as_a_feasibility_bound(tmp_path):
+    """A velocity bound the spec states is a feasibility bound: where random extensions leave it,
+    the advice says so and how to make it a sampling box only; a guessed one is not named."""
+    p = arm(tmp_path, elbow_vel="-1.0, 1.0")
+    rep = probe.check(p, samples=64)
+    line = [a for a in rep.advice if a.startswith("speed bounds stated")]
+    assert len(line) == 1 and "elbow.vel" in line[0] and "feasibility bound" in line[0], rep.advice
+    spec = tmp_path / "twolink.toml"
+    spec.write_text("\n".join(line for line in spec.read_text().splitlines() if ".vel\" = [" not in line))
+    guessed = probe.check(aomj.load_problem(spec), samples=64)
+    assert not [a for a in guessed.advice if a.startswith("speed bounds stated")], guessed.advice
