@@ -239,3 +239,16 @@ def test_unsolved_workers_report_the_closest_of_their_trees(tmp_path):
     both = aomj.plan(p, "ao-est", iterations=60, seed=3, nthread=1, workers=2)  # worker 1 comes closer
     alone = [aomj.plan(p, "ao-est", iterations=60, rng=g, nthread=1).closest for g in child_generators(2, 3, None)]
     assert not both.solved and both.closest == min(alone)
+
+
+def test_a_stated_speed_bound_that_ends_extensions_is_named_as_a_feasibility_bound(tmp_path):
+    """A velocity bound the spec states is a feasibility bound: where random extensions leave it,
+    the advice says so and how to make it a sampling box only; a guessed one is not named."""
+    p = arm(tmp_path, elbow_vel="-1.0, 1.0")
+    rep = probe.check(p, samples=64)
+    line = [a for a in rep.advice if a.startswith("speed bounds stated")]
+    assert len(line) == 1 and "elbow.vel" in line[0] and "feasibility bound" in line[0], rep.advice
+    spec = tmp_path / "twolink.toml"
+    spec.write_text("\n".join(line for line in spec.read_text().splitlines() if ".vel\" = [" not in line))
+    guessed = probe.check(aomj.load_problem(spec), samples=64)
+    assert not [a for a in guessed.advice if a.startswith("speed bounds stated")], guessed.advice
