@@ -235,7 +235,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     L += ["[state]",
           f"coordinates = {toml_value([c.name for c in coords])}   # every joint position and velocity",
           f"wrap = {toml_value(wrap)}   # unlimited hinges: angles on [-pi, pi)",
-          "[state.bounds]   # leaving them is infeasible; they are also the sampling box"]
+          "[state.bounds]   # leaving them is infeasible; they are also the sampling box (commented: sampling only)"]
     for c in coords:
         if c.wrap:
             continue
@@ -244,6 +244,10 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             rng_lo, rng_hi = (float(v) for v in m.jnt_range[j])
             L.append(f"# {toml_key(c.name)} = {toml_value([rng_lo, rng_hi])}   # the joint's range, which MuJoCo enforces: by "
                      "default the sampling box only (a bound here makes leaving it infeasible)")
+            continue
+        if c.velocity:
+            L.append(f"# {toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}: a guess, by default the "
+                     "sampling box only (a bound here makes a faster motion infeasible)")
             continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
     L.append("")
@@ -255,7 +259,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             known[c.name] = (-math.pi, math.pi)
         elif not c.velocity and c.kind in ("hinge", "slide") and j >= 0 and m.jnt_limited[j]:
             known[c.name] = (float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1]))
-        else:
+        elif not c.velocity:  # a speed is written commented out: the loader guesses it
             known[c.name] = (c.lower, c.upper)
     lg = autoconfig.guess(m, q0, bounds=known, planning=[c.name for c in coords])
     L += ["[metric]   # left to the loader, which guesses (docs/problem-format.md, \"Defaults\"): every position",

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import aomj
+from aomj.space import state_column_names
 from aomj import autoconfig, scaffold
 from aomj.cli import main
 from aomj.errors import ProblemError
@@ -99,10 +100,11 @@ def test_init_spec_loads_for_every_bundled_model(tmp_path, xml):
     p = aomj.load_problem(spec)
     m = p.model
     # every joint coordinate is planned, every unwrapped one with a bound and a comment saying why;
-    # an enforced joint range is written as a comment only, so it stays a sampling box (not a
-    # feasibility bound: MuJoCo's limits are soft)
+    # an enforced joint range and a guessed speed are written as comments only, so they stay
+    # sampling boxes (not feasibility bounds: MuJoCo's limits are soft, a guessed speed is no limit)
     assert p.space.dim == m.nq + m.nv
     raw = tomllib.loads(text)
+    speeds = set(autoconfig.coordinate_names(m)[1])
     for name in p.space.names:
         if name in raw["state"]["wrap"]:
             continue
@@ -110,7 +112,9 @@ def test_init_spec_loads_for_every_bundled_model(tmp_path, xml):
                     if ln.lstrip("# ").startswith((name + " =", f'"{name}" =')))
         assert "#" in line, line
         j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
-        assert line.startswith("#") == bool(j >= 0 and m.jnt_limited[j]), line
+        assert line.startswith("#") == bool(name in speeds or (j >= 0 and m.jnt_limited[j])), line
+    checked = state_column_names(m)
+    assert not any(checked.get(int(c)) in speeds for c in p.space.check_columns)
     # the comments list what the model has
     for obj, n in ((mujoco.mjtObj.mjOBJ_JOINT, m.njnt), (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu),
                    (mujoco.mjtObj.mjOBJ_SITE, m.nsite), (mujoco.mjtObj.mjOBJ_KEY, m.nkey)):
