@@ -9,7 +9,8 @@ MuJoCo's integrator: REFERENCE_30S_SAME_DYNAMICS), iterations per second, the sh
 per-iteration Python overhead vs physics. For kink and box the optimal cost is computed exactly
 with a visibility graph, for the pendulum the best known by scripts/pendulum_optimum.py (5.43 s;
 the reference implementation integrates explicit Euler, whose optimum is 5.16 s), and the final
-cost is compared with it.
+cost is compared with it; for the double integrator the exact minimum time in whole timesteps,
+which :func:`double_integrator_optimum` computes from the spec (the continuous-time one is printed).
 
 The runs go through ``aomj.bench`` (its worker processes, run log and progress display): their
 records are in ``OUT/runs.jsonl`` and their best trajectories under ``OUT/trajectories/``;
@@ -196,6 +197,117 @@ def visibility_optimum(problem: aomj.Problem, robot_radius: float) -> float:
     return graph.distance_to_ball(problem.goal.center[:2], problem.goal.radius)
 
 
+# ---------------------------------------------------------------------------- double integrator
+
+
+def _min_time_to_state(d: float, vf: float, accel: float, vmax: float) -> float:
+    """Least time for a 1-D double integrator from rest to position offset ``d`` > 0 at speed
+    ``vf`` in [0, vmax] (moving on), under |u| <= accel and |v| <= vmax: accelerate to a peak
+    speed, cruise at vmax if the peak reaches it, brake to vf (inf where vf cannot be reached
+    within d)."""
+    if vf * vf > 2 * accel * d:
+        return math.inf
+    peak = math.sqrt(accel * d + vf * vf / 2)
+    if peak <= vmax:
+        return (2 * peak - vf) / accel
+    ramps = (vmax * vmax - 0) / (2 * accel) + (vmax * vmax - vf * vf) / (2 * accel)
+    return vmax / accel + (vmax - vf) / accel + (d - ramps) / vmax
+
+
+def _axes(problem: aomj.Problem) -> tuple[int, int, list[int]]:
+    """The double integrator's moving axis (its position and velocity columns), checking that
+    every other axis starts at rest at its goal coordinate (so it stays there: moving it only
+    spends the goal ball's radius). ValueError where the problem is not of that shape."""
+    g = problem.goal
+    names = list(problem.space.names)
+    if type(g).__name__ != "BallGoal" or not np.allclose(g.weights, 1.0) or problem.cost.description != "time":
+        raise ValueError(f"{problem.name}: the closed form needs a time cost and an unweighted ball goal")
+    x0 = problem.start_x
+    center = {names[c]: float(v) for c, v in zip(g.columns, g.center)}
+    moving = [n for n in names if not n.endswith(".vel") and abs(x0[names.index(n)] - center.get(n, x0[names.index(n)])) > 1e-12]
+    if len(moving) != 1:
+        raise ValueError(f"{problem.name}: the closed form needs exactly one axis away from the goal, got {moving}")
+    q = names.index(moving[0])
+    v = names.index(moving[0] + ".vel")
+    still = [names.index(n) for n in names if n.endswith(".vel")]
+    if any(abs(x0[i]) > 1e-12 or abs(center.get(names[i], 0.0)) > 1e-12 for i in still):
+        raise ValueError(f"{problem.name}: the closed form needs a start and a goal at rest")
+    return q, v, [int(c) for c in g.columns]
+
+
+def double_integrator_optimum(problem: aomj.Problem) -> dict[str, float]:
+    """The exact minimum time of the bundled double integrator, from its spec's numbers.
+
+    ``continuous``: in continuous time, the least time over the boundary of the goal ball of
+    the bang-bang (accelerate, cruise at the speed bound, brake) time to each entry state,
+    minimised along the boundary by a dense scan and a golden-section polish. ``steps``: in
+    whole timesteps with one control per step (what a planner's path can be: the cost
+    quantum is the timestep, and the duration range allows a single step), the fewest steps N
+    whose reachable set at step N meets the goal ball, each N a convex QP (the moving axis'
+    distance to the goal centre over controls within the control bounds and velocities within
+    the state bounds at every step; RK4 is exact for a constant acceleration).
+    """
+    from scipy.optimize import minimize
+
+    q, v, _ = _axes(problem)
+    g = problem.goal
+    names = list(problem.space.names)
+    col = list(g.columns)
+    goal_q = float(g.center[col.index(q)])
+    r = float(g.radius)
+    act = int(np.flatnonzero(problem.model.actuator_trnid[:, 0] == problem.model.joint(names[q]).id)[0])
+    accel = float(min(-problem.controls.lower[act], problem.controls.upper[act]))
+    vmax = float(min(-problem.space.lower[v], problem.space.upper[v]))
+    qlo, qhi = float(problem.space.lower[q]), float(problem.space.upper[q])
+    x0 = float(problem.start_x[q])
+    dist = abs(goal_q - x0)
+
+    def entry_time(phi: float) -> float:  # entry point (dist - r cos phi, r sin phi) of the (offset, speed) disc
+        return _min_time_to_state(dist - r * math.cos(phi), r * math.sin(phi), accel, vmax)
+
+    grid = np.linspace(0.0, math.pi / 2, 20001)
+    times = np.array([entry_time(float(f)) for f in grid])
+    i = int(np.argmin(times))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    ratio = (math.sqrt(5) - 1) / 2
+    for _ in range(80):
+        c, d = b - ratio * (b - a), a + ratio * (b - a)
+        if entry_time(c) < entry_time(d):
+            b = d
+        else:
+            a = c
+    continuous = min(entry_time((a + b) / 2), float(times[i]))
+
+    dt = problem.dt
+    if max(1, problem.controls.min_steps) != 1:
+        raise ValueError(f"{problem.name}: the whole-timestep optimum assumes one control per step may change")
+
+    def closest(n: int) -> float:
+        """The least squared distance to the goal ball's centre (moving axis) reachable at step n."""
+        # u_k in [-accel, accel]; v_k = v_0 + dt sum_{j<k} u_j; x_n = x_0 + sum_k (v_k dt + u_k dt^2 / 2)
+        low = np.tril(np.ones((n, n))) * dt  # v_1..v_n from u
+        xw = (np.arange(n, 0, -1) - 0.5) * dt * dt  # x_n - x_0 = sum_k u_k dt^2 (n - k - 1/2)
+
+        def f(u: np.ndarray) -> float:
+            return (x0 + xw @ u - goal_q) ** 2 + (low[-1] @ u) ** 2
+
+        cons = [{"type": "ineq", "fun": lambda u: vmax - low @ u}, {"type": "ineq", "fun": lambda u: vmax + low @ u}]
+        # positions along the way stay within their bounds
+        pos = np.array([[(k - j - 0.5) * dt * dt if j < k else 0.0 for j in range(n)] for k in range(1, n + 1)])
+        cons += [{"type": "ineq", "fun": lambda u: qhi - (x0 + pos @ u)},
+                 {"type": "ineq", "fun": lambda u: (x0 + pos @ u) - qlo}]
+        u0 = np.zeros(n)
+        res = minimize(f, u0, jac=lambda u: 2 * (x0 + xw @ u - goal_q) * xw + 2 * (low[-1] @ u) * low[-1],
+                       bounds=[(-accel, accel)] * n, constraints=cons, method="SLSQP",
+                       options={"ftol": 1e-14, "maxiter": 1000})
+        return float(res.fun)
+
+    n = max(1, math.ceil(continuous / dt - 1e-9))
+    while closest(n) > r * r * (1 - 1e-9):
+        n += 1
+    return {"continuous": continuous, "steps": n * dt}
+
+
 # ---------------------------------------------------------------------------- runs
 
 RESULT_KEYS = ("iterations", "nodes", "pruned", "rollout_steps", "extensions", "feasible", "collided",
@@ -284,6 +396,7 @@ def summarize(records: list[dict], optimum: dict[str, float]) -> list[dict]:
         }
         if name in optimum:
             row["optimum"] = optimum[name]
+            row["gap_at_3s_pct"] = 100 * (row["median_cost_at_3s"] / optimum[name] - 1)
             row["gap_at_end_pct"] = 100 * (row["median_cost_at_end"] / optimum[name] - 1)
         rows.append(row)
     return rows
@@ -383,6 +496,11 @@ def main() -> int:
         from pendulum_optimum import search
 
         optimum["pendulum"] = search(4000, "mujoco")[0]
+    if "double_integrator" in problems:  # exact: the fewest whole timesteps (the continuous optimum printed)
+        di = double_integrator_optimum(aomj.load_problem("double_integrator"))
+        optimum["double_integrator"] = di["steps"]
+        print(f"double integrator: minimum time {di['continuous']:.6f} s in continuous time, "
+              f"{di['steps']:.2f} s in whole timesteps", file=sys.stderr)
     speed_before = machine_speed()
     print(f"machine before: {speed_before}", file=sys.stderr)
     t0 = time.time()
@@ -402,7 +520,7 @@ def main() -> int:
     keys = ["problem", "planner", "solved", "replay_verified", "median_time_to_first_s", "median_cost_at_3s",
             "median_cost_at_end", "reference_30s", "median_time_to_reference_s", "reference_30s_same_dynamics",
             "median_time_to_same_dynamics_s", "iterations_per_s",
-            "mujoco_share", "physics_us_per_iter", "python_us_per_iter", "optimum", "gap_at_end_pct"]
+            "mujoco_share", "physics_us_per_iter", "python_us_per_iter", "optimum", "gap_at_3s_pct", "gap_at_end_pct"]
     print("| " + " | ".join(keys) + " |")
     print("|" + "---|" * len(keys))
     for row in rows:

@@ -13,7 +13,11 @@ segments (a segment: a constant control held for a whole number of timesteps):
   put back into the control set (a norm bound rescales it), held for as many steps as carry the
   mean displacement at that control's magnitude (for a finite set: one of the merged controls,
   for their total steps);
-- ``split``: cut one segment in two and perturb the second part's control.
+- ``split``: cut one segment in two and perturb the second part's control;
+- ``shortcut`` (only where the problem has a steering function): replace the stretch between
+  two states of the path, each at a node or inside a segment, by the steered straight line
+  between them (held for as many steps as the steering asks, in pieces within the duration
+  range); the path goes on from there with the rest of the segment it rejoined.
 
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
@@ -29,19 +33,38 @@ loop records the new best path as any other.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from aomj.controls import ControlSpace
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
 
-__all__ = ["KINDS", "Refiner"]
+__all__ = ["KINDS", "SHORTCUT", "Refiner", "Shortcut"]
 
 #: the kinds of change a round draws from, uniformly among those that apply
 KINDS = ("shift", "trim", "perturb", "merge", "split")
 
+#: the share of its rollouts a round that found a cheaper path is charged
+SUCCESS_CHARGE = 0.25
+
+#: the kind added where the problem has a steering function
+SHORTCUT = "shortcut"
+
 #: at most this many consecutive segments merge into one
 MAX_MERGE = 4
+
+
+class Shortcut(NamedTuple):
+    """A shortcut's ends on a path of segments (u, k): it leaves ``s`` steps into segment ``i``
+    (0: at the segment's start node) and rejoins ``r`` steps into segment ``j`` > ``i``
+    (``r = k[j]``: at its end node)."""
+
+    i: int
+    s: int
+    j: int
+    r: int
 
 
 class Refiner:
@@ -58,13 +81,21 @@ class Refiner:
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
+        self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
-        #: and the MuJoCo steps they simulated
+        #: and the MuJoCo steps they simulated; ``charged``: what the share bounds, a round that
+        #: found no cheaper path in full and one that did at SUCCESS_CHARGE of it (an
+        #: improvement mostly pays for itself, so refinement goes on while it keeps paying)
         self.extensions = 0
+        self.charged = 0.0
         self.rollout_steps = 0
         self.rounds = 0
         self.improvements = 0
+        #: per kind of change: the variants drawn (that applied) and the rounds each won
+        self.drawn: dict[str, int] = dict.fromkeys(self.kinds, 0)
+        self.won: dict[str, int] = dict.fromkeys(self.kinds, 0)
+        self._kind = ""
 
     # -- variants ------------------------------------------------------------------------
     def _other_control(self, u: np.ndarray, scale: float) -> np.ndarray:
@@ -116,15 +147,18 @@ class Refiner:
         """A whole number of timesteps in [1, n], log-uniform: small changes most often."""
         return int((n + 1) ** self.ctx.rng.uniform())
 
-    def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | None:
+    def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | Shortcut | None:
         """One variant of the path with segments (u, k): (first changed segment a, first
-        segment kept as it was b, the new segments' controls and steps), or None where the
+        segment kept as it was b, the new segments' controls and steps), a :class:`Shortcut`
+        (whose controls need the path's states there: :meth:`_shortcut`), or None where the
         drawn kind does not apply there."""
         cs = self.ctx.problem.controls
         rng = self.ctx.rng
         lo, hi = max(1, cs.min_steps), cs.max_steps
         K = len(k)
-        kind = KINDS[int(rng.integers(len(KINDS)))]
+        kind = self._kind = self.kinds[int(rng.integers(len(self.kinds)))]
+        if kind == SHORTCUT:
+            return self._draw_shortcut(k, lo)
         if kind == "shift":
             if K < 2:
                 return None
@@ -166,11 +200,63 @@ class Refiner:
         scale = self.noise * 10.0 ** -rng.uniform()
         return i, i + 1, [u[i], self._other_control(u[i], scale)], [first, a - first]
 
+    def _draw_shortcut(self, k: np.ndarray, lo: int) -> Shortcut | None:
+        """Where a shortcut leaves the path and where it rejoins it (see :class:`Shortcut`)."""
+        rng = self.ctx.rng
+        K = len(k)
+        if K < 2:
+            return None
+        i = int(rng.integers(K - 1))
+        j = i + self._amount(K - 1 - i)
+        ki, kj = int(k[i]), int(k[j])
+        # leave at the node (s = 0) or inside segment i, keeping both parts within the range
+        s = int(rng.integers(lo, ki - lo + 1)) if ki >= 2 * lo and rng.uniform() < 0.5 else 0
+        if j == K - 1:  # the last segment's rest runs on to the goal whatever its length
+            r = int(rng.integers(1, kj + 1))
+        elif kj >= 2 * lo and rng.uniform() < 0.5:
+            r = int(rng.integers(lo, kj - lo + 1))
+        else:
+            r = kj
+        return Shortcut(i, s, j, r)
+
+    def _shortcut(self, sc: Shortcut, u: np.ndarray, k: np.ndarray, x_from: np.ndarray, x_to: np.ndarray
+                  ) -> tuple[int, int, list[np.ndarray], list[int]] | None:
+        """The variant of shortcut ``sc`` whose straight line runs from planning state
+        ``x_from`` to ``x_to``: None where the line is shorter than the shortest duration or
+        cannot be cut into pieces within the duration range."""
+        p = self.ctx.problem
+        assert p.steering is not None
+        cs = p.controls
+        lo, hi = max(1, cs.min_steps), cs.max_steps
+        v, n = p.steering.steer(x_from[None], x_to[None], p.dt, 1 << 40)
+        total = int(n[0])
+        pieces = -(-total // hi)
+        if total // pieces < lo:
+            return None
+        steps = [total // pieces + (1 if m < total % pieces else 0) for m in range(pieces)]
+        cu: list[np.ndarray] = []
+        ck: list[int] = []
+        if sc.s:
+            cu.append(u[sc.i])
+            ck.append(sc.s)
+        cu += [v[0]] * pieces
+        ck += steps
+        if sc.r < int(k[sc.j]):
+            cu.append(u[sc.j])
+            ck.append(int(k[sc.j]) - sc.r)
+        return sc.i, sc.j + 1, cu, ck
+
     # -- a round -------------------------------------------------------------------------
     def round(self, path: np.ndarray, bound: float) -> np.ndarray:
         """One round over the path along tree rows ``path`` (root first, ending in the goal)
         under cost bound ``bound``: the rows of the cheapest improving variant's new nodes
         (empty if no variant reached the goal under the bound, or the deadline passed)."""
+        before = self.extensions
+        rows = self._round(path, bound)
+        self.charged += (self.extensions - before) * (SUCCESS_CHARGE if len(rows) else 1.0)
+        return rows
+
+    def _round(self, path: np.ndarray, bound: float) -> np.ndarray:
         ctx = self.ctx
         p = ctx.problem
         t = ctx.tree
@@ -182,10 +268,22 @@ class Refiner:
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
+        drawn, kinds = [], []
         for _ in range(self.variants):
-            v = self._draw(u, k)
+            drawn.append(self._draw(u, k))
+            kinds.append(self._kind)
+        cuts = [d for d in drawn if isinstance(d, Shortcut)]
+        if cuts:
+            ends = self._shortcut_ends(path, u, k, cuts)
+            it = iter(range(len(cuts)))
+            drawn = [self._shortcut(d, u, k, *ends[next(it)]) if isinstance(d, Shortcut) else d for d in drawn]
+        kind_of: list[str] = []
+        for v, kind in zip(drawn, kinds):
             if v is None:
                 continue
+            assert not isinstance(v, Shortcut)
+            self.drawn[kind] += 1
+            kind_of.append(kind)
             a, b, cu, ck = v
             cu_all = np.concatenate([np.asarray(cu, dtype=np.float64).reshape(-1, t.nu), u[b:]])
             ck_all = np.concatenate([np.asarray(ck, dtype=np.int64), k[b:]])
@@ -248,7 +346,43 @@ class Refiner:
             parent = int(r[0])
             rows.append(parent)
         self.improvements += 1
+        self.won[kind_of[w]] += 1
         return np.array(rows, dtype=np.int64)
+
+    def _shortcut_ends(self, path: np.ndarray, u: np.ndarray, k: np.ndarray, cuts: list[Shortcut]
+                       ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The planning states where each shortcut leaves and rejoins the path: a node's own, or
+        the state its segment's control reached that many steps in (one prefix batch of the
+        states inside segments, the same numbers as the segment's rollout there)."""
+        t = self.ctx.tree
+        pts: list[np.ndarray | None] = []
+        rolls: list[tuple[int, int, int]] = []  # (index in pts, segment, steps)
+        for sc in cuts:
+            for seg, steps in ((sc.i, sc.s), (sc.j, sc.r)):
+                if steps == 0:
+                    pts.append(t.x[path[seg]])
+                elif steps == int(k[seg]):
+                    pts.append(t.x[path[seg + 1]])
+                else:
+                    rolls.append((len(pts), seg, steps))
+                    pts.append(None)
+        if rolls:
+            ctx = self.ctx
+            where, segs, n = (np.array(c, dtype=np.int64) for c in zip(*rolls))
+            rows = path[segs]
+            before = ctx.propagator.rollout_steps
+            _, x, _, _ = ctx.propagator.prefix(t.state[rows], t.cost[rows], u[segs], n)
+            self.rollout_steps += ctx.propagator.rollout_steps - before
+            ctx.counters.rollout_steps += ctx.propagator.rollout_steps - before
+            self.extensions += max(self.variants, len(rows))
+            for w, xi in zip(where, x):
+                pts[int(w)] = xi
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        for m in range(len(cuts)):
+            a, b = pts[2 * m], pts[2 * m + 1]
+            assert a is not None and b is not None
+            out.append((a, b))
+        return out
 
     def _propagate(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, steps: np.ndarray,
                    bound: float) -> Extensions:
