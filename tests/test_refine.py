@@ -16,7 +16,7 @@ from aomj.events import ExtensionsAdded, NewBest, NodesPruned
 from aomj.planners import ao
 from aomj.planners.anytime import trajectory_from_rows
 from aomj.planners.base import SearchContext
-from aomj.planners.refine import Refiner
+from aomj.planners.refine import Refiner, Shortcut
 from aomj.propagate import Propagator
 from aomj.tree import Tree
 
@@ -100,7 +100,7 @@ def test_every_drawn_change_keeps_to_the_duration_range_and_the_control_set(name
         u = cs.sample(rng, K)
         k = cs.sample_steps(rng, K)
         v = refiner._draw(u, k)
-        if v is None:
+        if v is None or isinstance(v, Shortcut):  # a shortcut's controls need the path's states: below
             continue
         drawn += 1
         a, b, cu, ck = v
@@ -191,8 +191,8 @@ def test_refinement_under_the_planner_same_seed_same_tree_and_replayed(monkeypat
 
 
 def test_refinement_keeps_to_its_share(monkeypatch):
-    """The rounds' charged rollouts stay within refine_share of the run's extensions (one
-    round's worth over at most: the check comes before a round)."""
+    """The rounds' charge stays within refine_share of the run's extensions (one round's worth
+    over at most: the check comes before a round)."""
     seen: list[Refiner] = []
     init = Refiner.__init__
 
@@ -204,8 +204,11 @@ def test_refinement_keeps_to_its_share(monkeypatch):
     res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000)
     (r,) = seen
     assert r.rounds > 0
-    levels = int(res.trajectory.steps.size) + 4  # a round rolls out at most the path's segments, and a split's
-    assert r.extensions <= 0.1 * res.extensions + levels * r.variants
+    # a round rolls out at most the path's segments, a split's, a shortcut's pieces and the
+    # batch of its ends
+    levels = int(res.trajectory.steps.size) + 8
+    assert r.charged <= 0.1 * res.extensions + levels * r.variants
+    assert r.charged < r.extensions  # improving rounds were charged less than they rolled out
 
 
 def test_refine_with_restart_is_ignored():
@@ -220,3 +223,86 @@ def test_refine_with_restart_is_ignored():
 def test_bad_refinement_settings_are_one_clear_error(setting, value):
     with pytest.raises(SettingsError, match=setting):
         aomj.plan(problem("kink"), "ao-rrt", iterations=1, seed=0, settings={"refine": True, setting: value})
+
+
+def test_a_shortcut_runs_straight_between_two_states_of_the_path():
+    """A shortcut's steered pieces, rolled out from where it leaves the path, end within half
+    a step of where it rejoins it, every piece within the duration range; the path's other
+    segments are kept as they were."""
+    p = problem("kink")
+    first = aomj.plan(p, "ao-rrt", iterations=300, seed=0, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=2)
+    t = ctx.tree
+    refiner = Refiner(ctx, variants=1, noise=0.1)
+    assert "shortcut" in refiner.kinds
+    refiner.kinds = ("shortcut",)
+    u, k = t.control[path[1:]], t.steps[path[1:]]
+    cs = p.controls
+    lo, hi = cs.min_steps, cs.max_steps
+    cuts = [c for c in (refiner._draw(u, k) for _ in range(60)) if c is not None]
+    ends = refiner._shortcut_ends(path, u, k, cuts)
+    checked = 0
+    for sc, (xa, xb) in zip(cuts, ends):
+        # the ends are states the path passes through
+        for seg, s, x in ((sc.i, sc.s, xa), (sc.j, sc.r, xb)):
+            want = t.x[path[seg]] + (t.x[path[seg + 1]] - t.x[path[seg]]) * s / k[seg]
+            assert np.allclose(x, want, atol=1e-9)
+        v = refiner._shortcut(sc, u, k, xa, xb)
+        if v is None:
+            continue
+        a, b, cu, ck = v
+        assert (a, b) == (sc.i, sc.j + 1)
+        lead = 1 if sc.s else 0
+        tail = 1 if sc.r < k[sc.j] else 0
+        pieces = slice(lead, len(ck) - tail)
+        assert all(lo <= n <= hi for n in ck[pieces])
+        if lead:
+            assert (cu[0] == u[sc.i]).all() and ck[0] == sc.s
+        if tail:
+            assert (cu[-1] == u[sc.j]).all() and ck[-1] == k[sc.j] - sc.r
+        moved = sum(np.asarray(c) * n * p.dt for c, n in zip(cu[pieces], ck[pieces]))
+        assert np.linalg.norm(xa + moved - xb) <= 0.5 * p.dt + 1e-9
+        checked += 1
+    assert checked >= 20
+
+
+def test_shortcuts_alone_shorten_a_path_that_replays_to_the_goal():
+    p = problem("box")
+    first = aomj.plan(p, "ao-rrt", iterations=200, seed=1, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=3)
+    tree = ctx.tree
+    best = total(p, tree, int(path[-1]))
+    refiner = Refiner(ctx, variants=32, noise=0.1)
+    refiner.kinds = ("shortcut",)
+    wins = 0
+    for _ in range(6):
+        rows = refiner.round(path, best - 0.99 * p.cost_quantum)
+        if len(rows):
+            wins += 1
+            path = tree.path_to(int(rows[-1]))
+            best = total(p, tree, int(rows[-1]))
+    assert wins >= 2 and refiner.won["shortcut"] == wins and best < first.cost - 0.02
+    check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", tree, path, best, 0))
+    assert check.reached_goal and check.obstacle_contacts == 0 and abs(check.cost - best) <= 1e-9
+
+
+def test_an_improving_round_is_charged_a_share_of_its_rollouts(monkeypatch):
+    """refine_share bounds the charge: a round that found no cheaper path in full, one that did
+    at SUCCESS_CHARGE."""
+    from aomj.planners import refine
+
+    p = problem("kink")
+    first = aomj.plan(p, "ao-rrt", iterations=300, seed=0, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=1)
+    refiner = Refiner(ctx, variants=16, noise=0.1)
+    best = total(p, ctx.tree, int(path[-1]))
+    before = refiner.extensions
+    assert len(refiner.round(path, -1.0)) == 0  # nothing reaches the goal under a negative bound
+    assert refiner.charged == refiner.extensions - before > 0
+    for _ in range(10):
+        charged, before = refiner.charged, refiner.extensions
+        if len(refiner.round(path, best - 0.99 * p.cost_quantum)):
+            assert refiner.charged - charged == pytest.approx(refine.SUCCESS_CHARGE * (refiner.extensions - before))
+            break
+    else:
+        raise AssertionError("no round improved")

@@ -1,0 +1,52 @@
+"""scripts/bench_ao.py's exact minimum time of the double integrator, against hand-computed
+cases: the 1-D bang-bang times, and the bundled problem's optimum (continuous time and whole
+timesteps), which a seeded plan's cost never beats."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+import aomj
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def bench_ao():
+    if str(SCRIPTS) not in sys.path:
+        sys.path.insert(0, str(SCRIPTS))
+    spec = importlib.util.spec_from_file_location("bench_ao", SCRIPTS / "bench_ao.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("d, vf, want", [
+    (0.05, 0.0, 0.2),            # peak 0.5 < 1: 0.1 s up (0.025), 0.1 s down (0.025)
+    (0.88, 0.0, 1.08),           # 0.2 s to 1 m/s (0.1), 0.68 s cruising, 0.2 s braking (0.1)
+    (0.88, 0.2, 1.08 - 0.04 + 0.004),  # braking to 0.2 takes 0.16 s over 0.096: cruise 0.684 s
+    (0.01, 0.5, math.inf),       # 0.5 m/s needs 0.025 of run-up at 5 m/s^2
+])
+def test_bang_bang_times(d, vf, want):
+    assert bench_ao()._min_time_to_state(d, vf, 5.0, 1.0) == pytest.approx(want, abs=1e-12)
+
+
+def test_the_bundled_double_integrator_optimum():
+    """By hand: along x from 0.06 at rest into the ball of radius 0.2 about (0.94, rest), with
+    |u| <= 5 and |v| <= 1, entering at speed w the time is 1.08 - w / 5 + w^2 / 10 -
+    sqrt(0.04 - w^2), least near w = 0.0378: 0.87619 s; in whole steps of 0.05 s that is at
+    least 18 steps, and 18 suffice (any control per step)."""
+    mod = bench_ao()
+    opt = mod.double_integrator_optimum(aomj.load_problem("double_integrator"))
+    w = min((i * 1e-6 for i in range(1, 199_999)),
+            key=lambda w: 1.08 - w / 5 + w * w / 10 - math.sqrt(0.04 - w * w))
+    hand = 1.08 - w / 5 + w * w / 10 - math.sqrt(0.04 - w * w)
+    assert hand == pytest.approx(0.87619, abs=1e-5)
+    assert opt["continuous"] == pytest.approx(hand, abs=1e-9)
+    assert opt["steps"] == pytest.approx(0.90, abs=1e-12)
+    res = aomj.plan("double_integrator", "ao-rrt", iterations=3000, seed=0, nthread=1)
+    assert res.solved and res.cost >= opt["steps"] - 1e-9
