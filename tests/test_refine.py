@@ -225,10 +225,11 @@ def test_bad_refinement_settings_are_one_clear_error(setting, value):
         aomj.plan(problem("kink"), "ao-rrt", iterations=1, seed=0, settings={"refine": True, setting: value})
 
 
-def test_a_shortcut_runs_straight_between_two_states_of_the_path():
-    """A shortcut's steered pieces, rolled out from where it leaves the path, end within half
-    a step of where it rejoins it, every piece within the duration range; the path's other
-    segments are kept as they were."""
+def test_a_shortcut_runs_straight_between_states_of_the_path_and_lands_on_the_last():
+    """A shortcut's ends and through states are states the path passes through (moved by the
+    nudge, if any); its steered pieces, each within the duration range, run from where it
+    leaves the path to exactly where it rejoins it (within half a step where the last leg is
+    one piece); the path's other segments are kept as they were."""
     p = problem("kink")
     first = aomj.plan(p, "ao-rrt", iterations=300, seed=0, nthread=1, settings={"refine": False})
     ctx, path = path_context(p, first.trajectory, seed=2)
@@ -239,15 +240,17 @@ def test_a_shortcut_runs_straight_between_two_states_of_the_path():
     u, k = t.control[path[1:]], t.steps[path[1:]]
     cs = p.controls
     lo, hi = cs.min_steps, cs.max_steps
-    cuts = [c for c in (refiner._draw(u, k) for _ in range(60)) if c is not None]
+    cuts = [c for c in (refiner._draw(u, k) for _ in range(90)) if c is not None]
+    assert {bool(c.through) for c in cuts} == {True, False} and any(c.nudge > 0 for c in cuts)
     ends = refiner._shortcut_ends(path, u, k, cuts)
-    checked = 0
-    for sc, (xa, xb) in zip(cuts, ends):
-        # the ends are states the path passes through
-        for seg, s, x in ((sc.i, sc.s, xa), (sc.j, sc.r, xb)):
+    checked = exact = 0
+    for sc, pts in zip(cuts, ends):
+        assert len(pts) == 2 + len(sc.through)
+        on = [(sc.i, sc.s)] + ([] if sc.nudge else list(sc.through)) + [(sc.j, sc.r)]
+        for (seg, s), x in zip(on, pts if not sc.nudge else [pts[0], pts[-1]]):
             want = t.x[path[seg]] + (t.x[path[seg + 1]] - t.x[path[seg]]) * s / k[seg]
             assert np.allclose(x, want, atol=1e-9)
-        v = refiner._shortcut(sc, u, k, xa, xb)
+        v = refiner._shortcut(sc, u, k, pts)
         if v is None:
             continue
         a, b, cu, ck = v
@@ -261,9 +264,13 @@ def test_a_shortcut_runs_straight_between_two_states_of_the_path():
         if tail:
             assert (cu[-1] == u[sc.j]).all() and ck[-1] == k[sc.j] - sc.r
         moved = sum(np.asarray(c) * n * p.dt for c, n in zip(cu[pieces], ck[pieces]))
-        assert np.linalg.norm(xa + moved - xb) <= 0.5 * p.dt + 1e-9
+        miss = np.linalg.norm(pts[0] + moved - pts[-1])
+        assert miss <= 0.5 * p.dt + 1e-9
+        if not sc.through and np.linalg.norm(pts[-1] - pts[0]) >= 2 * lo * p.dt:  # a bent pair lands
+            assert miss <= 1e-9
+            exact += 1
         checked += 1
-    assert checked >= 20
+    assert checked >= 20 and exact >= 5
 
 
 def test_shortcuts_alone_shorten_a_path_that_replays_to_the_goal():

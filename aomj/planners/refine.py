@@ -16,8 +16,10 @@ segments (a segment: a constant control held for a whole number of timesteps):
 - ``split``: cut one segment in two and perturb the second part's control;
 - ``shortcut`` (only where the problem has a steering function): replace the stretch between
   two states of the path, each at a node or inside a segment, by the steered straight line
-  between them (held for as many steps as the steering asks, in pieces within the duration
-  range); the path goes on from there with the rest of the segment it rejoined.
+  between them, or (a third of the time) by straight legs through a state inside each segment
+  between, which cuts every corner there, or (a third of the time) through the node after
+  the first segment moved by Gaussian noise; the last leg lands on the state it rejoins (see
+  :meth:`Refiner._shortcut`), and the path goes on from there with the rest of that segment.
 
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
@@ -33,6 +35,7 @@ loop records the new best path as any other.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -59,12 +62,18 @@ MAX_MERGE = 4
 class Shortcut(NamedTuple):
     """A shortcut's ends on a path of segments (u, k): it leaves ``s`` steps into segment ``i``
     (0: at the segment's start node) and rejoins ``r`` steps into segment ``j`` > ``i``
-    (``r = k[j]``: at its end node)."""
+    (``r = k[j]``: at its end node); on the way it passes through the states ``through``, each
+    (segment, steps into it) strictly inside one of the segments between (none: one straight
+    line; one in each: every corner between is cut). With ``nudge`` > 0 the ``through`` states
+    move by Gaussian noise of that standard deviation in the steering's coordinates (a path
+    pulled off its own states, across a corridor toward a corner)."""
 
     i: int
     s: int
     j: int
     r: int
+    through: tuple[tuple[int, int], ...] = ()
+    nudge: float = 0.0
 
 
 class Refiner:
@@ -217,29 +226,89 @@ class Refiner:
             r = int(rng.integers(lo, kj - lo + 1))
         else:
             r = kj
-        return Shortcut(i, s, j, r)
+        through: tuple[tuple[int, int], ...] = ()
+        pick = rng.uniform()
+        if pick < 1 / 3:  # move the node between segments i and i + 1 (rejoin after it)
+            st = self.ctx.problem.steering
+            assert st is not None
+            scale = st.speed * self.ctx.problem.dt * lo * 10.0 ** -rng.uniform(0.0, 1.5)
+            return Shortcut(i, s, j, r, ((i, ki),), scale)
+        if j - i > 1 and pick < 2 / 3:
+            through = tuple((m, int(rng.integers(1, int(k[m])))) for m in range(i + 1, j) if k[m] > 1)
+        return Shortcut(i, s, j, r, through)
 
-    def _shortcut(self, sc: Shortcut, u: np.ndarray, k: np.ndarray, x_from: np.ndarray, x_to: np.ndarray
+    def _shortcut(self, sc: Shortcut, u: np.ndarray, k: np.ndarray, points: list[np.ndarray]
                   ) -> tuple[int, int, list[np.ndarray], list[int]] | None:
-        """The variant of shortcut ``sc`` whose straight line runs from planning state
-        ``x_from`` to ``x_to``: None where the line is shorter than the shortest duration or
-        cannot be cut into pieces within the duration range."""
+        """The variant of shortcut ``sc`` through planning states ``points`` (where it leaves
+        the path, its ``through`` states, where it rejoins it), in the steering's pieces (its
+        speed, whole timesteps, each within the duration range). Each leg runs straight for its
+        length rounded to whole steps (a leg shorter than the shortest duration is left out),
+        and the last one lands on the rejoining state: its last two pieces are bent by the
+        least angle that makes them (a line is rarely a whole number of steps long, and a path
+        rejoined off its state carries that offset to the goal); a last leg too short for two
+        pieces runs straight for its rounded length. None where no piece fits the range."""
         p = self.ctx.problem
-        assert p.steering is not None
+        st = p.steering
+        assert st is not None
         cs = p.controls
         lo, hi = max(1, cs.min_steps), cs.max_steps
-        v, n = p.steering.steer(x_from[None], x_to[None], p.dt, 1 << 40)
-        total = int(n[0])
-        pieces = -(-total // hi)
-        if total // pieces < lo:
+        step = st.speed * p.dt
+        x_from, x_to = points[0], points[-1]
+        here = x_from[st.columns].copy()
+        ends: list[np.ndarray] = []  # the pieces' end points (steering columns)
+        steps: list[int] = []
+
+        def run(to: np.ndarray, n: int) -> None:  # a straight leg of n steps toward ``to``
+            nonlocal here
+            e = (to - here) / float(np.linalg.norm(to - here))
+            m = -(-n // hi)
+            for q in range(m):
+                piece = n // m + (1 if q < n % m else 0)
+                here = here + e * piece * step
+                ends.append(here)
+                steps.append(piece)
+
+        for x in points[1:-1]:
+            d = float(np.linalg.norm(x[st.columns] - here))
+            n = int(round(d / step))
+            if n >= lo:
+                run(x[st.columns], n)
+        b = x_to[st.columns]
+        dist = float(np.linalg.norm(b - here))
+        if dist == 0.0:
             return None
-        steps = [total // pieces + (1 if m < total % pieces else 0) for m in range(pieces)]
+        total = math.ceil(dist / step - 1e-9)
+        if total < 2 * lo:  # one straight piece, its length rounded
+            n = int(round(dist / step))
+            if not lo <= n <= hi:
+                return None
+            run(b, n)
+        else:
+            m = max(2, -(-total // hi))
+            last = [total // m + (1 if q < total % m else 0) for q in range(m)]
+            if m > 2:
+                run(b, sum(last[:-2]))
+            rest = float(np.linalg.norm(b - here))
+            e = (b - here) / rest
+            l1, l2 = last[-2] * step, last[-1] * step
+            cos = min(1.0, max(-1.0, (l1 * l1 + rest * rest - l2 * l2) / (2 * l1 * rest)))
+            via = here + l1 * (cos * e + math.sqrt(1.0 - cos * cos) * self._normal(e))
+            ends += [via, b.copy()]
+            steps += last[-2:]
+        # each piece's control: the steering's toward its end from the one before
+        starts = [x_from[st.columns]] + ends[:-1]
+        xs_from = np.repeat(x_from[None], len(ends), axis=0)
+        xs_to = xs_from.copy()
+        xs_from[:, st.columns] = np.array(starts)
+        xs_to[:, st.columns] = np.array(ends)
+        v, _ = st.steer(xs_from, xs_to, p.dt, hi)
+        pieces = list(v)
         cu: list[np.ndarray] = []
         ck: list[int] = []
         if sc.s:
             cu.append(u[sc.i])
             ck.append(sc.s)
-        cu += [v[0]] * pieces
+        cu += pieces
         ck += steps
         if sc.r < int(k[sc.j]):
             cu.append(u[sc.j])
@@ -276,7 +345,7 @@ class Refiner:
         if cuts:
             ends = self._shortcut_ends(path, u, k, cuts)
             it = iter(range(len(cuts)))
-            drawn = [self._shortcut(d, u, k, *ends[next(it)]) if isinstance(d, Shortcut) else d for d in drawn]
+            drawn = [self._shortcut(d, u, k, ends[next(it)]) if isinstance(d, Shortcut) else d for d in drawn]
         kind_of: list[str] = []
         for v, kind in zip(drawn, kinds):
             if v is None:
@@ -349,16 +418,29 @@ class Refiner:
         self.won[kind_of[w]] += 1
         return np.array(rows, dtype=np.int64)
 
+    def _normal(self, e: np.ndarray) -> np.ndarray:
+        """A unit vector normal to unit vector ``e``: in the plane, either of the two; else a
+        random one."""
+        rng = self.ctx.rng
+        if len(e) == 2:
+            return np.array([-e[1], e[0]]) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        while True:
+            r = rng.normal(size=len(e))
+            r -= (r @ e) * e
+            n = float(np.linalg.norm(r))
+            if n > 1e-9:
+                return r / n
+
     def _shortcut_ends(self, path: np.ndarray, u: np.ndarray, k: np.ndarray, cuts: list[Shortcut]
-                       ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The planning states where each shortcut leaves and rejoins the path: a node's own, or
-        the state its segment's control reached that many steps in (one prefix batch of the
-        states inside segments, the same numbers as the segment's rollout there)."""
+                       ) -> list[list[np.ndarray]]:
+        """The planning states each shortcut passes through (:class:`Shortcut`), in order: a
+        node's own, or the state its segment's control reached that many steps in (one prefix
+        batch of the states inside segments, the same numbers as the segment's rollout there)."""
         t = self.ctx.tree
         pts: list[np.ndarray | None] = []
         rolls: list[tuple[int, int, int]] = []  # (index in pts, segment, steps)
         for sc in cuts:
-            for seg, steps in ((sc.i, sc.s), (sc.j, sc.r)):
+            for seg, steps in ((sc.i, sc.s), *sc.through, (sc.j, sc.r)):
                 if steps == 0:
                     pts.append(t.x[path[seg]])
                 elif steps == int(k[seg]):
@@ -377,11 +459,17 @@ class Refiner:
             self.extensions += max(self.variants, len(rows))
             for w, xi in zip(where, x):
                 pts[int(w)] = xi
-        out: list[tuple[np.ndarray, np.ndarray]] = []
-        for m in range(len(cuts)):
-            a, b = pts[2 * m], pts[2 * m + 1]
-            assert a is not None and b is not None
-            out.append((a, b))
+        out: list[list[np.ndarray]] = []
+        at = 0
+        st = self.ctx.problem.steering
+        for sc in cuts:
+            n_pts = 2 + len(sc.through)
+            seq = [q.copy() for q in pts[at: at + n_pts] if q is not None]
+            at += n_pts
+            if sc.nudge > 0 and st is not None:
+                for q in seq[1:-1]:
+                    q[st.columns] += self.ctx.rng.normal(0.0, sc.nudge, size=len(st.columns))
+            out.append(seq)
         return out
 
     def _propagate(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, steps: np.ndarray,
