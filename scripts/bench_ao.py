@@ -35,6 +35,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -235,7 +236,7 @@ def _axes(problem: aomj.Problem) -> tuple[int, int, list[int]]:
     return q, v, [int(c) for c in g.columns]
 
 
-def double_integrator_optimum(problem: aomj.Problem) -> dict[str, float]:
+def double_integrator_optimum(problem: aomj.Problem) -> dict[str, Any]:
     """The exact minimum time of the bundled double integrator, from its spec's numbers.
 
     ``continuous``: in continuous time, the least time over the boundary of the goal ball of
@@ -245,7 +246,8 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, float]:
     quantum is the timestep, and the duration range allows a single step), the fewest steps N
     whose reachable set at step N meets the goal ball, each N a convex QP (the moving axis'
     distance to the goal centre over controls within the control bounds and velocities within
-    the state bounds at every step; RK4 is exact for a constant acceleration).
+    the state bounds at every step; RK4 is exact for a constant acceleration); ``controls``:
+    one control per step that reaches the goal ball in that many steps.
     """
     from scipy.optimize import minimize
 
@@ -282,8 +284,9 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, float]:
     if max(1, problem.controls.min_steps) != 1:
         raise ValueError(f"{problem.name}: the whole-timestep optimum assumes one control per step may change")
 
-    def closest(n: int) -> float:
-        """The least squared distance to the goal ball's centre (moving axis) reachable at step n."""
+    def closest(n: int) -> tuple[float, np.ndarray]:
+        """The least squared distance to the goal ball's centre (moving axis) reachable at step
+        n, and the controls that reach it."""
         # u_k in [-accel, accel]; v_k = v_0 + dt sum_{j<k} u_j; x_n = x_0 + sum_k (v_k dt + u_k dt^2 / 2)
         low = np.tril(np.ones((n, n))) * dt  # v_1..v_n from u
         xw = (np.arange(n, 0, -1) - 0.5) * dt * dt  # x_n - x_0 = sum_k u_k dt^2 (n - k - 1/2)
@@ -300,12 +303,15 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, float]:
         res = minimize(f, u0, jac=lambda u: 2 * (x0 + xw @ u - goal_q) * xw + 2 * (low[-1] @ u) * low[-1],
                        bounds=[(-accel, accel)] * n, constraints=cons, method="SLSQP",
                        options={"ftol": 1e-14, "maxiter": 1000})
-        return float(res.fun)
+        return float(res.fun), np.asarray(res.x)
 
-    n = max(1, math.ceil(continuous / dt - 1e-9))
-    while closest(n) > r * r * (1 - 1e-9):
+    # from the first step on (the continuous optimum bounds it from below; the scan checks it)
+    n = 1
+    while (best := closest(n))[0] > r * r * (1 - 1e-9):
         n += 1
-    return {"continuous": continuous, "steps": n * dt}
+    controls = np.zeros((n, problem.model.nu))
+    controls[:, act] = best[1]
+    return {"continuous": continuous, "steps": n * dt, "controls": controls}
 
 
 # ---------------------------------------------------------------------------- runs

@@ -9,6 +9,8 @@ import math
 import sys
 from pathlib import Path
 
+import mujoco
+import numpy as np
 import pytest
 
 import aomj
@@ -48,5 +50,18 @@ def test_the_bundled_double_integrator_optimum():
     assert hand == pytest.approx(0.87619, abs=1e-5)
     assert opt["continuous"] == pytest.approx(hand, abs=1e-9)
     assert opt["steps"] == pytest.approx(0.90, abs=1e-12)
+    # its controls, one a step through plain MuJoCo, enter the goal ball at step 18, not before
+    p = aomj.load_problem("double_integrator")
+    m = p.model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = [0.06, 0.25], [0.0, 0.0]
+    inside = []
+    for u in opt["controls"]:
+        d.ctrl[:] = u
+        mujoco.mj_step(m, d)
+        x = np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]])
+        inside.append(bool(p.goal.contains(x[None])[0]))
+        assert abs(d.qvel[0]) <= 1 + 1e-9 and -1e-9 <= d.qpos[0] <= 1 + 1e-9
+    assert len(inside) == 18 and inside[-1] and not any(inside[:-1])
     res = aomj.plan("double_integrator", "ao-rrt", iterations=3000, seed=0, nthread=1)
     assert res.solved and res.cost >= opt["steps"] - 1e-9

@@ -191,8 +191,8 @@ def test_refinement_under_the_planner_same_seed_same_tree_and_replayed(monkeypat
 
 
 def test_refinement_keeps_to_its_share(monkeypatch):
-    """The rounds' charge stays within refine_share of the run's extensions (one round's worth
-    over at most: the check comes before a round)."""
+    """The rounds' charged rollouts stay within refine_share of the run's extensions (one
+    round's worth over at most: the check comes before a round)."""
     seen: list[Refiner] = []
     init = Refiner.__init__
 
@@ -207,8 +207,7 @@ def test_refinement_keeps_to_its_share(monkeypatch):
     # a round rolls out at most the path's segments, a split's, a shortcut's pieces and the
     # batch of its ends
     levels = int(res.trajectory.steps.size) + 8
-    assert r.charged <= 0.1 * res.extensions + levels * r.variants
-    assert r.charged < r.extensions  # improving rounds were charged less than they rolled out
+    assert r.extensions <= 0.1 * res.extensions + levels * r.variants
 
 
 def test_refine_with_restart_is_ignored():
@@ -291,25 +290,3 @@ def test_shortcuts_alone_shorten_a_path_that_replays_to_the_goal():
     assert wins >= 2 and refiner.won["shortcut"] == wins and best < first.cost - 0.02
     check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", tree, path, best, 0))
     assert check.reached_goal and check.obstacle_contacts == 0 and abs(check.cost - best) <= 1e-9
-
-
-def test_an_improving_round_is_charged_a_share_of_its_rollouts(monkeypatch):
-    """refine_share bounds the charge: a round that found no cheaper path in full, one that did
-    at SUCCESS_CHARGE."""
-    from aomj.planners import refine
-
-    p = problem("kink")
-    first = aomj.plan(p, "ao-rrt", iterations=300, seed=0, nthread=1, settings={"refine": False})
-    ctx, path = path_context(p, first.trajectory, seed=1)
-    refiner = Refiner(ctx, variants=16, noise=0.1)
-    best = total(p, ctx.tree, int(path[-1]))
-    before = refiner.extensions
-    assert len(refiner.round(path, -1.0)) == 0  # nothing reaches the goal under a negative bound
-    assert refiner.charged == refiner.extensions - before > 0
-    for _ in range(10):
-        charged, before = refiner.charged, refiner.extensions
-        if len(refiner.round(path, best - 0.99 * p.cost_quantum)):
-            assert refiner.charged - charged == pytest.approx(refine.SUCCESS_CHARGE * (refiner.extensions - before))
-            break
-    else:
-        raise AssertionError("no round improved")

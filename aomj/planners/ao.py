@@ -121,7 +121,7 @@ class MetaPlanner(AnytimeSearch):
         """Whether refinement's rollouts are within their share of the run's (a count, not a
         time, so that a seed grows the same tree however fast the machine is)."""
         assert self.refiner is not None
-        return self.refiner.charged <= self.settings.refine_share * self.ctx.counters.extensions
+        return self.refiner.extensions <= self.settings.refine_share * self.ctx.counters.extensions
 
     def _refine(self) -> np.ndarray:
         """One refinement round of the best path: the rows of a cheaper one's new nodes, or none."""

@@ -49,9 +49,6 @@ __all__ = ["KINDS", "SHORTCUT", "Refiner", "Shortcut"]
 #: the kinds of change a round draws from, uniformly among those that apply
 KINDS = ("shift", "trim", "perturb", "merge", "split")
 
-#: the share of its rollouts a round that found a cheaper path is charged
-SUCCESS_CHARGE = 0.25
-
 #: the kind added where the problem has a steering function
 SHORTCUT = "shortcut"
 
@@ -93,11 +90,8 @@ class Refiner:
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
-        #: and the MuJoCo steps they simulated; ``charged``: what the share bounds, a round that
-        #: found no cheaper path in full and one that did at SUCCESS_CHARGE of it (an
-        #: improvement mostly pays for itself, so refinement goes on while it keeps paying)
+        #: and the MuJoCo steps they simulated
         self.extensions = 0
-        self.charged = 0.0
         self.rollout_steps = 0
         self.rounds = 0
         self.improvements = 0
@@ -320,12 +314,6 @@ class Refiner:
         """One round over the path along tree rows ``path`` (root first, ending in the goal)
         under cost bound ``bound``: the rows of the cheapest improving variant's new nodes
         (empty if no variant reached the goal under the bound, or the deadline passed)."""
-        before = self.extensions
-        rows = self._round(path, bound)
-        self.charged += (self.extensions - before) * (SUCCESS_CHARGE if len(rows) else 1.0)
-        return rows
-
-    def _round(self, path: np.ndarray, bound: float) -> np.ndarray:
         ctx = self.ctx
         p = ctx.problem
         t = ctx.tree
