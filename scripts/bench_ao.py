@@ -294,11 +294,12 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, Any]:
         def f(u: np.ndarray) -> float:
             return (x0 + xw @ u - goal_q) ** 2 + (low[-1] @ u) ** 2
 
-        cons = [{"type": "ineq", "fun": lambda u: vmax - low @ u}, {"type": "ineq", "fun": lambda u: vmax + low @ u}]
-        # positions along the way stay within their bounds
+        # velocities and positions along the way stay within their bounds (linear in u)
         pos = np.array([[(k - j - 0.5) * dt * dt if j < k else 0.0 for j in range(n)] for k in range(1, n + 1)])
-        cons += [{"type": "ineq", "fun": lambda u: qhi - (x0 + pos @ u)},
-                 {"type": "ineq", "fun": lambda u: (x0 + pos @ u) - qlo}]
+        cons = [{"type": "ineq", "fun": lambda u: vmax - low @ u, "jac": lambda u: -low},
+                {"type": "ineq", "fun": lambda u: vmax + low @ u, "jac": lambda u: low},
+                {"type": "ineq", "fun": lambda u: qhi - (x0 + pos @ u), "jac": lambda u: -pos},
+                {"type": "ineq", "fun": lambda u: (x0 + pos @ u) - qlo, "jac": lambda u: pos}]
         u0 = np.zeros(n)
         res = minimize(f, u0, jac=lambda u: 2 * (x0 + xw @ u - goal_q) * xw + 2 * (low[-1] @ u) * low[-1],
                        bounds=[(-accel, accel)] * n, constraints=cons, method="SLSQP",
