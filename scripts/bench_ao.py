@@ -236,6 +236,34 @@ def _axes(problem: aomj.Problem) -> tuple[int, int, list[int]]:
     return q, v, [int(c) for c in g.columns]
 
 
+def closest_at_step(n: int, x0: float, goal_q: float, accel: float, vmax: float, dt: float, qlo: float,
+                    qhi: float) -> tuple[float, np.ndarray]:
+    """The least squared distance from (``goal_q``, 0) in (position, velocity) that a 1-D double
+    integrator from ``x0`` at rest reaches at step ``n`` (one control per step within
+    [-accel, accel], velocities within [-vmax, vmax] and positions within [qlo, qhi] at every
+    step; exact integration of a constant acceleration), and the controls that reach it."""
+    from scipy.optimize import minimize
+
+    # u_k in [-accel, accel]; v_k = v_0 + dt sum_{j<k} u_j; x_n = x_0 + sum_k (v_k dt + u_k dt^2 / 2)
+    low = np.tril(np.ones((n, n))) * dt  # v_1..v_n from u
+    xw = (np.arange(n, 0, -1) - 0.5) * dt * dt  # x_n - x_0 = sum_k u_k dt^2 (n - k - 1/2)
+
+    def f(u: np.ndarray) -> float:
+        return (x0 + xw @ u - goal_q) ** 2 + (low[-1] @ u) ** 2
+
+    # velocities and positions along the way stay within their bounds (linear in u)
+    pos = np.array([[(k - j - 0.5) * dt * dt if j < k else 0.0 for j in range(n)] for k in range(1, n + 1)])
+    cons = [{"type": "ineq", "fun": lambda u: vmax - low @ u, "jac": lambda u: -low},
+            {"type": "ineq", "fun": lambda u: vmax + low @ u, "jac": lambda u: low},
+            {"type": "ineq", "fun": lambda u: qhi - (x0 + pos @ u), "jac": lambda u: -pos},
+            {"type": "ineq", "fun": lambda u: (x0 + pos @ u) - qlo, "jac": lambda u: pos}]
+    u0 = np.zeros(n)
+    res = minimize(f, u0, jac=lambda u: 2 * (x0 + xw @ u - goal_q) * xw + 2 * (low[-1] @ u) * low[-1],
+                   bounds=[(-accel, accel)] * n, constraints=cons, method="SLSQP",
+                   options={"ftol": 1e-14, "maxiter": 1000})
+    return float(res.fun), np.asarray(res.x)
+
+
 def double_integrator_optimum(problem: aomj.Problem) -> dict[str, Any]:
     """The exact minimum time of the bundled double integrator, from its spec's numbers.
 
@@ -249,8 +277,6 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, Any]:
     the state bounds at every step; RK4 is exact for a constant acceleration); ``controls``:
     one control per step that reaches the goal ball in that many steps.
     """
-    from scipy.optimize import minimize
-
     q, v, _ = _axes(problem)
     g = problem.goal
     names = list(problem.space.names)
@@ -285,26 +311,7 @@ def double_integrator_optimum(problem: aomj.Problem) -> dict[str, Any]:
         raise ValueError(f"{problem.name}: the whole-timestep optimum assumes one control per step may change")
 
     def closest(n: int) -> tuple[float, np.ndarray]:
-        """The least squared distance to the goal ball's centre (moving axis) reachable at step
-        n, and the controls that reach it."""
-        # u_k in [-accel, accel]; v_k = v_0 + dt sum_{j<k} u_j; x_n = x_0 + sum_k (v_k dt + u_k dt^2 / 2)
-        low = np.tril(np.ones((n, n))) * dt  # v_1..v_n from u
-        xw = (np.arange(n, 0, -1) - 0.5) * dt * dt  # x_n - x_0 = sum_k u_k dt^2 (n - k - 1/2)
-
-        def f(u: np.ndarray) -> float:
-            return (x0 + xw @ u - goal_q) ** 2 + (low[-1] @ u) ** 2
-
-        # velocities and positions along the way stay within their bounds (linear in u)
-        pos = np.array([[(k - j - 0.5) * dt * dt if j < k else 0.0 for j in range(n)] for k in range(1, n + 1)])
-        cons = [{"type": "ineq", "fun": lambda u: vmax - low @ u, "jac": lambda u: -low},
-                {"type": "ineq", "fun": lambda u: vmax + low @ u, "jac": lambda u: low},
-                {"type": "ineq", "fun": lambda u: qhi - (x0 + pos @ u), "jac": lambda u: -pos},
-                {"type": "ineq", "fun": lambda u: (x0 + pos @ u) - qlo, "jac": lambda u: pos}]
-        u0 = np.zeros(n)
-        res = minimize(f, u0, jac=lambda u: 2 * (x0 + xw @ u - goal_q) * xw + 2 * (low[-1] @ u) * low[-1],
-                       bounds=[(-accel, accel)] * n, constraints=cons, method="SLSQP",
-                       options={"ftol": 1e-14, "maxiter": 1000})
-        return float(res.fun), np.asarray(res.x)
+        return closest_at_step(n, x0, goal_q, accel, vmax, dt, qlo, qhi)
 
     # from the first step on (the continuous optimum bounds it from below; the scan checks it)
     n = 1

@@ -37,6 +37,20 @@ def test_bang_bang_times(d, vf, want):
     assert bench_ao()._min_time_to_state(d, vf, 5.0, 1.0) == pytest.approx(want, abs=1e-12)
 
 
+def test_the_closest_reachable_state_by_hand():
+    """One step of 0.05 s from rest at 0 toward (1, rest): f(u) = (u dt^2 / 2 - 1)^2 + (u dt)^2
+    is least at u = (1/2) / (dt^2 / 4 + 1); two steps toward (10, rest): full acceleration both
+    steps (speeds 0.25 and 0.5, position 5 dt^2 (3/2 + 1/2) = 0.025)."""
+    closest = bench_ao().closest_at_step
+    dt = 0.05
+    f, u = closest(1, 0.0, 1.0, 5.0, 1.0, dt, -10.0, 10.0)
+    want = 0.5 / (dt * dt / 4 + 1)
+    assert u[0] == pytest.approx(want, abs=1e-6)
+    assert f == pytest.approx((want * dt * dt / 2 - 1) ** 2 + (want * dt) ** 2, abs=1e-10)
+    f, u = closest(2, 0.0, 10.0, 5.0, 1.0, dt, -10.0, 10.0)
+    assert u == pytest.approx([5.0, 5.0], abs=1e-6) and f == pytest.approx(9.975 ** 2 + 0.25, abs=1e-8)
+
+
 def test_the_bundled_double_integrator_optimum():
     """By hand: along x from 0.06 at rest into the ball of radius 0.2 about (0.94, rest), with
     |u| <= 5 and |v| <= 1, entering at speed w the time is 1.08 - w / 5 + w^2 / 10 -
