@@ -39,8 +39,8 @@ def test_bang_bang_times(d, vf, want):
 
 def test_the_closest_reachable_state_by_hand():
     """One step of 0.05 s from rest at 0 toward (1, rest): f(u) = (u dt^2 / 2 - 1)^2 + (u dt)^2
-    is least at u = (1/2) / (dt^2 / 4 + 1); two steps toward (10, rest): full acceleration both
-    steps (speeds 0.25 and 0.5, position 5 dt^2 (3/2 + 1/2) = 0.025)."""
+    is least at u = (1/2) / (dt^2 / 4 + 1); two steps toward (10, rest): full acceleration first,
+    then the second control a least-squares trade between position and speed."""
     closest = bench_ao().closest_at_step
     dt = 0.05
     f, u = closest(1, 0.0, 1.0, 5.0, 1.0, dt, -10.0, 10.0)
@@ -48,7 +48,12 @@ def test_the_closest_reachable_state_by_hand():
     assert u[0] == pytest.approx(want, abs=1e-6)
     assert f == pytest.approx((want * dt * dt / 2 - 1) ** 2 + (want * dt) ** 2, abs=1e-10)
     f, u = closest(2, 0.0, 10.0, 5.0, 1.0, dt, -10.0, 10.0)
-    assert u == pytest.approx([5.0, 5.0], abs=1e-6) and f == pytest.approx(9.975 ** 2 + 0.25, abs=1e-8)
+    # u_1 at its bound; then x_2 = dt^2 (3/2 u_1 + 1/2 u_2), v_2 = dt (u_1 + u_2): least squares in u_2
+    a1, b1 = 0.5 * dt * dt, 7.5 * dt * dt - 10.0
+    a2, b2 = dt, 5.0 * dt
+    u2 = -(a1 * b1 + a2 * b2) / (a1 * a1 + a2 * a2)
+    assert u == pytest.approx([5.0, u2], abs=1e-6)
+    assert f == pytest.approx((a1 * u2 + b1) ** 2 + (a2 * u2 + b2) ** 2, abs=1e-9)
 
 
 def test_the_bundled_double_integrator_optimum():
