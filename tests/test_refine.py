@@ -16,7 +16,7 @@ from aomj.events import ExtensionsAdded, NewBest, NodesPruned
 from aomj.planners import ao
 from aomj.planners.anytime import trajectory_from_rows
 from aomj.planners.base import SearchContext
-from aomj.planners.refine import Refiner
+from aomj.planners.refine import Refiner, Shortcut
 from aomj.propagate import Propagator
 from aomj.tree import Tree
 
@@ -100,7 +100,7 @@ def test_every_drawn_change_keeps_to_the_duration_range_and_the_control_set(name
         u = cs.sample(rng, K)
         k = cs.sample_steps(rng, K)
         v = refiner._draw(u, k)
-        if v is None:
+        if v is None or isinstance(v, Shortcut):  # a shortcut's controls need the path's states: below
             continue
         drawn += 1
         a, b, cu, ck = v
@@ -204,7 +204,9 @@ def test_refinement_keeps_to_its_share(monkeypatch):
     res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000)
     (r,) = seen
     assert r.rounds > 0
-    levels = int(res.trajectory.steps.size) + 4  # a round rolls out at most the path's segments, and a split's
+    # a round rolls out at most the path's segments, a split's, a shortcut's pieces and the
+    # batch of its ends
+    levels = int(res.trajectory.steps.size) + 8
     assert r.extensions <= 0.1 * res.extensions + levels * r.variants
 
 
@@ -220,3 +222,71 @@ def test_refine_with_restart_is_ignored():
 def test_bad_refinement_settings_are_one_clear_error(setting, value):
     with pytest.raises(SettingsError, match=setting):
         aomj.plan(problem("kink"), "ao-rrt", iterations=1, seed=0, settings={"refine": True, setting: value})
+
+
+def test_a_shortcut_runs_straight_between_states_of_the_path_and_lands_on_the_last():
+    """A shortcut's ends and through states are states the path passes through (moved by the
+    nudge, if any); its steered pieces, each within the duration range, run from where it
+    leaves the path to exactly where it rejoins it (within half a step where the last leg is
+    one piece); the path's other segments are kept as they were."""
+    p = problem("kink")
+    first = aomj.plan(p, "ao-rrt", iterations=300, seed=0, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=2)
+    t = ctx.tree
+    refiner = Refiner(ctx, variants=1, noise=0.1)
+    assert "shortcut" in refiner.kinds
+    refiner.kinds = ("shortcut",)
+    u, k = t.control[path[1:]], t.steps[path[1:]]
+    cs = p.controls
+    lo, hi = cs.min_steps, cs.max_steps
+    cuts = [c for c in (refiner._draw(u, k) for _ in range(90)) if c is not None]
+    assert {bool(c.through) for c in cuts} == {True, False} and any(c.nudge > 0 for c in cuts)
+    ends = refiner._shortcut_ends(path, u, k, cuts)
+    checked = exact = 0
+    for sc, pts in zip(cuts, ends):
+        assert len(pts) == 2 + len(sc.through)
+        on = [(sc.i, sc.s)] + ([] if sc.nudge else list(sc.through)) + [(sc.j, sc.r)]
+        for (seg, s), x in zip(on, pts if not sc.nudge else [pts[0], pts[-1]]):
+            want = t.x[path[seg]] + (t.x[path[seg + 1]] - t.x[path[seg]]) * s / k[seg]
+            assert np.allclose(x, want, atol=1e-9)
+        v = refiner._shortcut(sc, u, k, pts)
+        if v is None:
+            continue
+        a, b, cu, ck = v
+        assert (a, b) == (sc.i, sc.j + 1)
+        lead = 1 if sc.s else 0
+        tail = 1 if sc.r < k[sc.j] else 0
+        pieces = slice(lead, len(ck) - tail)
+        assert all(lo <= n <= hi for n in ck[pieces])
+        if lead:
+            assert (cu[0] == u[sc.i]).all() and ck[0] == sc.s
+        if tail:
+            assert (cu[-1] == u[sc.j]).all() and ck[-1] == k[sc.j] - sc.r
+        moved = sum(np.asarray(c) * n * p.dt for c, n in zip(cu[pieces], ck[pieces]))
+        miss = np.linalg.norm(pts[0] + moved - pts[-1])
+        assert miss <= 0.5 * p.dt + 1e-9
+        if not sc.through and np.linalg.norm(pts[-1] - pts[0]) >= 2 * lo * p.dt:  # a bent pair lands
+            assert miss <= 1e-9
+            exact += 1
+        checked += 1
+    assert checked >= 20 and exact >= 5
+
+
+def test_shortcuts_alone_shorten_a_path_that_replays_to_the_goal():
+    p = problem("box")
+    first = aomj.plan(p, "ao-rrt", iterations=200, seed=1, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=3)
+    tree = ctx.tree
+    best = total(p, tree, int(path[-1]))
+    refiner = Refiner(ctx, variants=32, noise=0.1)
+    refiner.kinds = ("shortcut",)
+    wins = 0
+    for _ in range(6):
+        rows = refiner.round(path, best - 0.99 * p.cost_quantum)
+        if len(rows):
+            wins += 1
+            path = tree.path_to(int(rows[-1]))
+            best = total(p, tree, int(rows[-1]))
+    assert wins >= 2 and refiner.won["shortcut"] == wins and best < first.cost - 0.02
+    check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", tree, path, best, 0))
+    assert check.reached_goal and check.obstacle_contacts == 0 and abs(check.cost - best) <= 1e-9

@@ -13,7 +13,13 @@ segments (a segment: a constant control held for a whole number of timesteps):
   put back into the control set (a norm bound rescales it), held for as many steps as carry the
   mean displacement at that control's magnitude (for a finite set: one of the merged controls,
   for their total steps);
-- ``split``: cut one segment in two and perturb the second part's control.
+- ``split``: cut one segment in two and perturb the second part's control;
+- ``shortcut`` (only where the problem has a steering function): replace the stretch between
+  two states of the path, each at a node or inside a segment, by the steered straight line
+  between them, or (a third of the time) by straight legs through a state inside each segment
+  between, which cuts every corner there, or (a third of the time) through the node after
+  the first segment moved by Gaussian noise; the last leg lands on the state it rejoins (see
+  :meth:`Refiner._shortcut`), and the path goes on from there with the rest of that segment.
 
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
@@ -29,19 +35,42 @@ loop records the new best path as any other.
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numpy as np
 
 from aomj.controls import ControlSpace
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
 
-__all__ = ["KINDS", "Refiner"]
+__all__ = ["KINDS", "SHORTCUT", "Refiner", "Shortcut"]
 
 #: the kinds of change a round draws from, uniformly among those that apply
 KINDS = ("shift", "trim", "perturb", "merge", "split")
 
+#: the kind added where the problem has a steering function
+SHORTCUT = "shortcut"
+
 #: at most this many consecutive segments merge into one
 MAX_MERGE = 4
+
+
+class Shortcut(NamedTuple):
+    """A shortcut's ends on a path of segments (u, k): it leaves ``s`` steps into segment ``i``
+    (0: at the segment's start node) and rejoins ``r`` steps into segment ``j`` > ``i``
+    (``r = k[j]``: at its end node); on the way it passes through the states ``through``, each
+    (segment, steps into it) strictly inside one of the segments between (none: one straight
+    line; one in each: every corner between is cut). With ``nudge`` > 0 the ``through`` states
+    move by Gaussian noise of that standard deviation in the steering's coordinates (a path
+    pulled off its own states, across a corridor toward a corner)."""
+
+    i: int
+    s: int
+    j: int
+    r: int
+    through: tuple[tuple[int, int], ...] = ()
+    nudge: float = 0.0
 
 
 class Refiner:
@@ -58,6 +87,7 @@ class Refiner:
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
+        self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
         #: and the MuJoCo steps they simulated
@@ -65,6 +95,10 @@ class Refiner:
         self.rollout_steps = 0
         self.rounds = 0
         self.improvements = 0
+        #: per kind of change: the variants drawn (that applied) and the rounds each won
+        self.drawn: dict[str, int] = dict.fromkeys(self.kinds, 0)
+        self.won: dict[str, int] = dict.fromkeys(self.kinds, 0)
+        self._kind = ""
 
     # -- variants ------------------------------------------------------------------------
     def _other_control(self, u: np.ndarray, scale: float) -> np.ndarray:
@@ -116,15 +150,18 @@ class Refiner:
         """A whole number of timesteps in [1, n], log-uniform: small changes most often."""
         return int((n + 1) ** self.ctx.rng.uniform())
 
-    def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | None:
+    def _draw(self, u: np.ndarray, k: np.ndarray) -> tuple[int, int, list[np.ndarray], list[int]] | Shortcut | None:
         """One variant of the path with segments (u, k): (first changed segment a, first
-        segment kept as it was b, the new segments' controls and steps), or None where the
+        segment kept as it was b, the new segments' controls and steps), a :class:`Shortcut`
+        (whose controls need the path's states there: :meth:`_shortcut`), or None where the
         drawn kind does not apply there."""
         cs = self.ctx.problem.controls
         rng = self.ctx.rng
         lo, hi = max(1, cs.min_steps), cs.max_steps
         K = len(k)
-        kind = KINDS[int(rng.integers(len(KINDS)))]
+        kind = self._kind = self.kinds[int(rng.integers(len(self.kinds)))]
+        if kind == SHORTCUT:
+            return self._draw_shortcut(k, lo)
         if kind == "shift":
             if K < 2:
                 return None
@@ -166,6 +203,112 @@ class Refiner:
         scale = self.noise * 10.0 ** -rng.uniform()
         return i, i + 1, [u[i], self._other_control(u[i], scale)], [first, a - first]
 
+    def _draw_shortcut(self, k: np.ndarray, lo: int) -> Shortcut | None:
+        """Where a shortcut leaves the path and where it rejoins it (see :class:`Shortcut`)."""
+        rng = self.ctx.rng
+        K = len(k)
+        if K < 2:
+            return None
+        i = int(rng.integers(K - 1))
+        j = i + self._amount(K - 1 - i)
+        ki, kj = int(k[i]), int(k[j])
+        # leave at the node (s = 0) or inside segment i, keeping both parts within the range
+        s = int(rng.integers(lo, ki - lo + 1)) if ki >= 2 * lo and rng.uniform() < 0.5 else 0
+        if j == K - 1:  # the last segment's rest runs on to the goal whatever its length
+            r = int(rng.integers(1, kj + 1))
+        elif kj >= 2 * lo and rng.uniform() < 0.5:
+            r = int(rng.integers(lo, kj - lo + 1))
+        else:
+            r = kj
+        through: tuple[tuple[int, int], ...] = ()
+        pick = rng.uniform()
+        if pick < 1 / 3:  # move the node between segments i and i + 1 (rejoin after it)
+            st = self.ctx.problem.steering
+            assert st is not None
+            scale = st.speed * self.ctx.problem.dt * lo * 10.0 ** -rng.uniform(0.0, 1.5)
+            return Shortcut(i, s, j, r, ((i, ki),), scale)
+        if j - i > 1 and pick < 2 / 3:
+            through = tuple((m, int(rng.integers(1, int(k[m])))) for m in range(i + 1, j) if k[m] > 1)
+        return Shortcut(i, s, j, r, through)
+
+    def _shortcut(self, sc: Shortcut, u: np.ndarray, k: np.ndarray, points: list[np.ndarray]
+                  ) -> tuple[int, int, list[np.ndarray], list[int]] | None:
+        """The variant of shortcut ``sc`` through planning states ``points`` (where it leaves
+        the path, its ``through`` states, where it rejoins it), in the steering's pieces (its
+        speed, whole timesteps, each within the duration range). Each leg runs straight for its
+        length rounded to whole steps (a leg shorter than the shortest duration is left out),
+        and the last one lands on the rejoining state: its last two pieces are bent by the
+        least angle that makes them (a line is rarely a whole number of steps long, and a path
+        rejoined off its state carries that offset to the goal); a last leg too short for two
+        pieces runs straight for its rounded length. None where no piece fits the range."""
+        p = self.ctx.problem
+        st = p.steering
+        assert st is not None
+        cs = p.controls
+        lo, hi = max(1, cs.min_steps), cs.max_steps
+        step = st.speed * p.dt
+        x_from, x_to = points[0], points[-1]
+        here = x_from[st.columns].copy()
+        ends: list[np.ndarray] = []  # the pieces' end points (steering columns)
+        steps: list[int] = []
+
+        def run(to: np.ndarray, n: int) -> None:  # a straight leg of n steps toward ``to``
+            nonlocal here
+            e = (to - here) / float(np.linalg.norm(to - here))
+            m = -(-n // hi)
+            for q in range(m):
+                piece = n // m + (1 if q < n % m else 0)
+                here = here + e * piece * step
+                ends.append(here)
+                steps.append(piece)
+
+        for x in points[1:-1]:
+            d = float(np.linalg.norm(x[st.columns] - here))
+            n = int(round(d / step))
+            if n >= lo:
+                run(x[st.columns], n)
+        b = x_to[st.columns]
+        dist = float(np.linalg.norm(b - here))
+        if dist == 0.0:
+            return None
+        total = math.ceil(dist / step - 1e-9)
+        if total < 2 * lo:  # one straight piece, its length rounded
+            n = int(round(dist / step))
+            if not lo <= n <= hi:
+                return None
+            run(b, n)
+        else:
+            m = max(2, -(-total // hi))
+            last = [total // m + (1 if q < total % m else 0) for q in range(m)]
+            if m > 2:
+                run(b, sum(last[:-2]))
+            rest = float(np.linalg.norm(b - here))
+            e = (b - here) / rest
+            l1, l2 = last[-2] * step, last[-1] * step
+            cos = min(1.0, max(-1.0, (l1 * l1 + rest * rest - l2 * l2) / (2 * l1 * rest)))
+            via = here + l1 * (cos * e + math.sqrt(1.0 - cos * cos) * self._normal(e))
+            ends += [via, b.copy()]
+            steps += last[-2:]
+        # each piece's control: the steering's toward its end from the one before
+        starts = [x_from[st.columns]] + ends[:-1]
+        xs_from = np.repeat(x_from[None], len(ends), axis=0)
+        xs_to = xs_from.copy()
+        xs_from[:, st.columns] = np.array(starts)
+        xs_to[:, st.columns] = np.array(ends)
+        v, _ = st.steer(xs_from, xs_to, p.dt, hi)
+        pieces = list(v)
+        cu: list[np.ndarray] = []
+        ck: list[int] = []
+        if sc.s:
+            cu.append(u[sc.i])
+            ck.append(sc.s)
+        cu += pieces
+        ck += steps
+        if sc.r < int(k[sc.j]):
+            cu.append(u[sc.j])
+            ck.append(int(k[sc.j]) - sc.r)
+        return sc.i, sc.j + 1, cu, ck
+
     # -- a round -------------------------------------------------------------------------
     def round(self, path: np.ndarray, bound: float) -> np.ndarray:
         """One round over the path along tree rows ``path`` (root first, ending in the goal)
@@ -182,10 +325,22 @@ class Refiner:
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
+        drawn, kinds = [], []
         for _ in range(self.variants):
-            v = self._draw(u, k)
+            drawn.append(self._draw(u, k))
+            kinds.append(self._kind)
+        cuts = [d for d in drawn if isinstance(d, Shortcut)]
+        if cuts:
+            ends = self._shortcut_ends(path, u, k, cuts)
+            it = iter(range(len(cuts)))
+            drawn = [self._shortcut(d, u, k, ends[next(it)]) if isinstance(d, Shortcut) else d for d in drawn]
+        kind_of: list[str] = []
+        for v, kind in zip(drawn, kinds):
             if v is None:
                 continue
+            assert not isinstance(v, Shortcut)
+            self.drawn[kind] += 1
+            kind_of.append(kind)
             a, b, cu, ck = v
             cu_all = np.concatenate([np.asarray(cu, dtype=np.float64).reshape(-1, t.nu), u[b:]])
             ck_all = np.concatenate([np.asarray(ck, dtype=np.int64), k[b:]])
@@ -248,7 +403,62 @@ class Refiner:
             parent = int(r[0])
             rows.append(parent)
         self.improvements += 1
+        self.won[kind_of[w]] += 1
         return np.array(rows, dtype=np.int64)
+
+    def _normal(self, e: np.ndarray) -> np.ndarray:
+        """A unit vector normal to unit vector ``e``: in the plane, either of the two; else a
+        random one."""
+        rng = self.ctx.rng
+        if len(e) == 2:
+            return np.array([-e[1], e[0]]) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        while True:
+            r = rng.normal(size=len(e))
+            r -= (r @ e) * e
+            n = float(np.linalg.norm(r))
+            if n > 1e-9:
+                return r / n
+
+    def _shortcut_ends(self, path: np.ndarray, u: np.ndarray, k: np.ndarray, cuts: list[Shortcut]
+                       ) -> list[list[np.ndarray]]:
+        """The planning states each shortcut passes through (:class:`Shortcut`), in order: a
+        node's own, or the state its segment's control reached that many steps in (one prefix
+        batch of the states inside segments, the same numbers as the segment's rollout there)."""
+        t = self.ctx.tree
+        pts: list[np.ndarray | None] = []
+        rolls: list[tuple[int, int, int]] = []  # (index in pts, segment, steps)
+        for sc in cuts:
+            for seg, steps in ((sc.i, sc.s), *sc.through, (sc.j, sc.r)):
+                if steps == 0:
+                    pts.append(t.x[path[seg]])
+                elif steps == int(k[seg]):
+                    pts.append(t.x[path[seg + 1]])
+                else:
+                    rolls.append((len(pts), seg, steps))
+                    pts.append(None)
+        if rolls:
+            ctx = self.ctx
+            where, segs, n = (np.array(c, dtype=np.int64) for c in zip(*rolls))
+            rows = path[segs]
+            before = ctx.propagator.rollout_steps
+            _, x, _, _ = ctx.propagator.prefix(t.state[rows], t.cost[rows], u[segs], n)
+            self.rollout_steps += ctx.propagator.rollout_steps - before
+            ctx.counters.rollout_steps += ctx.propagator.rollout_steps - before
+            self.extensions += max(self.variants, len(rows))
+            for w, xi in zip(where, x):
+                pts[int(w)] = xi
+        out: list[list[np.ndarray]] = []
+        at = 0
+        st = self.ctx.problem.steering
+        for sc in cuts:
+            n_pts = 2 + len(sc.through)
+            seq = [q.copy() for q in pts[at: at + n_pts] if q is not None]
+            at += n_pts
+            if sc.nudge > 0 and st is not None:
+                for q in seq[1:-1]:
+                    q[st.columns] += self.ctx.rng.normal(0.0, sc.nudge, size=len(st.columns))
+            out.append(seq)
+        return out
 
     def _propagate(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, steps: np.ndarray,
                    bound: float) -> Extensions:
