@@ -19,8 +19,10 @@ The rules (each documented where it is computed):
   velocity-servoed one 1.5 times its fastest command. Unpowered ones take the fastest bound of
   their kind (translation, rotation).
 * **durations**: the longest extension is ``DURATION_SHARE`` of the median time a powered
-  degree of freedom takes to cross its position box at its speed bound; the shortest a tenth of it
-  (whole timesteps, at least one).
+  degree of freedom takes to cross its position box at its speed bound, a velocity-servoed one's
+  counting ``SERVO_TIMING`` of it (from rest at full effort, every powered one then covers the
+  same share of its box in the longest extension: a servo moves at its command at once, a
+  force-driven one accelerates); the shortest a tenth of it (whole timesteps, at least one).
 * **metric weights**: every position coordinate's box has the same size in the metric,
   ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1),
   except that translations (slides, free joints' positions) all count the narrowest
@@ -50,6 +52,12 @@ DURATION_SHARE = 0.75
 MIN_DURATION_SHARE = 0.1
 #: a velocity-servoed joint's speed bound is this multiple of its fastest command
 SERVO_SPEED_MARGIN = 1.5
+#: a velocity-servoed degree of freedom's crossing time counts this share of itself toward the
+#: durations: it moves at its commanded speed at once where a force-driven one accelerates from
+#: rest, and so in the longest extension both cover the same share of their box from rest at full
+#: effort (``DURATION_SHARE^2 / 2``; without it a servo would cover ``DURATION_SHARE /
+#: SERVO_SPEED_MARGIN``)
+SERVO_TIMING = DURATION_SHARE / 2 * SERVO_SPEED_MARGIN
 #: a damped joint's speed bound is at most this multiple of its terminal speed
 TERMINAL_SPEED_MARGIN = 2.0
 #: the goal ball's radius around a keyframe, in the metric (a tenth of the narrowest box)
@@ -103,8 +111,8 @@ class Guess:
         duration: (shortest, longest) extension in seconds, whole timesteps.
         cost_weight: w_c (1, the paper's; see :func:`matched_cost_weight`).
         crossing_time: per degree of freedom, seconds to cross its position box at its speed bound.
-        median_crossing: the median of ``crossing_time`` over the powered degrees of freedom,
-            which sets the durations.
+        median_crossing: the median of ``crossing_time`` over the powered degrees of freedom
+            (a velocity-servoed one's times ``SERVO_TIMING``), which sets the durations.
         acceleration: per degree of freedom, the acceleration bound used.
         timestep: the model's timestep.
     """
@@ -364,8 +372,10 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
                 planned[q_dof[names_q[n]]] = True
         if (planned & ~unpowered).any():
             timed_mask = planned & ~unpowered
-    # the median over the powered degrees of freedom (an unpowered one's bound is borrowed)
-    timed = crossing[timed_mask] if timed_mask.any() else crossing
+    # the median over the powered degrees of freedom (an unpowered one's bound is borrowed), a
+    # velocity servo's crossing scaled by SERVO_TIMING
+    timing = np.where(servo > 0, SERVO_TIMING * crossing, crossing)
+    timed = timing[timed_mask] if timed_mask.any() else timing
     median = float(np.median(timed)) if m.nv else dt / DURATION_SHARE
     dmax = DURATION_SHARE * median
     dmax = max(dt, round(round_sig(dmax) / dt) * dt)

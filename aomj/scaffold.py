@@ -300,7 +300,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
         L.append('type = "box"   # every actuator over its ctrlrange')
     L += [f"# duration = {toml_value(list(lg.duration))}   # guessed by the loader (no duration here): the longest "
           f"{autoconfig.DURATION_SHARE:g} x", f"# the median time ({lg.median_crossing:.3g} s) a powered joint takes to cross "
-          f"its box at its speed bound, the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of "
+          f"its box at its speed bound (a velocity servo's x {autoconfig.SERVO_TIMING:g}), the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of "
           f"{lg.timestep:g} s)", ""]
     L += ["[cost]", 'type = "time"   # minimum time; others: path_length, control_effort, sum, callable', ""]
     ws = [c.name for c in coords if not c.velocity and not c.wrap and c.kind != "ball"

@@ -189,3 +189,50 @@ def test_untuned_script_deletes_only_the_tuned_entries(tmp_path, name):
     p = aomj.load_problem(path)
     assert {"metric.weights", "metric.cost_weight", "controls.duration"} <= set(p.guessed)
     assert p.planner_defaults == {}
+
+
+# One slide (x in [-1, 1], 1 kg, undamped) driven either by a motor or by a velocity servo
+SLIDE_XML = """<mujoco model="slide">
+  <option timestep="0.01" gravity="0 0 0"/>
+  <worldbody>
+    <body name="block">
+      <joint name="x" type="slide" axis="1 0 0" range="-1 1"/>
+      <geom type="box" size="0.05 0.05 0.05" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    ACTUATOR
+  </actuator>
+</mujoco>
+"""
+SLIDE_TOML = """model = "slide.xml"
+[state]
+coordinates = ["x", "x.vel"]
+[goal]
+type = "box"
+lower = { x = 0.8 }
+upper = { x = 1.0 }
+[controls]
+type = "box"
+[cost]
+type = "time"
+"""
+
+
+@pytest.mark.parametrize("actuator", ['<motor joint="x" ctrlrange="-2 2"/>',
+                                      '<velocity joint="x" kv="200" ctrlrange="-0.5 0.5"/>'])
+def test_the_longest_extension_covers_the_same_share_of_the_box_whatever_drives_it(tmp_path, actuator):
+    """A force-driven slide accelerates from rest, a velocity-servoed one moves at its command at
+    once: held at full effort from rest for the longest guessed extension, each covers
+    DURATION_SHARE^2 / 2 of its box (real rollouts through mujoco.mj_step)."""
+    (tmp_path / "slide.xml").write_text(SLIDE_XML.replace("ACTUATOR", actuator))
+    (tmp_path / "slide.toml").write_text(SLIDE_TOML)
+    p = aomj.load_problem(tmp_path / "slide.toml")
+    assert "controls.duration" in p.guessed
+    m = p.model
+    d = mujoco.MjData(m)
+    d.ctrl[:] = m.actuator_ctrlrange[:, 1]
+    for _ in range(p.controls.max_steps):
+        mujoco.mj_step(m, d)
+    share = d.qpos[0] / (2.0 * (1 + 2 * autoconfig.LIMIT_MARGIN))
+    assert share == pytest.approx(autoconfig.DURATION_SHARE ** 2 / 2, rel=0.1)
