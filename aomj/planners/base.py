@@ -408,3 +408,26 @@ class FeasiblePlanner(ABC):
 
     def nodes_added(self, rows: np.ndarray) -> None:
         """Rows appended to the tree by the meta-planner (not by this planner)."""
+
+
+class NearestToGoal:
+    """The tree row nearest the goal region (:meth:`SearchContext.goal_distance`; the first of
+    equals), kept as the tree grows: rows are only appended between tree changes, so each call
+    measures only the new ones. :meth:`reset` after a tree change (pruning reorders rows)."""
+
+    def __init__(self, ctx: SearchContext):
+        self.ctx = ctx
+        self.reset()
+
+    def reset(self) -> None:
+        self._seen, self._best, self._dist = 0, -1, np.inf
+
+    def row(self) -> int:
+        t = self.ctx.tree
+        if self._seen < t.n:
+            d = self.ctx.goal_distance(t.x[self._seen: t.n], t.sites[self._seen: t.n])
+            j = int(np.argmin(d))
+            if d[j] < self._dist:
+                self._best, self._dist = self._seen + j, float(d[j])
+            self._seen = t.n
+        return self._best

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from aomj.nn import NearestNeighbors
-from aomj.planners.base import MAX_CALL_CANDIDATES, FeasiblePlanner, SearchContext
+from aomj.planners.base import MAX_CALL_CANDIDATES, FeasiblePlanner, NearestToGoal, SearchContext
 from aomj.planners.strategies import RRT_STRATEGIES
 from aomj.planners.strategies.base import Strategy, TargetCosts, TargetStates, build
 from aomj.planners.strategies.low_cost_targets import LowCostTargetsSettings
@@ -98,22 +98,11 @@ class RRT(FeasiblePlanner):
             self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio, eps=s.nn_eps)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
-        self._near = (0, -1, np.inf)  # goal bias over features: (rows seen, row nearest the goal, its distance)
+        if not hasattr(self, "_near"):
+            self._near = NearestToGoal(self.ctx)  # goal bias over features
+        self._near.reset()
         for st in self.strategies:
             st.tree_changed()
-
-    def _nearest_goal_row(self) -> int:
-        """The row nearest the goal (the first of equals); rows are only appended between tree
-        changes, so only the new ones are measured."""
-        t = self.ctx.tree
-        seen, best, dist = self._near
-        if seen < t.n:
-            d = self.ctx.goal_distance(t.x[seen: t.n], t.sites[seen: t.n])
-            j = int(np.argmin(d))
-            if d[j] < dist:
-                best, dist = seen + j, float(d[j])
-            self._near = (t.n, best, dist)
-        return best
 
     def _embed(self, x: np.ndarray, c: np.ndarray) -> np.ndarray:
         return np.concatenate([x * self.sqw, (self.sqwc * c)[:, None]], axis=1)
@@ -165,7 +154,7 @@ class RRT(FeasiblePlanner):
         targets, tc, toward = self._targets(m, bound)
         near, _ = self.nn.nearest(self._embed(targets, tc))
         if toward is not None:
-            near[toward] = self._nearest_goal_row()
+            near[toward] = self._near.row()
         parents = np.repeat(near, k)
         controls = p.controls.sample(rng, m * k)
         steps = p.controls.sample_steps(rng, m * k)

@@ -7,6 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from aomj.planners.base import NearestToGoal
 from aomj.planners.strategies.base import ShareSettings, SourceProposal
 
 
@@ -35,20 +36,13 @@ class GoalBias(SourceProposal):
         return not (bounded and self.settings.until_first)
 
     def tree_changed(self) -> None:
-        self._near = (0, -1, np.inf)  # (rows seen, the row nearest the goal, its distance)
+        if not hasattr(self, "_near"):
+            self._near = NearestToGoal(self.ctx)
+        self._near.reset()
 
     def nearest(self) -> int:
-        """The row nearest the goal (the first of equals). Rows are only appended between tree
-        changes, so only the new ones are measured."""
-        t = self.ctx.tree
-        seen, best, dist = self._near
-        if seen < t.n:
-            d = self.ctx.goal_distance(t.x[seen: t.n], t.sites[seen: t.n])
-            j = int(np.argmin(d))
-            if d[j] < dist:
-                best, dist = seen + j, float(d[j])
-            self._near = (t.n, best, dist)
-        return best
+        """The row nearest the goal (the first of equals)."""
+        return self._near.row()
 
     def propose(self, k: int) -> np.ndarray:
         return np.full(k, self.nearest(), dtype=np.int64)
