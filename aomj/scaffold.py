@@ -247,7 +247,7 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
             continue
         if c.velocity:
             L.append(f"# {toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}: a guess, by default the "
-                     "sampling box only (a bound here makes a faster motion infeasible)")
+                     "sampling box only (uncommented, a faster state is infeasible: it helps where fast states lead nowhere)")
             continue
         L.append(f"{toml_key(c.name)} = {toml_value([c.lower, c.upper])}   # {c.why}")
     L.append("")
