@@ -413,13 +413,10 @@ class FeasiblePlanner(ABC):
 class NearestToGoal:
     """The tree row nearest the goal region (:meth:`SearchContext.goal_distance`; the first of
     equals), kept as the tree grows: rows are only appended between tree changes, so each call
-    measures only the new ones. :meth:`reset` after a tree change (pruning reorders rows)."""
+    measures only the new ones. Make a new one after a tree change (pruning reorders rows)."""
 
     def __init__(self, ctx: SearchContext):
         self.ctx = ctx
-        self.reset()
-
-    def reset(self) -> None:
         self._seen, self._best, self._dist = 0, -1, np.inf
 
     def row(self) -> int:

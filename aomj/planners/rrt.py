@@ -98,9 +98,7 @@ class RRT(FeasiblePlanner):
             self.nn = NearestNeighbors(sp.dim + 1, period, rebuild_ratio=s.rebuild_ratio, eps=s.nn_eps)
         t = self.ctx.tree
         self.nn.reset(self._embed(t.x[: t.n], t.cost[: t.n]))
-        if not hasattr(self, "_near"):
-            self._near = NearestToGoal(self.ctx)  # goal bias over features
-        self._near.reset()
+        self._near = NearestToGoal(self.ctx)  # goal bias over features
         for st in self.strategies:
             st.tree_changed()
 

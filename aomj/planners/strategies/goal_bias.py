@@ -36,9 +36,7 @@ class GoalBias(SourceProposal):
         return not (bounded and self.settings.until_first)
 
     def tree_changed(self) -> None:
-        if not hasattr(self, "_near"):
-            self._near = NearestToGoal(self.ctx)
-        self._near.reset()
+        self._near = NearestToGoal(self.ctx)
 
     def nearest(self) -> int:
         """The row nearest the goal (the first of equals)."""
