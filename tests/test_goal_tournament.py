@@ -10,19 +10,9 @@ import pytest
 
 import aomj
 from aomj.errors import SettingsError
-from aomj.planners import base
-from aomj.planners.est import EST
 from aomj.planners.strategies import EST_STRATEGIES, GoalTournament
 from aomj.planners.strategies.goal_tournament import actuated_bodies
-from models_for_tests import NUDGE_TOML, NUDGE_XML
-
-
-@pytest.fixture(scope="module")
-def nudge(tmp_path_factory):
-    d = tmp_path_factory.mktemp("nudge")
-    (d / "nudge.xml").write_text(NUDGE_XML)
-    (d / "nudge.toml").write_text(NUDGE_TOML)
-    return aomj.load_problem(d / "nudge.toml")
+from spies import spy_draws
 
 
 @pytest.fixture(scope="module")
@@ -43,23 +33,8 @@ def _goal_distances(ctx):
 
 
 def _spy_draws(monkeypatch, snapshot=_goal_distances):
-    """Record each grid draw and each extension's sources, ``snapshot`` of the search context
-    then (default: the tree's goal distances) and the bound it ran under."""
-    drawn: list[np.ndarray] = []
-    used: list[tuple[np.ndarray, np.ndarray, float]] = []
-    draw, extend = EST._draw_sources, base.SearchContext.extend
-
-    def spy_draw(self, k):
-        drawn.append(draw(self, k))
-        return drawn[-1]
-
-    def spy_extend(self, parents, bound, *a, **kw):
-        used.append((np.asarray(parents).copy(), snapshot(self), bound))
-        return extend(self, parents, bound, *a, **kw)
-
-    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
-    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
-    return drawn, used
+    """:func:`spies.spy_draws`, by default with the tree's goal distances."""
+    return spy_draws(monkeypatch, snapshot)
 
 
 def test_sources_are_the_draw_nearest_the_goal_until_the_first_path(pendulum, monkeypatch):

@@ -11,15 +11,6 @@ import aomj
 from aomj.errors import SettingsError
 from aomj.planners import base
 from aomj.planners.strategies import EST_STRATEGIES, LookaheadControls
-from models_for_tests import NUDGE_TOML, NUDGE_XML
-
-
-@pytest.fixture(scope="module")
-def nudge(tmp_path_factory):
-    d = tmp_path_factory.mktemp("nudge")
-    (d / "nudge.xml").write_text(NUDGE_XML)
-    (d / "nudge.toml").write_text(NUDGE_TOML)
-    return aomj.load_problem(d / "nudge.toml")
 
 
 def _spy(monkeypatch):

@@ -17,6 +17,7 @@ from aomj.planners.rrt import RRT
 from aomj.planners.strategies import (EST_STRATEGIES, RRT_STRATEGIES, CellControls, CostLevels, GoalBias, Informed,
                                       LowCostTargets, SplitEdges)
 from aomj.planners.strategies.base import claims
+from spies import spy_draws
 
 PAPER_EST = {"strategies": [], "cell_power": 0, "min_grids": 1, "picks": 1, "cost_axis": "cost", "batch": 1,
              "quantum": False}
@@ -145,20 +146,7 @@ def test_tournament_keeps_the_lowest_f_source_once_bounded(problems, monkeypatch
     """tournament = 3: once a path bounds the cost, each candidate's source is the draw with the
     lowest c + h(x) of its 3 draws over occupied cells (before, one draw); the plan replays."""
     p = problems["kink"]
-    drawn: list[np.ndarray] = []
-    used: list[tuple[np.ndarray, np.ndarray, float]] = []
-    draw, extend = EST._draw_sources, base.SearchContext.extend
-
-    def spy_draw(self, k):
-        drawn.append(draw(self, k))
-        return drawn[-1]
-
-    def spy_extend(self, parents, bound, *a, **kw):
-        used.append((np.asarray(parents).copy(), self.f(np.arange(self.tree.n)), bound))
-        return extend(self, parents, bound, *a, **kw)
-
-    monkeypatch.setattr(EST, "_draw_sources", spy_draw)
-    monkeypatch.setattr(base.SearchContext, "extend", spy_extend)
+    drawn, used = spy_draws(monkeypatch, lambda ctx: ctx.f(np.arange(ctx.tree.n)))
     r = aomj.plan(p, "ao-est", iterations=2000, seed=1, nthread=1,
                   settings={"tournament": 3, "cost_levels": 0, "split_edges": "off", "goal_bias": "off"})
     assert len(drawn) == len(used) > 0

@@ -1,0 +1,17 @@
+"""Fixtures shared by several test modules."""
+
+from __future__ import annotations
+
+import pytest
+
+import aomj
+from models_for_tests import NUDGE_TOML, NUDGE_XML
+
+
+@pytest.fixture(scope="module")
+def nudge(tmp_path_factory):
+    """The small push problem of :mod:`models_for_tests` (NUDGE_XML, NUDGE_TOML), loaded."""
+    d = tmp_path_factory.mktemp("nudge")
+    (d / "nudge.xml").write_text(NUDGE_XML)
+    (d / "nudge.toml").write_text(NUDGE_TOML)
+    return aomj.load_problem(d / "nudge.toml")
