@@ -9,8 +9,9 @@ force; a large one (see `NearestNeighbors._buffer_tree_pays`) searches a KD-tree
 built on demand and kept until the next insert. Points are kept in a growable array (appends
 are amortised O(1)), periodic coordinates (SO(2) angles) wrapped into one period: the
 brute-force scan uses the minimum image and each KD-tree is searched again from shifted images
-of the queries that lie within their best distance of a period's edge, so answers are exact
-under the wrapped weighted Euclidean metric. The buffer is searched first and its distances
+of the queries that lie within their best distance of a period's edge (from ``TOROIDAL_AXES``
+periodic axes on, whose 3^k - 1 images would dominate, the KD-trees search the torus directly
+through scipy's ``boxsize``), so answers are exact under the wrapped weighted Euclidean metric. The buffer is searched first and its distances
 bound the KD-tree search.
 
 With ``eps > 0`` the KD-tree part is searched approximately (scipy's ``eps``): the point returned
@@ -25,6 +26,11 @@ import itertools
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+
+#: periodic axes from which the KD-trees search the torus directly (scipy's ``boxsize``) rather
+#: than shifted images of the queries
+TOROIDAL_AXES = 3
 
 
 class NearestNeighbors:
@@ -47,7 +53,12 @@ class NearestNeighbors:
         self.period = np.zeros(dim) if period is None else np.asarray(period, dtype=float)
         self._periodic = bool((self.period > 0).any())
         self._axes = np.flatnonzero(self.period > 0).tolist()
-        self._shifts = [sh for sh in itertools.product((-1, 0, 1), repeat=len(self._axes)) if any(sh)]
+        # from TOROIDAL_AXES periodic axes on, the 3^k - 1 shifted images cost more than scipy's
+        # toroidal search (``boxsize``), which the KD-trees then use instead
+        self._toroidal = len(self._axes) >= TOROIDAL_AXES
+        self._boxsize = self.period if self._toroidal else None
+        self._shifts = [] if self._toroidal else \
+            [sh for sh in itertools.product((-1, 0, 1), repeat=len(self._axes)) if any(sh)]
         self.rebuild_ratio = rebuild_ratio
         self.min_buffer = min_buffer
         self.buffer_scale = buffer_scale
@@ -114,11 +125,12 @@ class NearestNeighbors:
         # Unbalanced sliding-midpoint splits with uncompacted boxes build and query faster than
         # scipy's defaults on planner trees, because RRT's targets often lie far outside the
         # reachable set, where a balanced tree's thin boxes all look equally close.
-        # Periodic axes are handled at query time by shifted images (see `nearest`): scipy's
-        # toroidal boxsize makes every query slower.
+        # Up to two periodic axes are handled at query time by shifted images (see `nearest`):
+        # scipy's toroidal boxsize makes every query slower; from TOROIDAL_AXES on, the images
+        # outnumber that cost.
         # Leaves of 64 points (scipy: 16): in these 3-5 dimensions scanning a leaf is cheaper
         # than descending further.
-        self._kd = cKDTree(self.points, leafsize=64, compact_nodes=False, balanced_tree=False)
+        self._kd = cKDTree(self.points, leafsize=64, compact_nodes=False, balanced_tree=False, boxsize=self._boxsize)
 
     def _sqdist(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Squared distances between wrapped points ``a`` and ``b`` (broadcast, ``(..., dim)``
@@ -204,11 +216,11 @@ class NearestNeighbors:
             # many queries against a large buffer: a KD-tree of the buffer, built on demand
             if self._kd_buf is None or self._kd_buf_n != self._n:
                 self._kd_buf = cKDTree(self._pts[self._nkd: self._n], leafsize=64, compact_nodes=False,
-                                       balanced_tree=False)
+                                       balanced_tree=False, boxsize=self._boxsize)
                 self._kd_buf_n = self._n
             best_d, j = self._kd_buf.query(q, eps=self.eps)
             best_i = self._nkd + j
-            if self._periodic:
+            if self._shifts:
                 self._images(q, best_d, best_i, self._kd_buf, self._nkd)
         elif b:
             j, best_d = self._scan(q, self._pts[self._nkd: self._n])
@@ -221,7 +233,7 @@ class NearestNeighbors:
             better = d <= best_d  # ties go to the KD-tree, as before the bound existed
             best_d = np.where(better, d, best_d)
             best_i = np.where(better, i, best_i)
-            if self._periodic:
+            if self._shifts:
                 self._images(q, best_d, best_i, self._kd, 0)
         if self._periodic and self.eps > 0 and searched:
             # an approximate search of the images may miss a nearer image of the point kept,

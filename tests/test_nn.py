@@ -16,28 +16,34 @@ def brute(points: np.ndarray, q: np.ndarray, period: np.ndarray) -> np.ndarray:
     return np.sqrt((d**2).sum(axis=2))
 
 
-@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("periodic", [False, True, "many"])
 def test_exact_answers_while_points_are_added_in_batches(periodic):
     """Points arrive in batches (some land in the buffer, some trigger rebuilds); every query
     batch, small (scanned) or large (a KD-tree of the buffer), gets the brute-force distance,
-    and the index returned is a point at that distance."""
+    and the index returned is a point at that distance. "many": four periodic axes of five,
+    where the KD-trees search the torus directly instead of shifted images."""
     rng = np.random.default_rng(1)
-    period = np.array([0.0, 2 * np.pi, 0.0]) if periodic else np.zeros(3)
-    nn = NearestNeighbors(3, period, min_buffer=8)
-    pts = np.empty((0, 3))
+    if periodic == "many":
+        period = np.array([2 * np.pi, 0.0, 1.0, 2 * np.pi, 0.5])
+    else:
+        period = np.array([0.0, 2 * np.pi, 0.0]) if periodic else np.zeros(3)
+    dim = len(period)
+    nn = NearestNeighbors(dim, period, min_buffer=8)
+    pts = np.empty((0, dim))
     for batch in (1, 5, 40, 300, 7, 1500, 64):
-        new = rng.uniform(-4, 4, size=(batch, 3))
+        new = rng.uniform(-4, 4, size=(batch, dim))
         nn.add(new)
         pts = np.concatenate([pts, new])
         for m in (1, 16, 300):
-            q = rng.uniform(-5, 5, size=(m, 3))
+            q = rng.uniform(-5, 5, size=(m, dim))
             i, d = nn.nearest(q)
             ref = brute(nn.points, nn._wrap(q), period)
             np.testing.assert_allclose(d, ref.min(axis=1), rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(ref[np.arange(m), i], d, rtol=1e-12, atol=1e-12)
     assert len(nn) == len(pts) and nn.rebuilds > 2
     if periodic:  # stored wrapped into [0, period)
-        assert (nn.points[:, 1] >= 0).all() and (nn.points[:, 1] < 2 * np.pi).all()
+        per = period > 0
+        assert (nn.points[:, per] >= 0).all() and (nn.points[:, per] < period[per]).all()
     else:
         np.testing.assert_array_equal(nn.points, pts)
 
