@@ -27,6 +27,7 @@ from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC, Problem, load_problem
 from aomj.propagate import Extensions, Propagator
+from aomj.settle import DRIFT_SECONDS, Drift, drift
 
 #: a reason, coordinate or pair this common among the extensions from the start gets an advice line
 ADVICE_SHARE = 0.05
@@ -112,6 +113,7 @@ class ProbeReport:
     goal_motion_what: str
     start_in_goal: bool
     advice: list[str] = field(default_factory=list)
+    drift: Drift | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The object ``aomj check --json`` prints."""
@@ -120,6 +122,8 @@ class ProbeReport:
                 "goal_size": None if math.isnan(self.goal_size) else self.goal_size,
                 "goal_size_what": self.goal_size_what, "goal_motion_what": self.goal_motion_what,
                 "start_in_goal": self.start_in_goal,
+                "start_drift": {} if self.drift is None else {k: list(v) for k, v in self.drift.moved.items()},
+                "start_settled": None if self.drift is None or not self.drift.moved else self.drift.settled,
                 "advice": list(self.advice)}
 
     def text(self) -> str:
@@ -152,12 +156,19 @@ class ProbeReport:
             out.append(f"  one feasible extension from the start moves {what} by {np.median(m):.3g} (median), "
                        f"{np.percentile(m, 90):.3g} (90 %), one timestep by {np.percentile(s.step_motion, 90):.3g} "
                        f"(90 %); the goal's {self.goal_size_what} is {self.goal_size:.3g}")
+        if self.drift is not None and self.drift.moved:
+            out.append(f"  with the actuators idle for {self.drift.seconds:.3g} s the start drifts: {self.drift.describe()}"
+                       + ("" if self.drift.settled else " (still moving)"))
         if self.advice:
             out.append("advice:")
             out += [f"  - {a}" for a in self.advice]
         else:
             out.append("no advice: nothing stands out")
         return "\n".join(out)
+
+
+def _toml_key(name: str) -> str:
+    return f'"{name}"' if "." in name else name
 
 
 def _pct(x: float) -> str:
@@ -360,9 +371,21 @@ def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None 
         moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in g.columns) + ", in the metric)"
     else:
         moved = "the state (in the metric)"
-    report = ProbeReport(p.name, str(p.spec_path), start, rand, size, what, moved, in_goal)
+    report = ProbeReport(p.name, str(p.spec_path), start, rand, size, what, moved, in_goal,
+                         drift=start_drift(p))
     report.advice = advise(p, report)
     return report
+
+
+def start_drift(problem: Problem) -> Drift:
+    """How the start's loose position coordinates (those no actuator moves) drift with the
+    actuators idle (:func:`aomj.settle.drift`), over at least two of the longest extensions."""
+    p = problem
+    sp = p.space
+    velocity = {n for n in sp.names if n.endswith(_SPEEDS)}
+    widths = {n: float(hi - lo) for n, lo, hi in zip(sp.names, sp.lower, sp.upper) if n not in velocity}
+    seconds = max(DRIFT_SECONDS, 2 * p.controls.max_steps * p.dt)
+    return drift(p.model, p.start_state, widths, seconds, wrap=[n for n, w in zip(sp.names, sp.wrap) if w])
 
 
 def _bound_of(problem: Problem, name: str) -> tuple[float, float] | None:
@@ -393,6 +416,14 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
     out: list[str] = []
     if r.start_in_goal:
         out.append("the start state already lies in the goal: planning ends at once; move [goal] away from it")
+    dr = r.drift
+    if dr is not None and dr.moved:
+        table = ", ".join(f"{_toml_key(k)} = {v:g}" for k, v in dr.start_values().items())
+        rest = ("where they come to rest" if dr.settled else
+                f"where they are after {dr.seconds:.3g} s, still moving: check that they settle")
+        out.append(f"the start is not at rest: with the actuators idle, {dr.describe()} within {dr.seconds:.3g} s "
+                   "(no actuator moves these), so a plan starts from that motion; if the task means them at rest "
+                   f"(a goal written against the start's numbers), set [start] qpos = {{ {table} }} ({rest})")
     if s.n and s.feasible == 0:
         out.append("no extension from the start is feasible: a planner cannot leave it (see the reasons above)")
     for k, cnt in sorted(s.coordinates.items(), key=lambda kv: -kv[1]):

@@ -31,7 +31,8 @@ from aomj import autoconfig
 from aomj.errors import ProblemError
 from aomj.fileio import atomic_write_text
 from aomj.problem import Problem, build_problem, load_problem, tomllib
-from aomj.space import wrap_angle
+from aomj.settle import DRIFT_SECONDS, Drift, drift
+from aomj.space import STATE_SPEC, wrap_angle
 
 #: the keyframes a bare MJCF needs to plan without a spec
 START_KEY, GOAL_KEY = "start", "goal"
@@ -181,6 +182,16 @@ def _placeholder_goal(g: autoconfig.Guess, qpos: np.ndarray) -> tuple[str, float
     return c.name, 0.5 * (c.lower + c.upper), float(qpos[0])
 
 
+def _qpos0_drift(m: mujoco.MjModel, g: autoconfig.Guess) -> Drift:
+    """How qpos0's loose position coordinates drift with the actuators idle, over at least two
+    of the guessed longest extensions (:func:`aomj.settle.drift`)."""
+    d = mujoco.MjData(m)
+    state = np.zeros(mujoco.mj_stateSize(m, STATE_SPEC))
+    mujoco.mj_getState(m, d, state, STATE_SPEC)
+    widths = {c.name: c.width for c in g.coordinates if not c.velocity}
+    return drift(m, state, widths, max(DRIFT_SECONDS, 2 * g.duration[1]), wrap=[c.name for c in g.coordinates if c.wrap])
+
+
 def _goal_radius(g: autoconfig.Guess) -> float:
     """A tenth of the narrowest position box, in the metric: each position coordinate alone may
     be off by a tenth of its box (the weights make those boxes the same size; translations share
@@ -204,6 +215,12 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     q0 = start[0] if start is not None else m.qpos0.copy()
     v0 = start[1] if start is not None else np.zeros(m.nv)
     g = autoconfig.guess(m, q0)
+    dr = _qpos0_drift(m, g) if start is None else None
+    if dr is not None and dr.moved:  # start the loose bodies where they come to rest
+        names = [c.name for c in g.coordinates[: m.nq]]
+        for k, v in dr.start_values().items():
+            q0[names.index(k)] = v
+        g = autoconfig.guess(m, q0)
     g = autoconfig.contain(g, q0, v0, "the start")
     if goal is not None:
         g = autoconfig.contain(g, goal[0], goal[1], "the goal keyframe")
@@ -227,6 +244,13 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
     L.append("")
     if start is not None:
         L.append('# [start]: the keyframe "start" (the default)')
+    elif dr is not None and dr.moved:
+        L += ['# [start]: the model has no keyframe "start", and at qpos0 some bodies that no actuator moves are',
+              f"# not at rest: with the actuators idle for {dr.seconds:.3g} s" + ("" if dr.settled else " (still moving then)")
+              + ":", f"#   {dr.describe()}.",
+              "# This start puts them where the idle rollout leaves them (`aomj check` reports the same); without",
+              "# the table the start is qpos0, where they fall or slide",
+              "[start]", f"qpos = {toml_value(dr.start_values())}"]
     else:
         L += ["# [start]: the model has no keyframe \"start\", so the start is qpos0 at rest. To start elsewhere:",
               f"# [start]\n# qpos = {toml_value([float(x) for x in m.qpos0])}"]

@@ -254,3 +254,67 @@ def test_a_stated_speed_bound_that_ends_extensions_is_named_as_a_feasibility_bou
     spec.write_text("\n".join(line for line in spec.read_text().splitlines() if ".vel\" = [" not in line))
     guessed = probe.check(aomj.load_problem(spec), samples=64)
     assert not [a for a in guessed.advice if a.startswith("speed bounds stated")], guessed.advice
+
+
+# An arm swinging under gravity (actuated) beside a loose box that the MJCF places 0.3 m above the
+# floor (slides x and z, no actuator): at qpos0 the box falls
+DROP_XML = """<mujoco model="drop">
+  <option timestep="0.005"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 2 0.1"/>
+    <body name="arm" pos="-0.5 0 0.6">
+      <joint name="swing" type="hinge" axis="0 1 0" damping="0.1"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="0.5" contype="0" conaffinity="0"/>
+    </body>
+    <body name="box" pos="0.3 0 0.3">
+      <joint name="box_x" type="slide" axis="1 0 0"/>
+      <joint name="box_z" type="slide" axis="0 0 1"/>
+      <geom name="box" type="box" size="0.05 0.05 0.05" mass="0.2"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="tau" joint="swing" ctrlrange="-2 2"/>
+  </actuator>
+</mujoco>
+"""
+
+DROP_TOML = """name = "drop"
+model = "drop.xml"
+{start}
+[state]
+coordinates = ["swing", "box_x", "box_z", "swing.vel", "box_x.vel", "box_z.vel"]
+[goal]
+type = "position"
+entity = "body:box"
+target = [0.3, 0.0, 0.05]
+radius = 0.02
+[controls]
+duration = [0.05, 0.3]
+[cost]
+type = "time"
+"""
+
+
+def drop(tmp_path: Path, start: str = "") -> aomj.Problem:
+    (tmp_path / "drop.xml").write_text(DROP_XML)
+    spec = tmp_path / "drop.toml"
+    spec.write_text(DROP_TOML.format(start=start))
+    return aomj.load_problem(spec)
+
+
+def test_a_start_that_is_not_at_rest_is_named_with_where_it_rests(tmp_path):
+    """The box falls from qpos0 (z 0.3 -> resting on the floor at z -0.25, its slide's offset);
+    the swinging arm is actuated and so not named; the advice's [start] table, written into the
+    spec, gives a start that no longer drifts."""
+    r = probe.check(drop(tmp_path), samples=16)
+    assert r.drift is not None and set(r.drift.moved) == {"box_z"} and r.drift.settled
+    a, b = r.drift.moved["box_z"]
+    assert a == 0.0 and b == pytest.approx(-0.25, abs=0.01)
+    tip = [t for t in r.advice if t.startswith("the start is not at rest")]
+    assert len(tip) == 1 and "box_z" in tip[0] and "swing" not in tip[0], r.advice
+    assert r.to_json()["start_drift"]["box_z"][1] == pytest.approx(-0.25, abs=0.01)
+    table = tip[0].split("set [start] qpos = ")[1].split(" (")[0]
+    (tmp_path / "rested").mkdir()
+    rested = probe.check(drop(tmp_path / "rested", start=f"[start]\nqpos = {table}"), samples=16)
+    assert rested.drift is not None and rested.drift.moved == {}
+    assert not any(t.startswith("the start is not at rest") for t in rested.advice)

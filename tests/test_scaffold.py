@@ -172,6 +172,23 @@ def test_init_without_start_keyframe_starts_at_qpos0(tmp_path):
     assert p.start_x.tolist() == [0.0, 0.0]
 
 
+def test_init_starts_a_loose_body_where_it_comes_to_rest(tmp_path):
+    """At qpos0 the drop model's box hangs 0.3 m above the floor: the written [start] puts it
+    where it lands (its z slide at -0.25), and from there the idle rollout leaves it in place;
+    the actuated arm, which gravity swings, keeps qpos0."""
+    from test_probe import DROP_XML
+    from aomj import probe
+
+    model = write(tmp_path, "drop.xml", DROP_XML)
+    text = scaffold.init_toml(model)
+    assert "not at rest" in text and "box_z 0 -> -0.25" in text
+    spec = tomllib.loads(text)
+    assert set(spec["start"]["qpos"]) == {"box_z"} and spec["start"]["qpos"]["box_z"] == pytest.approx(-0.25, abs=0.01)
+    p = aomj.load_problem(init_into(tmp_path, model))
+    assert p.start_x[p.space.index("swing")] == 0.0
+    assert probe.start_drift(p).moved == {}
+
+
 def test_init_an_actuator_without_ctrlrange_gets_a_marked_range(tmp_path):
     xml = RAIL_XML.format(goal="").replace('ctrlrange="-2 2"', 'ctrllimited="false"')
     spec = init_into(tmp_path, write(tmp_path, "rail.xml", xml))
