@@ -20,7 +20,8 @@ The rules (each documented where it is computed):
   their kind (translation, rotation).
 * **durations**: the longest extension is ``DURATION_SHARE`` of the median time a powered
   degree of freedom takes to cross its position box at its speed bound (among those the goal
-  speaks of, where any is powered: see ``focus`` in :func:`guess`), a velocity-servoed one's
+  speaks of, where any is powered: see ``focus`` in :func:`guess`; one that only gravity moves,
+  a door or a dropped box, counts only where no actuated one does), a velocity-servoed one's
   counting ``SERVO_TIMING`` of it (from rest at full effort, every powered one then covers the
   same share of its box in the longest extension: a servo moves at its command at once, a
   force-driven one accelerates); the shortest a tenth of it (whole timesteps, at least one).
@@ -311,7 +312,10 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
     of (:func:`body_dofs` of its entities, or its coordinates'); when any of them is powered, the
     durations come from the powered ones among them, so that the longest extension moves what
     the goal measures by the same share of its box as it moves a powered joint (a walker's
-    torso, carried by its legs, rather than the legs alone).
+    torso, carried by its legs, rather than the legs alone). A degree of freedom that only
+    gravity moves (no actuator drives it and the spec bounds no speed of it: a door, a dropped
+    box) is timed only where no actuated one is: gravity barely turning a door's hinge would
+    make every extension minutes long.
     """
     m = model
     qpos_names, qvel_names = coordinate_names(m)
@@ -370,6 +374,15 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
         planned = coordinate_dofs(m, planning)
         if (planned & ~unpowered).any():
             timed_mask = planned & ~unpowered
+    # a degree of freedom that only gravity moves (no actuator drives it, directly or through
+    # the mass matrix as legs push a torso, and the spec bounds no speed of it: a door, a dropped
+    # box) sets no extension's length where an actuated one can: its free fall across its box
+    # can take minutes, and the actuators that reach it are timed by their own crossings
+    stated_speed = np.array([n in stated for n in qvel_names], dtype=bool)
+    falls = (a_act <= 0) & (servo <= 0) & ~stated_speed
+    if (timed_mask & ~falls).any():
+        timed_mask = timed_mask & ~falls
+    # the goal's degrees of freedom, where one of them is timed
     if focus is not None and (np.asarray(focus, dtype=bool) & timed_mask).any():
         timed_mask = np.asarray(focus, dtype=bool) & timed_mask
     # the median over the powered degrees of freedom (an unpowered one's bound is borrowed), a

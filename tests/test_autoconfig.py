@@ -304,3 +304,40 @@ def test_the_durations_come_from_what_the_goal_speaks_of(tmp_path, goal, dofs):
     p = aomj.load_problem(tmp_path / "walker.toml")
     dmax = autoconfig.DURATION_SHARE * float(np.median([crossing[d] for d in dofs]))
     assert p.controls.max_steps * p.dt == pytest.approx(dmax, rel=0.06, abs=p.dt)
+
+
+# An arm beside a door whose hinge is tilted a hair from vertical: gravity alone moves the door,
+# and so slowly that crossing its box takes minutes; nothing drives it but the arm's contact
+DOOR_XML = """<mujoco model="door">
+  <compiler angle="radian"/>
+  <option timestep="0.005"/>
+  <worldbody>
+    <body name="arm" pos="0 0 0.5">
+      <joint name="shoulder" type="hinge" axis="0 0 1" range="-1.5 1.5" damping="0.1"/>
+      <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.02" mass="0.5"/>
+    </body>
+    <body name="door" pos="0.6 0 0.5">
+      <joint name="door_hinge" type="hinge" axis="0.0001 0 1" range="0 1.5" damping="1"/>
+      <geom type="box" pos="0 0.2 0" size="0.02 0.2 0.3" mass="2"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="shoulder" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_a_goal_joint_that_only_gravity_moves_does_not_set_the_durations(tmp_path):
+    """The goal is on the door's hinge, which no actuator drives and gravity barely moves: its
+    free fall across its box (minutes) would make every extension minutes long, so the
+    durations come from the arm that must push it, as without a goal."""
+    (tmp_path / "door.xml").write_text(DOOR_XML)
+    (tmp_path / "door.toml").write_text('model = "door.xml"\n[goal]\ntype = "box"\nlower = { door_hinge = 0.5 }\n'
+                                        'upper = { door_hinge = 1.5 }\n[controls]\ntype = "box"\n[cost]\ntype = "time"\n')
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "door.xml"))
+    g = autoconfig.guess(m, bounds={"shoulder": (-1.5, 1.5), "door_hinge": (0.0, 1.5)})
+    arm, door = g.crossing_time
+    assert door > 100 * arm  # the door's gravity crossing: no extension's length
+    p = aomj.load_problem(tmp_path / "door.toml")
+    assert p.controls.max_steps * p.dt == pytest.approx(autoconfig.DURATION_SHARE * arm, rel=0.06, abs=p.dt)
