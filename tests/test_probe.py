@@ -318,3 +318,11 @@ def test_a_start_that_is_not_at_rest_is_named_with_where_it_rests(tmp_path):
     rested = probe.check(drop(tmp_path / "rested", start=f"[start]\nqpos = {table}"), samples=16)
     assert rested.drift is not None and rested.drift.moved == {}
     assert not any(t.startswith("the start is not at rest") for t in rested.advice)
+
+
+def test_a_start_that_is_already_moving_is_not_named(tmp_path):
+    """The same box thrown upward ([start] qvel): its motion is one the start means, so it is
+    not reported as drifting."""
+    r = probe.check(drop(tmp_path, start="[start]\nqvel = { box_z = 1.0 }"), samples=16)
+    assert r.drift is not None and r.drift.moved == {}
+    assert not any(t.startswith("the start is not at rest") for t in r.advice)
