@@ -50,8 +50,9 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
+from aomj.shooting import damped_step, goal_residual, linearize
 
-__all__ = ["KINDS", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
+__all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
 
 #: the kinds of change a round draws from, uniformly among those that apply
 KINDS = ("shift", "trim", "perturb", "merge", "split", "scale")
@@ -61,6 +62,21 @@ SHORTCUT = "shortcut"
 
 #: at most this many consecutive segments merge into one
 MAX_MERGE = 4
+
+#: the kind of round that shortens the path and repairs its miss (``repair`` share of rounds)
+REPAIR = "repair"
+#: Gauss-Newton iterations of one repair round at most
+REPAIR_ITERATIONS = 3
+#: the step lengths each of a repair's steps is rolled out at, as shares of the full step
+REPAIR_LENGTHS = (0.25, 0.5, 1.0, 1.5)
+#: the damping of a repair's steps (each is tried; see :func:`aomj.shooting.damped_step`)
+REPAIR_DAMPING = (1e-4, 1e-2)
+#: the edge mode's aim: this share of the way from the goal's centre to its boundary
+REPAIR_EDGE = 0.8
+#: a finite difference's step, as a share of the actuator's range
+REPAIR_EPS = 1e-3
+#: a repair step moves a control by at most this share of its actuator's range
+REPAIR_TRUST = 0.5
 
 
 class RefineBudget:
@@ -141,6 +157,21 @@ class Shortcut(NamedTuple):
     nudge: float = 0.0
 
 
+class _Rolls(NamedTuple):
+    """A batch of variants rolled out (:meth:`Refiner._roll`), per variant: its start row, whether
+    it reached the goal under the bound, whether every level it rolled was feasible under the
+    bound, its cost there (with the terminal cost) and planning state; and per level the
+    rollouts' columns, for :meth:`Refiner._adopt`."""
+
+    start_rows: np.ndarray
+    done: np.ndarray
+    clean: np.ndarray
+    total: np.ndarray
+    x_end: np.ndarray
+    sites_end: np.ndarray
+    levels: list[tuple[np.ndarray, ...]]
+
+
 class Refiner:
     """Refinement rounds over one search context.
 
@@ -149,12 +180,16 @@ class Refiner:
         variants: changes drawn per round.
         noise: a continuous control's perturbation, as a share of each actuator's range (each
             variant scales it by a factor drawn log-uniformly in [0.1, 1]).
+        repair: the share of rounds that shorten the path and repair the miss by shooting
+            (:meth:`Refiner.repair_round`), where some actuator is continuous (else none).
     """
 
-    def __init__(self, ctx: SearchContext, variants: int, noise: float):
+    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0):
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
+        cs = ctx.problem.controls
+        self.repair = repair if cs.values is None and any(d is None for d in cs.discrete) else 0.0
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
@@ -166,8 +201,9 @@ class Refiner:
         self.rounds = 0
         self.improvements = 0
         #: per kind of change: the variants drawn (that applied) and the rounds each won
-        self.drawn: dict[str, int] = dict.fromkeys(self.kinds, 0)
-        self.won: dict[str, int] = dict.fromkeys(self.kinds, 0)
+        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ())
+        self.drawn: dict[str, int] = dict.fromkeys(counted, 0)
+        self.won: dict[str, int] = dict.fromkeys(counted, 0)
         self._kind = ""
 
     # -- variants ------------------------------------------------------------------------
@@ -414,6 +450,8 @@ class Refiner:
         seg = path[1:]
         if len(seg) == 0:
             return none
+        if self.repair > 0 and ctx.rng.uniform() < self.repair:
+            return self.repair_round(path, bound)
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -441,13 +479,171 @@ class Refiner:
             suffixes.append((cu_all, ck_all))
         if not starts:
             return none
+        rolls = self._roll(path, np.array(starts), suffixes, bound)
+        if rolls is None:
+            return none
+        finished = np.flatnonzero(rolls.done)
+        if not len(finished):
+            return none
+        w = int(finished[int(np.argmin(rolls.total[finished]))])
+        self.won[kind_of[w]] += 1
+        return self._adopt(rolls, w)
+
+    # -- shorten and repair ----------------------------------------------------------------
+    def _shortened(self, k: np.ndarray) -> tuple[int, np.ndarray, int] | None:
+        """Where a repair starts, its suffix's new step counts, and the suffix segment dropped
+        (-1: none): the last m segments (m uniform in 1 .. as many as ``variants - 1`` free
+        controls allow), one of them (drawn by its steps) losing a log-uniform number of
+        timesteps, or dropped where it would fall below the shortest duration (the last one
+        may end sooner). None where nothing would be left."""
+        cs = self.ctx.problem.controls
+        rng = self.ctx.rng
+        lo = max(1, cs.min_steps)
+        K = len(k)
+        per = max(1, sum(d is None for d in cs.discrete) - (1 if self._sphere() else 0))
+        m = int(rng.integers(1, min(K, max(1, (self.variants - 1) // per)) + 1))
+        kk = k[K - m:].copy()
+        i = int(rng.choice(m, p=kk / kk.sum()))
+        d = self._amount(max(1, int(kk.sum()) // 10))
+        if kk[i] - d >= (1 if i == m - 1 else lo):
+            kk[i] -= d
+            return K - m, kk, -1
+        if m == 1:
+            return None
+        return K - m, np.delete(kk, i), i
+
+    def _sphere(self) -> bool:
+        """Whether every control has the same norm (min_norm = max_norm, all continuous)."""
+        cs = self.ctx.problem.controls
+        return (cs.min_norm is not None and cs.min_norm == cs.max_norm
+                and all(d is None for d in cs.discrete))
+
+    def _directions(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The free directions of controls ``u`` (m, nu), each as long as its finite
+        difference's step: (segment, direction, lower, upper), the last two bounding a step
+        along it in units of that length (the control set's box, and the trust region)."""
+        cs = self.ctx.problem.controls
+        cont = np.flatnonzero([d is None for d in cs.discrete])
+        width = cs.upper - cs.lower
+        cap = REPAIR_TRUST / REPAIR_EPS
+        seg: list[int] = []
+        dirs: list[np.ndarray] = []
+        lo: list[float] = []
+        hi: list[float] = []
+        for j, uj in enumerate(u):
+            if self._sphere():  # along the sphere: a basis of the plane normal to u
+                n = uj / max(float(np.linalg.norm(uj)), 1e-300)
+                basis = np.linalg.svd(np.eye(len(uj)) - np.outer(n, n))[0][:, : len(uj) - 1].T
+                for e in basis:
+                    seg.append(j)
+                    dirs.append(e * REPAIR_EPS * float(width.mean()))
+                    lo.append(-cap)
+                    hi.append(cap)
+                continue
+            for i in cont:
+                step = REPAIR_EPS * float(width[i])
+                if uj[i] + step > cs.upper[i]:
+                    step = -step
+                e = np.zeros(len(uj))
+                e[i] = step
+                a, b = (cs.lower[i] - uj[i]) / step, (cs.upper[i] - uj[i]) / step
+                seg.append(j)
+                dirs.append(e)
+                lo.append(max(min(a, b), -cap))
+                hi.append(min(max(a, b), cap))
+        return np.array(seg, dtype=np.int64), np.array(dirs), np.array(lo), np.array(hi)
+
+    def repair_round(self, path: np.ndarray, bound: float) -> np.ndarray:
+        """Shorten and repair: drop timesteps from one of the path's last m segments
+        (:meth:`_shortened`), then aim the end of that shorter suffix back into the goal by
+        damped Gauss-Newton steps on its segments' continuous controls (:mod:`aomj.shooting`).
+        Each iteration linearizes the suffix's segment-end states by finite differences (one
+        batch of a member per free control), takes the least-squares steps toward the goal's
+        centre and toward just inside its boundary (:func:`aomj.shooting.goal_residual`), each
+        at two dampings, with the state bounds at the segment ends as linear constraints and the
+        control set's box as bounds, rolls each out at a few lengths, checked as extensions
+        (one batch per segment), and keeps the cheapest that reaches the goal under the bound;
+        else the feasible one nearest the goal is the next iteration's suffix. The rows of the
+        new nodes, as :meth:`round` returns them."""
+        ctx = self.ctx
+        p = ctx.problem
+        t = ctx.tree
+        cs = p.controls
+        sp = p.space
+        none = np.empty(0, dtype=np.int64)
+        seg = path[1:]
+        u, k = t.control[seg], t.steps[seg]
+        cut = self._shortened(k)
+        if cut is None:
+            return none
+        a, kk, gone = cut
+        self.drawn[REPAIR] += 1
+        uu = np.delete(u[a:], gone, axis=0) if gone >= 0 else u[a:].copy()
+        row = int(path[a])
+        state0, cost0 = t.state[row], float(t.cost[row])
+        cc = sp.check_columns
+        span = np.where(np.isfinite(sp.check_upper - sp.check_lower), sp.check_upper - sp.check_lower, 1.0)
+        margin = 1e-6 * span
+        for _ in range(REPAIR_ITERATIONS):
+            segs, dirs, dlo, dhi = self._directions(uu)
+            if not len(segs) or ctx.out_of_time():
+                return none
+            before = ctx.propagator.rollout_steps
+            lin = linearize(ctx.propagator, state0, cost0, uu, kk, segs, dirs)
+            spent = ctx.propagator.rollout_steps - before
+            self.rollout_steps += spent
+            ctx.counters.rollout_steps += spent
+            self.extensions += len(kk) * max(self.variants, len(segs) + 1)
+            shot = lin.shot
+            # the state bounds at every segment end, as rows a du <= b
+            s0, js = lin.jacobian(shot.state[:, :, cc].reshape(len(segs) + 1, -1))
+            hi_b = np.tile(sp.check_upper - margin, len(kk))
+            lo_b = np.tile(sp.check_lower + margin, len(kk))
+            up, dn = np.isfinite(hi_b), np.isfinite(lo_b)
+            rows_a = np.concatenate([js[up], -js[dn]])
+            rows_b = np.concatenate([hi_b[up] - s0[up], s0[dn] - lo_b[dn]])
+            cands: list[np.ndarray] = []
+            for edge in (None, REPAIR_EDGE):
+                r0, jr = lin.jacobian(goal_residual(p.goal, shot.x[:, -1], shot.sites[:, -1], edge))
+                for damping in REPAIR_DAMPING:
+                    du = damped_step(jr, r0, damping, dlo, dhi, rows_a, rows_b)
+                    for length in REPAIR_LENGTHS:
+                        v = uu.copy()
+                        np.add.at(v, segs, length * du[:, None] * dirs)
+                        cands.append(cs.perturb(ctx.rng, v, 0.0))
+            cands = cands[: max(1, self.variants)]
+            rolls = self._roll(path, np.full(len(cands), a), [(c, kk) for c in cands], bound)
+            if rolls is None:
+                return none
+            finished = np.flatnonzero(rolls.done)
+            if len(finished):
+                w = int(finished[int(np.argmin(rolls.total[finished]))])
+                self.won[REPAIR] += 1
+                return self._adopt(rolls, w)
+            clean = np.flatnonzero(rolls.clean)
+            if not len(clean):
+                return none
+            miss = np.linalg.norm(goal_residual(p.goal, rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
+            uu = cands[int(clean[int(np.argmin(miss))])]
+        return none
+
+    def _roll(self, path: np.ndarray, starts: np.ndarray, suffixes: list[tuple[np.ndarray, np.ndarray]],
+              bound: float) -> "_Rolls | None":
+        """Roll variants out, level by level: variant v from the path state ``path[starts[v]]``
+        through its segments ``suffixes[v]`` (controls, steps), each level checked as an
+        extension and stopped at the goal under ``bound``. None where the deadline passed."""
+        ctx = self.ctx
+        p = ctx.problem
+        t = ctx.tree
         V = len(starts)
-        start_rows = path[np.array(starts)]
+        start_rows = path[starts]
         state = t.state[start_rows].copy()
         cost = t.cost[start_rows].copy()
         x_end = t.x[start_rows].copy()
+        sites_end = t.sites[start_rows].copy()
         length = np.array([len(s[1]) for s in suffixes])
         alive = np.ones(V, dtype=bool)
+        clean = np.ones(V, dtype=bool)
         done = np.zeros(V, dtype=bool)
         # per level: the variants rolled there, their controls, end states, planning states,
         # costs, sites and steps
@@ -457,7 +653,7 @@ class Refiner:
             if not len(live):
                 break
             if ctx.out_of_time():
-                return none
+                return None
             controls = np.stack([suffixes[v][0][j] for v in live])
             steps = np.array([suffixes[v][1][j] for v in live], dtype=np.int64)
             ext = self._propagate(state[live], cost[live], controls, steps, bound)
@@ -469,22 +665,25 @@ class Refiner:
                 total = ext.cost[goal] + p.cost.phi(ext.x[goal])
                 goal[np.flatnonzero(goal)[total > bound]] = False
             alive[live[~ok]] = False
+            clean[live[~ok]] = False
             # a variant that ran out of segments without reaching the goal is dead
             alive[live[ok & ~goal & (length[live] == j + 1)]] = False
             done[live[goal]] = True
             state[live] = ext.state
             cost[live] = ext.cost
             x_end[live] = ext.x
+            sites_end[live] = ext.sites
             levels.append((live, controls, ext.state, ext.x, ext.cost, ext.sites, ext.steps))
-        finished = np.flatnonzero(done)
-        if not len(finished):
-            return none
-        totals = cost[finished] + p.cost.phi(x_end[finished])
-        w = int(finished[int(np.argmin(totals))])
-        # the winner's new nodes, level by level below its start row
-        parent = int(start_rows[w])
+        total = cost + p.cost.phi(x_end)
+        return _Rolls(start_rows, done, clean, total, x_end, sites_end, levels)
+
+    def _adopt(self, rolls: "_Rolls", w: int) -> np.ndarray:
+        """Variant ``w``'s new nodes, level by level below its start row, added to the tree."""
+        ctx = self.ctx
+        t = ctx.tree
+        parent = int(rolls.start_rows[w])
         rows: list[int] = []
-        for live, controls, st, x, c, sites, steps in levels:
+        for live, controls, st, x, c, sites, steps in rolls.levels:
             pos = int(np.searchsorted(live, w))
             if pos >= len(live) or live[pos] != w:
                 break
@@ -495,7 +694,6 @@ class Refiner:
             parent = int(r[0])
             rows.append(parent)
         self.improvements += 1
-        self.won[kind_of[w]] += 1
         return np.array(rows, dtype=np.int64)
 
     def _normal(self, e: np.ndarray) -> np.ndarray:

@@ -1,0 +1,156 @@
+"""Shooting: a path's states as a function of its segments' controls, and damped Gauss-Newton steps.
+
+A path of m segments (a constant control held for a whole number of timesteps each) from one
+physics state is a function of its controls: :func:`shoot` rolls V such control sequences out
+in one batch per segment (:meth:`aomj.propagate.Propagator.prefix`: plain MuJoCo, no
+feasibility checks), and returns the states at every segment's end. :func:`linearize` turns one
+sequence and its finite-difference neighbours (one member per free control, all in the same
+batches) into the segment-end states' Jacobian; :func:`goal_residual` says how far a state is
+from the goal, as a vector to drive to zero; :func:`damped_step` is the damped least-squares
+step on a linearization, within bounds on the controls and linear bounds on the states.
+
+Nothing here decides what a path is for: :mod:`aomj.planners.refine` shortens a path and
+repairs its miss with these, and a first-solution strategy could aim a rollout at the goal.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from aomj.goal import BallGoal, BoxGoal, Goal, _delta
+from aomj.propagate import Propagator
+
+__all__ = ["Linearization", "Shot", "damped_step", "goal_residual", "linearize", "shoot"]
+
+
+class Shot(NamedTuple):
+    """V control sequences rolled out: per member and segment end (V, m, ...)."""
+
+    state: np.ndarray  # (V, m, nstate) physics states
+    x: np.ndarray  # (V, m, n) planning states
+    cost: np.ndarray  # (V, m) accumulated costs
+    sites: np.ndarray  # (V, m, nfeatures) site features
+
+
+def shoot(prop: Propagator, state: np.ndarray, cost: float, controls: np.ndarray, steps: np.ndarray) -> Shot:
+    """Roll out V control sequences of m segments from one physics ``state`` (accumulated cost
+    ``cost``): ``controls`` (V, m, nu), ``steps`` (m,) or (V, m) timesteps per segment (>= 1)."""
+    controls = np.asarray(controls, dtype=np.float64)
+    V, m, nu = controls.shape
+    steps = np.broadcast_to(np.asarray(steps, dtype=np.int64), (V, m))
+    s = np.repeat(np.asarray(state, dtype=np.float64)[None], V, axis=0)
+    c = np.full(V, float(cost))
+    out_s, out_x, out_c, out_f = [], [], [], []
+    for j in range(m):
+        s, x, c, f = prop.prefix(s, c, controls[:, j], steps[:, j])
+        out_s.append(s)
+        out_x.append(x)
+        out_c.append(c)
+        out_f.append(f)
+    return Shot(np.stack(out_s, 1), np.stack(out_x, 1), np.stack(out_c, 1), np.stack(out_f, 1))
+
+
+class Linearization(NamedTuple):
+    """A control sequence's segment-end states and their derivatives along free directions."""
+
+    shot: Shot  # member 0: the sequence itself; member 1 + i: moved along direction i
+    segment: np.ndarray  # (p,) the segment each free direction moves
+    direction: np.ndarray  # (p, nu) the direction, times its finite-difference step
+
+    def jacobian(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``values`` (p + 1, r): any function of the members' shot, one row per member;
+        returns its value at the sequence (r,) and its Jacobian (r, p) by forward differences
+        (per unit of each direction's step)."""
+        f0 = values[0]
+        return f0, (values[1:] - f0[None]).T
+
+
+def linearize(prop: Propagator, state: np.ndarray, cost: float, controls: np.ndarray, steps: np.ndarray,
+              segment: np.ndarray, direction: np.ndarray) -> Linearization:
+    """The sequence ``controls`` (m, nu) held for ``steps`` (m,) from ``state``, and one
+    neighbour per free direction: segment ``segment[i]``'s control moved by ``direction[i]``
+    (the finite-difference step itself: its length sets the difference's scale), all in one
+    :func:`shoot` batch of p + 1 members."""
+    controls = np.asarray(controls, dtype=np.float64)
+    segment = np.asarray(segment, dtype=np.int64).reshape(-1)
+    direction = np.asarray(direction, dtype=np.float64).reshape(len(segment), controls.shape[1])
+    batch = np.repeat(controls[None], len(segment) + 1, axis=0)
+    batch[1 + np.arange(len(segment)), segment] += direction
+    return Linearization(shoot(prop, state, cost, batch, steps), segment, direction)
+
+
+def goal_residual(goal: Goal, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
+    """How far planning states ``x`` (V, n) with features ``sites`` lie from the goal, (V, r).
+
+    A ball: its offset from the centre in units of the radius (sqrt(w) d / radius); a box: each
+    coordinate's offset from the centre in units of its half-width; any other goal: its
+    distance (:meth:`aomj.goal.Goal.distance_to`, 0 inside). Driven to zero these aim at the
+    centre. With ``edge`` (in (0, 1]) a ball or box gives only how far past ``edge`` of the way
+    to its boundary a state lies (a ball one row, a box one per coordinate; 0 there and
+    inside): what aims at just inside the boundary, the least change that reaches the goal.
+    """
+    if isinstance(goal, BallGoal):
+        r = _delta(x, goal.columns, goal.center, goal.wrap) * np.sqrt(goal.weights) / goal.radius
+        if edge is None:
+            return r
+        return np.maximum(np.linalg.norm(r, axis=-1) - edge, 0.0)[..., None]
+    if isinstance(goal, BoxGoal):
+        r = _delta(x, goal.columns, goal.center, goal.wrap) / goal.half
+        if edge is None:
+            return r
+        return np.sign(r) * np.maximum(np.abs(r) - edge, 0.0)
+    return goal.distance_to(x, sites)[..., None]
+
+
+def damped_step(jac: np.ndarray, residual: np.ndarray, damping: float, lower: np.ndarray, upper: np.ndarray,
+                a: np.ndarray | None = None, b: np.ndarray | None = None, passes: int = 6) -> np.ndarray:
+    """The step ``du`` (p,) that minimises ``|residual + jac du|^2 + damping * s |du|^2`` (``s``:
+    the mean of ``jac``'s squared column norms, so ``damping`` is scale-free; 0: plain
+    Gauss-Newton) within ``lower <= du <= upper`` and ``a du <= b``.
+
+    An active set, a few ``passes``: a control whose step leaves its bounds is held at the
+    bound, a violated row of ``a`` becomes a stiff equation ``a_i du = b_i``, and the rest is
+    solved again. Exact where no bound binds (a linear system's one step lands on its target).
+    """
+    jac = np.asarray(jac, dtype=np.float64)
+    r = np.asarray(residual, dtype=np.float64).reshape(-1)
+    p = jac.shape[1]
+    scale = float(np.mean(np.sum(jac * jac, axis=0))) if p else 0.0
+    lam = damping * max(scale, 1e-300)
+    held = np.zeros(p, dtype=bool)
+    value = np.zeros(p)
+    active = np.zeros(0 if a is None else len(a), dtype=bool)
+    stiff = 1e3 * max(1.0, scale) ** 0.5
+    du = np.zeros(p)
+    for _ in range(passes):
+        rows = [jac]
+        rhs = [-r]
+        if a is not None and b is not None and active.any():
+            rows.append(stiff * a[active])
+            rhs.append(stiff * b[active])
+        m = np.concatenate(rows)
+        y = np.concatenate(rhs) - m[:, held] @ value[held]
+        f = ~held
+        mf = m[:, f]
+        if lam > 0:
+            mf = np.concatenate([mf, np.sqrt(lam) * np.eye(int(f.sum()))])
+            y = np.concatenate([y, np.zeros(int(f.sum()))])
+        du = value.copy()
+        if f.any():
+            du[f] = np.linalg.lstsq(mf, y, rcond=None)[0]
+        out_lo, out_hi = f & (du < lower), f & (du > upper)
+        new = False
+        if out_lo.any() or out_hi.any():
+            held |= out_lo | out_hi
+            value[out_lo], value[out_hi] = lower[out_lo], upper[out_hi]
+            new = True
+        if a is not None and b is not None:
+            bad = (a @ du > b + 1e-12) & ~active
+            if bad.any():
+                active |= bad
+                new = True
+        if not new:
+            break
+    return np.clip(du, lower, upper)
