@@ -105,52 +105,52 @@ def goal_residual(goal: Goal, x: np.ndarray, sites: np.ndarray, edge: float | No
 
 
 def damped_step(jac: np.ndarray, residual: np.ndarray, damping: float, lower: np.ndarray, upper: np.ndarray,
-                a: np.ndarray | None = None, b: np.ndarray | None = None, passes: int = 6) -> np.ndarray:
+                a: np.ndarray | None = None, b: np.ndarray | None = None, passes: int = 4) -> np.ndarray:
     """The step ``du`` (p,) that minimises ``|residual + jac du|^2 + damping * s |du|^2`` (``s``:
     the mean of ``jac``'s squared column norms, so ``damping`` is scale-free; 0: plain
-    Gauss-Newton) within ``lower <= du <= upper`` and ``a du <= b``.
+    Gauss-Newton) within ``lower <= du <= upper`` and, nearly, ``a du <= b``.
 
-    An active set, a few ``passes``: a control whose step leaves its bounds is held at the
-    bound, a violated row of ``a`` becomes a stiff equation ``a_i du = b_i``, and the rest is
-    solved again. Exact where no bound binds (a linear system's one step lands on its target).
+    Bounded least squares (SciPy's ``lsq_linear``, exact on the bounds: a linear system's one
+    step lands on its target where no bound binds); each row of ``a`` the step violates then
+    joins as a stiff equation ``a_i du = b_i``, and the problem is solved again, up to
+    ``passes`` times (a row once binding stays so: an active set that only grows).
     """
+    from scipy.optimize import lsq_linear
+
     jac = np.asarray(jac, dtype=np.float64)
     r = np.asarray(residual, dtype=np.float64).reshape(-1)
     p = jac.shape[1]
-    scale = float(np.mean(np.sum(jac * jac, axis=0))) if p else 0.0
+    if p == 0:
+        return np.zeros(0)
+    scale = float(np.mean(np.sum(jac * jac, axis=0)))
     lam = damping * max(scale, 1e-300)
-    held = np.zeros(p, dtype=bool)
-    value = np.zeros(p)
-    active = np.zeros(0 if a is None else len(a), dtype=bool)
-    stiff = 1e3 * max(1.0, scale) ** 0.5
-    du = np.zeros(p)
+    base = np.concatenate([jac, np.sqrt(lam) * np.eye(p)]) if lam > 0 else jac
+    rhs = np.concatenate([-r, np.zeros(p)]) if lam > 0 else -r
+    n_rows = 0 if a is None or b is None else len(a)
+    active = np.zeros(n_rows, dtype=bool)
+    stiff = 1e3 * np.sqrt(max(scale, 1e-300))
+    lo, hi = np.minimum(lower, upper), np.maximum(lower, upper)
+    free = lo < hi
+    du = np.clip(np.zeros(p), lo, hi)
     for _ in range(passes):
-        rows = [jac]
-        rhs = [-r]
-        if a is not None and b is not None and active.any():
-            rows.append(stiff * a[active])
-            rhs.append(stiff * b[active])
-        m = np.concatenate(rows)
-        y = np.concatenate(rhs) - m[:, held] @ value[held]
-        f = ~held
-        mf = m[:, f]
-        if lam > 0:
-            mf = np.concatenate([mf, np.sqrt(lam) * np.eye(int(f.sum()))])
-            y = np.concatenate([y, np.zeros(int(f.sum()))])
-        du = value.copy()
-        if f.any():
-            du[f] = np.linalg.lstsq(mf, y, rcond=None)[0]
-        out_lo, out_hi = f & (du < lower), f & (du > upper)
-        new = False
-        if out_lo.any() or out_hi.any():
-            held |= out_lo | out_hi
-            value[out_lo], value[out_hi] = lower[out_lo], upper[out_hi]
-            new = True
-        if a is not None and b is not None:
-            bad = (a @ du > b + 1e-12) & ~active
-            if bad.any():
-                active |= bad
-                new = True
-        if not new:
+        m, y = base, rhs
+        if active.any():
+            assert a is not None and b is not None
+            norm = np.linalg.norm(a[active], axis=1, keepdims=True)
+            w = stiff / np.maximum(norm, 1e-300)
+            m = np.concatenate([m, w * a[active]])
+            y = np.concatenate([y, w[:, 0] * b[active]])
+        du = lo.copy()
+        if free.any():
+            fixed = ~free
+            sol = lsq_linear(m[:, free], y - m[:, fixed] @ lo[fixed], bounds=(lo[free], hi[free]),
+                             method="bvls")
+            du[free] = sol.x
+        if not n_rows:
             break
-    return np.clip(du, lower, upper)
+        assert a is not None and b is not None
+        bad = (a @ du > b + 1e-12 * (1.0 + np.abs(b))) & ~active
+        if not bad.any():
+            break
+        active |= bad
+    return np.clip(du, lo, hi)

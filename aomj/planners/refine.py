@@ -504,13 +504,33 @@ class Refiner:
         m = int(rng.integers(1, min(K, max(1, (self.variants - 1) // per)) + 1))
         kk = k[K - m:].copy()
         i = int(rng.choice(m, p=kk / kk.sum()))
-        d = self._amount(max(1, int(kk.sum()) // 10))
+        d = self._amount(max(1, int(kk.sum()) // 4))
         if kk[i] - d >= (1 if i == m - 1 else lo):
             kk[i] -= d
             return K - m, kk, -1
         if m == 1:
             return None
         return K - m, np.delete(kk, i), i
+
+    def _finer(self, u: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Segments (u, k) cut into more, each piece keeping its segment's control: the longest
+        segment is halved (each half at least the shortest duration), 1-3 times, while the
+        free controls stay within ``variants - 1``. More pieces give the shooting the freedom to reshape a
+        profile (an acceleration that must end exactly at a speed bound)."""
+        cs = self.ctx.problem.controls
+        lo = max(1, cs.min_steps)
+        per = max(1, sum(d is None for d in cs.discrete) - (1 if self._sphere() else 0))
+        uu, kk = list(u), list(int(n) for n in k)
+        for _ in range(int(self.ctx.rng.integers(1, 4))):
+            if per * (len(kk) + 1) > self.variants - 1:
+                break
+            i = int(np.argmax(kk))
+            if kk[i] < 2 * lo:
+                break
+            half = kk[i] // 2
+            kk[i: i + 1] = [half, kk[i] - half]
+            uu[i: i + 1] = [uu[i], uu[i]]
+        return np.array(uu), np.array(kk, dtype=np.int64)
 
     def _sphere(self) -> bool:
         """Whether every control has the same norm (min_norm = max_norm, all continuous)."""
@@ -579,6 +599,8 @@ class Refiner:
         a, kk, gone = cut
         self.drawn[REPAIR] += 1
         uu = np.delete(u[a:], gone, axis=0) if gone >= 0 else u[a:].copy()
+        if ctx.rng.uniform() < 0.5:
+            uu, kk = self._finer(uu, kk)
         row = int(path[a])
         state0, cost0 = t.state[row], float(t.cost[row])
         cc = sp.check_columns
