@@ -331,3 +331,80 @@ def test_scale_runs_a_suffix_faster_with_its_controls_scaled_up():
     assert wins >= 1 and refiner.won["scale"] == wins and best < first.cost
     check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", t, path, best, 0))
     assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - best) <= 1e-9
+
+
+@pytest.mark.parametrize("name, iterations, seed", [("double_integrator", 1500, 1), ("dubins", 1500, 0),
+                                                     ("kink", 600, 0)])
+def test_repair_rounds_shorten_a_path_that_replays_to_the_goal(name, iterations, seed):
+    """``repair``: rounds that drop timesteps and aim the shorter suffix back into the goal by
+    Gauss-Newton shooting find a cheaper path that replays through plain MuJoCo to the goal,
+    in bounds, at the cost the refiner said; a discrete actuator keeps its values (dubins'
+    drive), and the changed segments keep to the control box and the duration range."""
+    p = problem(name)
+    first = aomj.plan(p, "ao-rrt", iterations=iterations, seed=seed, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=7)
+    t = ctx.tree
+    refiner = Refiner(ctx, variants=32, noise=0.1, repair=1.0)
+    best = total(p, t, int(path[-1]))
+    wins, path, best = rounds(p, t, refiner, path, best, 8)
+    assert wins >= 2 and refiner.won["repair"] == wins and refiner.drawn["repair"] >= 8 - 1
+    assert sum(refiner.drawn[k] for k in refiner.kinds) == 0  # every round was a repair round
+    assert best < first.cost - 1.5 * (p.cost_quantum or 0.0)
+    check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", t, path, best, 0))
+    assert check.reached_goal and check.out_of_bounds == 0 and check.obstacle_contacts == 0
+    assert abs(check.cost - best) <= 1e-9
+    cs = p.controls
+    u, k = t.control[path[1:]], t.steps[path[1:]]
+    assert ((u >= cs.lower - 1e-12) & (u <= cs.upper + 1e-12)).all()
+    assert (k[:-1] >= max(1, cs.min_steps)).all() and (k <= cs.max_steps).all()
+    for i, vals in enumerate(cs.discrete):
+        if vals is not None:
+            assert np.isin(u[:, i], vals).all()
+    if cs.max_norm is not None:  # kink's controls stay on the unit circle
+        n = np.linalg.norm(u, axis=1)
+        assert (n <= cs.max_norm + 1e-9).all() and (n >= (cs.min_norm or 0.0) - 1e-9).all()
+
+
+def test_repair_reaches_the_double_integrators_whole_step_optimum():
+    """From a 1.25-s first path, repair rounds alone reach 18 steps (0.90 s), the optimum
+    scripts/bench_ao.py's QP computes, and the path accelerates at the control bound to the
+    speed bound as the QP's does."""
+    p = problem("double_integrator")
+    first = aomj.plan(p, "ao-rrt", iterations=1500, seed=1, nthread=1, settings={"refine": False})
+    assert first.cost == pytest.approx(1.25, abs=1e-9)
+    ctx, path = path_context(p, first.trajectory, seed=0)
+    t = ctx.tree
+    refiner = Refiner(ctx, variants=32, noise=0.1, repair=1.0)
+    _, path, best = rounds(p, t, refiner, path, total(p, t, int(path[-1])), 20)
+    assert best == pytest.approx(0.90, abs=1e-9)
+    vx = t.x[path[1:], 2]
+    assert vx.max() == pytest.approx(1.0, abs=1e-5) and t.control[path[1], 0] == pytest.approx(5.0)
+    check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", t, path, best, 0))
+    assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - best) <= 1e-9
+
+
+def test_repair_skips_a_finite_control_set_and_leaves_the_tree_as_it_was():
+    """The pendulum's torques are a finite set: no repair round runs, no random draw is made
+    for one, and the run grows the tree it grows without the setting."""
+    p = problem("pendulum")
+    ctx = SearchContext(problem=p, propagator=None, tree=Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu),
+                        rng=np.random.default_rng(0))  # type: ignore[arg-type]
+    r = Refiner(ctx, variants=32, noise=0.1, repair=1.0)
+    assert r.repair == 0.0 and "repair" not in r.drawn
+    on = {"refine": True, "refine_share": 0.5}
+    _, a = digest("pendulum", "ao-rrt", 1500, 0, refine_repair=1.0, **on)
+    _, b = digest("pendulum", "ao-rrt", 1500, 0, **on)
+    assert a == b
+
+
+def test_repair_under_the_planner_same_seed_same_tree(monkeypatch):
+    spy = Spy(monkeypatch)
+    on = {"refine": True, "refine_repair": 1.0}
+    a, da = digest("double_integrator", "ao-rrt", 1500, 0, **on)
+    assert spy.improved > 0
+    b, db = digest("double_integrator", "ao-rrt", 1500, 0, **on)
+    assert da == db and a.cost == b.cost
+    _, plain = digest("double_integrator", "ao-rrt", 1500, 0, refine=True)
+    assert plain != da
+    check = aomj.replay(problem("double_integrator"), a.trajectory)
+    assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - a.cost) <= 1e-9
