@@ -48,9 +48,10 @@ from typing import NamedTuple
 import numpy as np
 
 from aomj.controls import ControlSpace
+from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
-from aomj.shooting import damped_step, goal_residual, linearize
+from aomj.shooting import damped_step, goal_residual, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
 
@@ -189,7 +190,9 @@ class Refiner:
         self.variants = variants
         self.noise = noise
         cs = ctx.problem.controls
-        self.repair = repair if cs.values is None and any(d is None for d in cs.discrete) else 0.0
+        self.repair = repair
+        #: a repair moves the continuous controls; without any, the switching times
+        self.repair_controls = cs.values is None and any(d is None for d in cs.discrete)
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
@@ -451,7 +454,7 @@ class Refiner:
         if len(seg) == 0:
             return none
         if self.repair > 0 and ctx.rng.uniform() < self.repair:
-            return self.repair_round(path, bound)
+            return self.repair_round(path, bound) if self.repair_controls else self.retime_round(path, bound)
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -648,6 +651,105 @@ class Refiner:
             miss = np.linalg.norm(goal_residual(p.goal, rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
             uu = cands[int(clean[int(np.argmin(miss))])]
         return none
+
+    def retime_round(self, path: np.ndarray, bound: float) -> np.ndarray:
+        """Shorten by the switching times (any control set; what a repair does where no
+        actuator is continuous): the path from the start of one of its phases (a run of
+        segments with one control) to the goal, as a function of its phases' lengths in whole
+        timesteps. One :func:`aomj.shooting.shoot` batch gives the end's goal residual and cost
+        and their finite differences for one more step of each phase; a linear program over
+        the lengths' changes then lowers the linearized cost with the linearized end within
+        the goal (:func:`aomj.shooting.goal_residual`, at two depths), inside trust regions of
+        a few sizes; its solutions, rounded to whole steps, are ranked by the linearized cost,
+        and the ``variants`` best roll out (each phase cut into segments within the duration
+        range), checked as :meth:`round` does."""
+        from scipy.optimize import linprog
+
+        ctx = self.ctx
+        p = ctx.problem
+        t = ctx.tree
+        cs = p.controls
+        rng = ctx.rng
+        none = np.empty(0, dtype=np.int64)
+        seg = path[1:]
+        u, k = t.control[seg], t.steps[seg]
+        first = np.flatnonzero(np.concatenate([[True], (u[1:] != u[:-1]).any(axis=1)]))
+        q = int(rng.integers(len(first)))
+        a = int(first[q])
+        bounds_at = list(first[q:]) + [len(k)]
+        pu = u[first[q:]]
+        pn = np.array([int(k[i:j].sum()) for i, j in zip(bounds_at[:-1], bounds_at[1:])], dtype=np.int64)
+        P = len(pn)
+        self.drawn[REPAIR] += 1
+        members = np.repeat(pn[None], P + 1, axis=0)
+        members[1 + np.arange(P), np.arange(P)] += 1
+        row = int(path[a])
+        before = ctx.propagator.rollout_steps
+        shot = shoot(ctx.propagator, t.state[row], float(t.cost[row]), np.repeat(pu[None], P + 1, axis=0), members)
+        spent = ctx.propagator.rollout_steps - before
+        self.rollout_steps += spent
+        ctx.counters.rollout_steps += spent
+        self.extensions += P * max(self.variants, P + 1)
+        x_end, s_end = shot.x[:, -1], shot.sites[:, -1]
+        cost = shot.cost[:, -1] + p.cost.phi(x_end)
+        dc = cost[1:] - cost[0]
+        res = goal_residual(p.goal, x_end, s_end)
+        r0 = res[0]
+        jac = (res[1:] - r0[None]).T
+        box = isinstance(p.goal, BoxGoal)
+        ball = isinstance(p.goal, BallGoal)
+        lo_s = max(1, cs.min_steps)
+        cands: list[np.ndarray] = []
+        seen: set[bytes] = set()
+        for depth in (0.5, 0.9):
+            if box or ball:  # |r_i| <= depth (a ball: the box inside it)
+                e = depth / (np.sqrt(len(r0)) if ball else 1.0)
+                a_ub = np.concatenate([jac, -jac])
+                b_ub = np.concatenate([e - r0, e + r0])
+            else:  # the goal's distance, 0 inside: at most 0
+                a_ub, b_ub = jac, -r0
+            for radius in (1, 2, 4, 8, 16):
+                lo = -np.minimum(radius, pn - 1)
+                hi = np.full(P, radius)
+                sol = linprog(dc, A_ub=a_ub, b_ub=b_ub, bounds=list(zip(lo, hi)), method="highs")
+                if sol.status != 0:
+                    continue
+                for length, rounding in ((1.0, np.rint), (1.0, np.floor), (1.0, np.ceil), (0.5, np.rint)):
+                    mv = np.clip(rounding(length * sol.x), lo, hi).astype(np.int64)
+                    key = mv.tobytes()
+                    if key not in seen and mv @ dc < 0:
+                        seen.add(key)
+                        cands.append(mv)
+        if not cands:
+            return none
+        moved = np.array(cands, dtype=np.float64)
+        miss = np.linalg.norm(np.maximum(np.abs(r0[None] + moved @ jac.T) - 0.9, 0.0), axis=1)
+        order = np.lexsort((miss, moved @ dc))[: self.variants]
+        suffixes: list[tuple[np.ndarray, np.ndarray]] = []
+        for c in order:
+            lengths = pn + cands[c]
+            cu: list[np.ndarray] = []
+            ck: list[int] = []
+            for uj, nj in zip(pu, lengths):
+                pieces = max(1, -(-int(nj) // cs.max_steps))
+                for r in range(pieces):
+                    cu.append(uj)
+                    ck.append(int(nj) // pieces + (1 if r < int(nj) % pieces else 0))
+            if any(c_ < lo_s for c_ in ck[:-1]):
+                continue
+            ck[-1] = cs.max_steps
+            suffixes.append((np.array(cu), np.array(ck, dtype=np.int64)))
+        if not suffixes:
+            return none
+        rolls = self._roll(path, np.full(len(suffixes), a), suffixes, bound)
+        if rolls is None:
+            return none
+        finished = np.flatnonzero(rolls.done)
+        if not len(finished):
+            return none
+        w = int(finished[int(np.argmin(rolls.total[finished]))])
+        self.won[REPAIR] += 1
+        return self._adopt(rolls, w)
 
     def _roll(self, path: np.ndarray, starts: np.ndarray, suffixes: list[tuple[np.ndarray, np.ndarray]],
               bound: float) -> "_Rolls | None":
