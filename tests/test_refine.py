@@ -383,18 +383,25 @@ def test_repair_reaches_the_double_integrators_whole_step_optimum():
     assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - best) <= 1e-9
 
 
-def test_repair_skips_a_finite_control_set_and_leaves_the_tree_as_it_was():
-    """The pendulum's torques are a finite set: no repair round runs, no random draw is made
-    for one, and the run grows the tree it grows without the setting."""
+def test_retime_rounds_shorten_a_finite_set_path_that_replays_to_the_goal():
+    """The pendulum's torques are a finite set: a repair round moves the phases' switching
+    times instead (its controls stay the path's own values, each phase cut into segments
+    within the duration range), and rounds of it alone find a path several steps shorter that
+    replays to the goal at its cost."""
     p = problem("pendulum")
-    ctx = SearchContext(problem=p, propagator=None, tree=Tree(p.start_state, p.start_x, p.start_sites(), p.model.nu),
-                        rng=np.random.default_rng(0))  # type: ignore[arg-type]
-    r = Refiner(ctx, variants=32, noise=0.1, repair=1.0)
-    assert r.repair == 0.0 and "repair" not in r.drawn
-    on = {"refine": True, "refine_share": 0.5}
-    _, a = digest("pendulum", "ao-rrt", 1500, 0, refine_repair=1.0, **on)
-    _, b = digest("pendulum", "ao-rrt", 1500, 0, **on)
-    assert a == b
+    first = aomj.plan(p, "ao-rrt", iterations=3000, seed=0, nthread=1, settings={"refine": False})
+    ctx, path = path_context(p, first.trajectory, seed=1)
+    t = ctx.tree
+    refiner = Refiner(ctx, variants=32, noise=0.1, repair=1.0)
+    assert not refiner.repair_controls
+    old_values = {tuple(c) for c in t.control[path[1:]]}
+    wins, path, best = rounds(p, t, refiner, path, total(p, t, int(path[-1])), 12)
+    assert wins >= 3 and refiner.won["repair"] == wins and best < first.cost - 5 * p.dt + 1e-9
+    u, k = t.control[path[1:]], t.steps[path[1:]]
+    assert {tuple(c) for c in u} <= old_values
+    assert (k[:-1] >= max(1, p.controls.min_steps)).all() and (k <= p.controls.max_steps).all()
+    check = aomj.replay(p, trajectory_from_rows(p, "ao-rrt", t, path, best, 0))
+    assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - best) <= 1e-9
 
 
 def test_repair_under_the_planner_same_seed_same_tree(monkeypatch):
