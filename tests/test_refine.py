@@ -170,7 +170,7 @@ def test_refine_off_never_runs_and_grows_the_tree_of_the_feature_absent(planner,
 
     monkeypatch.setattr(ao, "Refiner", absent)
     _, again = digest("kink", planner, 600, 0, refine=False, refine_share=1.0, refine_variants=5,
-                      refine_patience=100, refine_noise=0.5)
+                      refine_patience=100, refine_noise=0.5, refine_repair=1.0)
     assert again == plain
 
 
@@ -218,7 +218,7 @@ def test_refine_with_restart_is_ignored():
 
 
 @pytest.mark.parametrize("setting, value", [("refine_share", 1.5), ("refine_variants", 0), ("refine_patience", -1),
-                                            ("refine_noise", -0.1)])
+                                            ("refine_noise", -0.1), ("refine_repair", 1.5)])
 def test_bad_refinement_settings_are_one_clear_error(setting, value):
     with pytest.raises(SettingsError, match=setting):
         aomj.plan(problem("kink"), "ao-rrt", iterations=1, seed=0, settings={"refine": True, setting: value})
@@ -411,7 +411,7 @@ def test_repair_under_the_planner_same_seed_same_tree(monkeypatch):
     assert spy.improved > 0
     b, db = digest("double_integrator", "ao-rrt", 1500, 0, **on)
     assert da == db and a.cost == b.cost
-    _, plain = digest("double_integrator", "ao-rrt", 1500, 0, refine=True)
+    _, plain = digest("double_integrator", "ao-rrt", 1500, 0, refine=True, refine_repair=0.0)
     assert plain != da
     check = aomj.replay(problem("double_integrator"), a.trajectory)
     assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - a.cost) <= 1e-9

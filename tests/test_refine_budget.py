@@ -63,7 +63,7 @@ class BudgetSpy:
     """Records, for every round the planner ran, the rates and shares the budget saw then."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        self.rounds: list[tuple[float, float, float, float, bool]] = []
+        self.rounds: list[tuple[float, float, float, float, bool, bool]] = []
         self.improved = 0
         round_ = Refiner.round
         spy = self
@@ -74,7 +74,7 @@ class BudgetSpy:
             search = planner._search_extensions()
             ref = refiner.extensions
             spy.rounds.append((b.refine_rate(), b.search_rate(search), ref / max(1, search + ref), b.floor,
-                               planner.refine_due > 0))
+                               b._fresh, planner.refine_due > 0))
             rows = round_(refiner, path, bound)
             spy.improved += bool(len(rows))
             return rows
@@ -92,14 +92,17 @@ class BudgetSpy:
 def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed_keeps_its_tree(monkeypatch):
     p = aomj.load_problem("pendulum")
     spy = BudgetSpy(monkeypatch)
-    a = aomj.plan(p, "ao-rrt", iterations=4000, seed=0, nthread=1, settings={"refine": True})
+    # the budget's own floor and patience, and the local changes alone (the pendulum's file
+    # raises both and repairs every round)
+    on = {"refine": True, "refine_floor": 0.05, "refine_patience": 4, "refine_repair": 0.0}
+    a = aomj.plan(p, "ao-rrt", iterations=4000, seed=0, nthread=1, settings=on)
     assert a.settings["refine_budget"] == "adaptive"
-    past = [r for r in spy.rounds if r[2] > r[3]]
+    past = [r for r in spy.rounds if r[2] > r[3] and not r[4]]  # a new path's first round runs whatever the rates
     assert spy.improved > 0 and past  # rounds ran, found cheaper paths, and some ran on their rate
     assert all(rr >= sr for rr, sr, *_ in past)
     assert all(due for *_, due in spy.rounds)
     n = len(spy.rounds)
-    b = aomj.plan(p, "ao-rrt", iterations=4000, seed=0, nthread=1, settings={"refine": True})
+    b = aomj.plan(p, "ao-rrt", iterations=4000, seed=0, nthread=1, settings=on)
     assert len(spy.rounds) == 2 * n and b.cost == a.cost
     assert [(i, c) for _, i, c in a.history] == [(i, c) for _, i, c in b.history]
     check = aomj.replay(p, a.trajectory)
@@ -158,6 +161,6 @@ def test_refine_pairs_gives_both_runs_the_same_charged_extensions():
     mod.charged = spy
     off = mod.run(p, "ao-rrt", 0, 3000, {"refine": "false"})
     assert off[1] == 0.0 and off[2] == 0 and 3000 <= seen[-1] < 3000 + 256
-    on = mod.run(p, "ao-rrt", 0, 3000, {"refine": "true"})
+    on = mod.run(p, "ao-rrt", 0, 3000, {"refine": "true", "refine_share": "0.25"})
     assert on[2] > 0 and 0 < on[1] <= 0.5 and seen[-2] >= 3000
-    assert mod.run(p, "ao-rrt", 0, 3000, {"refine": "true"})[:4] == on[:4]
+    assert mod.run(p, "ao-rrt", 0, 3000, {"refine": "true", "refine_share": "0.25"})[:4] == on[:4]
