@@ -11,7 +11,8 @@ run depends on its seed alone (no timing): the costs are reproducible on any mac
 
 A variant is ``LABEL:NAME=VALUE,...`` (settings for both planners); "off" (refine = false) is
 run first unless ``--no-off``. Per problem and planner it prints each variant's costs over the seeds, their
-median, and refinement's share of the charged extensions, its rounds and improving rounds.
+median, and refinement's share of the charged extensions, its rounds and improving rounds, and
+the rounds each kind of change won.
 """
 
 from __future__ import annotations
@@ -39,8 +40,9 @@ def charged(runner: Any) -> int:
 
 
 def run(problem: aomj.Problem, planner: str, seed: int, extensions: int, settings: dict[str, Any]
-        ) -> tuple[float, float, int, int, float]:
-    """(cost, share of charged extensions refinement took, rounds, improving rounds, wall s)."""
+        ) -> tuple[float, float, int, int, float, dict[str, int]]:
+    """(cost, share of charged extensions refinement took, rounds, improving rounds, wall s,
+    the rounds each kind of change won)."""
     info = aomj.get_planner(planner)
     s: Any = make_settings(info.settings, problem.planner_defaults.get(info.name, {}), settings)
     runner: Any = info.factory(problem, s, np.random.default_rng(seed), 1)
@@ -50,8 +52,8 @@ def run(problem: aomj.Problem, planner: str, seed: int, extensions: int, setting
     wall = time.perf_counter() - t
     ref = getattr(runner, "refiner", None)
     if ref is None:
-        return res.cost, 0.0, 0, 0, wall
-    return res.cost, ref.extensions / max(1, charged(runner)), ref.rounds, ref.improvements, wall
+        return res.cost, 0.0, 0, 0, wall, {}
+    return res.cost, ref.extensions / max(1, charged(runner)), ref.rounds, ref.improvements, wall, dict(ref.won)
 
 
 def parse_variant(text: str) -> tuple[str, dict[str, Any]]:
@@ -92,10 +94,16 @@ def main() -> int:
                 rows = [run(problem, planner, seed, ext, settings) for seed in range(args.seeds)]
                 costs = [r[0] for r in rows]
                 share = statistics.median(r[1] for r in rows)
+                won: dict[str, int] = {}
+                for r in rows:
+                    for kind, n in r[5].items():
+                        won[kind] = won.get(kind, 0) + n
+                wins = ", ".join(f"{k} {n}" for k, n in sorted(won.items(), key=lambda kv: -kv[1]) if n)
                 print(f"  {label:<10} median {statistics.median(costs):8.4f}  costs "
                       + " ".join(f"{c:.4g}" for c in costs)
                       + f"  | refine share {share:.2f}, rounds {sum(r[2] for r in rows)},"
-                        f" improving {sum(r[3] for r in rows)}, wall {sum(r[4] for r in rows):.1f} s", flush=True)
+                        f" improving {sum(r[3] for r in rows)}, wall {sum(r[4] for r in rows):.1f} s"
+                      + (f" | won: {wins}" if wins else ""), flush=True)
     return 0
 
 
