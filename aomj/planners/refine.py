@@ -27,6 +27,13 @@ segments (a segment: a constant control held for a whole number of timesteps):
   the first segment moved by Gaussian noise; the last leg lands on the state it rejoins (see
   :meth:`Refiner._shortcut`), and the path goes on from there with the rest of that segment.
 
+A share ``repair`` of the rounds instead shortens on purpose and repairs the miss
+(:meth:`Refiner.repair_round` where some actuator is continuous: drop timesteps from the
+path's suffix, then damped Gauss-Newton steps on its controls aim its end back into the goal;
+:meth:`Refiner.retime_round` otherwise: a linear program on the suffix's phase lengths lowers
+the linearized cost with the end kept in the goal), both by :mod:`aomj.shooting`'s batched
+finite differences.
+
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
 node): its changed segments, then the path's remaining segments as they were, the last one for
