@@ -10,7 +10,8 @@ path. With a heuristic, a root whose h exceeds the bound certifies that no cheap
 the run stops as converged.
 
 With ``refine`` (beyond the paper; :mod:`aomj.planners.refine`), each new best path is polished
-by batched rollouts of local changes, while the refinement budget allows
+by batched rollouts of local changes (and, with ``refine_repair``, of shortened paths whose
+miss is repaired by shooting), while the refinement budget allows
 (:class:`aomj.planners.refine.RefineBudget`: by default while refinement's recent cost gain per
 extension is at least the search's, within a share of the run's rollouts); a cheaper variant
 joins the tree and becomes the best path through the same loop as any other.
@@ -66,7 +67,8 @@ class MetaSettings:
     refine_patience: int = field(default=4, metadata={
         "help": "refinement rounds without a cheaper path before waiting for the next new best"})
     refine_repair: float = field(default=0.0, metadata={
-        "help": "share of refinement rounds that drop timesteps and repair the miss by Gauss-Newton shooting (continuous controls)"})
+        "help": "share of refinement rounds that shorten the path and repair the miss by shooting "
+                "(its continuous controls, or its switching times where none is continuous)"})
     refine_noise: float = field(default=0.1, metadata={
         "help": "largest perturbation of a continuous control, as a share of each actuator's range"})
 

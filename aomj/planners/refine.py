@@ -189,7 +189,8 @@ class Refiner:
         noise: a continuous control's perturbation, as a share of each actuator's range (each
             variant scales it by a factor drawn log-uniformly in [0.1, 1]).
         repair: the share of rounds that shorten the path and repair the miss by shooting
-            (:meth:`Refiner.repair_round`), where some actuator is continuous (else none).
+            (:meth:`Refiner.repair_round` where some actuator is continuous, else
+            :meth:`Refiner.retime_round`).
     """
 
     def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0):
