@@ -24,6 +24,7 @@ accumulated over exactly the steps MuJoCo took.
 
 from __future__ import annotations
 
+import heapq
 import os
 import time
 from dataclasses import dataclass
@@ -111,31 +112,44 @@ def chunking_is_exact(model: mujoco.MjModel, obstacle_geoms: np.ndarray,
     return not (geoms_can_collide(m) & ~forbidden).any()
 
 
-def length_groups(need: np.ndarray, max_calls: int = 16) -> list[np.ndarray]:
+def length_groups(need: np.ndarray, max_calls: int = 16, call_cost: float = 8.0,
+                  member_cost: float = 2.0) -> list[np.ndarray]:
     """Members (indices into ``need``) grouped for separate rollout calls, each group rolled to
     its own longest ``need``: the batch, sorted by need, is split in two where that saves more
-    steps than an extra call costs (about 8 + 2U steps for a group of U), and each part again,
-    into at most ``max_calls`` groups. A rollout does not depend on the rest of its call, so
-    any grouping gives the same numbers; only the steps simulated past a member's need change."""
+    steps than an extra call costs (``call_cost + member_cost * U`` steps for a group of U),
+    the part whose split saves most first, into at most ``max_calls`` groups. A rollout does
+    not depend on the rest of its call, so any grouping gives the same numbers; only the steps
+    simulated past a member's need change."""
     order = np.argsort(need, kind="stable")
     if max_calls <= 1 or len(need) < 2:
         return [order]
-    srt = need[order]
-    parts = [(0, len(need))]  # [lo, hi) ranges of the sorted order; done ones move to `out`
-    out: list[tuple[int, int]] = []
-    while parts:
-        lo, hi = parts.pop()
+    srt = need[order].astype(np.float64)
+    count = np.arange(1.0, len(need))
+
+    def best_split(lo: int, hi: int) -> tuple[float, int]:
+        """The steps a split of sorted range [lo, hi) saves net of its call, and where."""
         U = hi - lo
-        if U > 1 and len(parts) + len(out) + 2 <= max_calls:
-            s = srt[lo:hi]
-            j = np.arange(1, U)
-            c = j * s[:-1] + (U - j) * s[-1] + 8 + 2 * U
-            best = int(np.argmin(c))
-            if c[best] < U * s[-1]:
-                mid = lo + int(j[best])
-                parts += [(mid, hi), (lo, mid)]
-                continue
-        out.append((lo, hi))
+        if U < 2:
+            return 0.0, lo
+        top = srt[hi - 1]
+        j = count[: U - 1]
+        # rolled steps after splitting after the j-th member, less the whole part's U * top
+        c = j * (srt[lo: hi - 1] - top)
+        b = int(np.argmin(c))
+        return float(-c[b] - call_cost - member_cost * U), lo + b + 1
+
+    # a heap of (-saving, lo, hi, mid) over the parts: ties split the earlier part first
+    save, mid = best_split(0, len(need))
+    heap = [(-save, 0, len(need), mid)]
+    out: list[tuple[int, int]] = []
+    while heap:
+        neg, lo, hi, mid = heapq.heappop(heap)
+        if -neg <= 0 or len(heap) + len(out) + 2 > max_calls:
+            out.append((lo, hi))
+            continue
+        for a, b in ((lo, mid), (mid, hi)):
+            save, m = best_split(a, b)
+            heapq.heappush(heap, (-save, a, b, m))
     return [order[lo:hi] for lo, hi in sorted(out)]
 
 
@@ -180,6 +194,10 @@ class Propagator:
         # early, where that gives exactly the same numbers (see `chunking_is_exact`)
         self.chunks = 4 if chunking_is_exact(self.model, problem.obstacle_geoms, problem.obstacle_pairs) else 1
         self._monotone = problem.cost.monotone
+        # what an extra rollout call costs, in steps of this model (:func:`length_groups`): an
+        # RK4 step evaluates the dynamics four times, so the call's fixed work is worth fewer
+        evals = 4 if self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
+        self.call_cost, self.member_cost = 8.0 / evals, 2.0 / evals
         self.rollout_steps = 0
         self.rollout_time = 0.0  # seconds inside mujoco.rollout
 
@@ -355,7 +373,7 @@ class Propagator:
         see :func:`length_groups`)."""
         U = len(states)
         T = int(need.max())
-        groups = length_groups(need, self.max_calls)
+        groups = length_groups(need, self.max_calls, self.call_cost, self.member_cost)
         if len(groups) == 1:
             o, se = self._rollout(states, controls, T)
             return o, se, U * T

@@ -608,7 +608,32 @@ def test_length_groups_partition_the_batch_into_few_calls():
     assert len(length_groups(np.full(80, 200))) == 1  # equal lengths: one call
 
 
-@pytest.mark.parametrize("name", ["pendulum", "kink"])
+def test_length_groups_split_the_most_wasteful_part_first():
+    """With more parts worth splitting than calls allowed, the calls go where they save most: a
+    large batch of widely spread durations (lookahead trials on a fine timestep) rolls little
+    more than its members' own steps, and cheaper calls split it further."""
+    from aomj.propagate import length_groups
+
+    rng = np.random.default_rng(1)
+    need = rng.integers(51, 402, 640)
+    rolled = sum(len(g) * need[g].max() for g in length_groups(need, 16))
+    assert rolled < 1.06 * need.sum()
+    short = rng.integers(5, 42, 64)  # an RK4 model's extensions: a call is worth fewer steps
+    dear = sum(len(g) * short[g].max() for g in length_groups(short, 16))
+    cheap = length_groups(short, 16, call_cost=2.0, member_cost=0.5)
+    assert sum(len(g) * short[g].max() for g in cheap) < dear
+    np.testing.assert_array_equal(np.sort(np.concatenate(cheap)), np.arange(64))
+
+
+def test_an_rk4_model_counts_a_rollout_call_as_fewer_of_its_steps():
+    euler, rk4 = aomj.load_problem("pendulum"), aomj.load_problem("double_integrator")
+    assert euler.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+    assert rk4.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    with Propagator(euler, nthread=1) as a, Propagator(rk4, nthread=1) as b:
+        assert b.call_cost * 4 == a.call_cost and b.member_cost * 4 == a.member_cost
+
+
+@pytest.mark.parametrize("name", ["pendulum", "kink", "double_integrator"])
 def test_length_grouped_rollouts_equal_one_rollout(name, monkeypatch):
     """Extensions of mixed durations rolled in groups by length give exactly what one call gives."""
     p = aomj.load_problem(name)
