@@ -633,6 +633,17 @@ def test_an_rk4_model_counts_a_rollout_call_as_fewer_of_its_steps():
         assert b.call_cost * 4 == a.call_cost and b.member_cost * 4 == a.member_cost
 
 
+def test_a_plan_on_an_rk4_model_replays_at_its_cost():
+    """Cartpole (RK4): the grouped rollouts of a seeded plan are what plain mj_step gives."""
+    p = aomj.load_problem("cartpole")
+    r = aomj.plan(p, "ao-est", iterations=400, seed=0, nthread=1)
+    assert r.solved
+    check = aomj.replay(p, r.trajectory)
+    assert check.reached_goal and check.obstacle_contacts == 0
+    assert abs(check.cost - r.cost) < 1e-9
+    assert check.final_error == 0.0  # every segment ends where the planner's rollout did, bit for bit
+
+
 @pytest.mark.parametrize("name", ["pendulum", "kink", "double_integrator"])
 def test_length_grouped_rollouts_equal_one_rollout(name, monkeypatch):
     """Extensions of mixed durations rolled in groups by length give exactly what one call gives."""
