@@ -28,7 +28,8 @@ def _spy(monkeypatch):
         return ranks[-1]
 
     def spy_roll(self, parents, controls, steps, **kw):
-        assert kw == {"inexact_chunks": 4}  # trials only rank: they may stop early (trial_chunks)
+        # trials only rank: they may stop early (trial_chunks); they roll as extensions do
+        assert kw == {"inexact_chunks": 4, "bound": np.inf, "truncate": False}
         cand = roll(self, parents, controls, steps, **kw)
         trials.append((np.asarray(parents).copy(), controls.copy(), steps.copy(), cand.ok.copy()))
         return cand
@@ -121,3 +122,26 @@ def test_trials_stop_early_even_where_cutting_a_rollout_is_inexact(shove):
     assert cut.rollout_steps < 0.8 * whole.rollout_steps
     ok = whole.feasible
     np.testing.assert_allclose(cut.x[ok], whole.x[ok], atol=1e-3)
+
+
+def test_winning_trials_are_not_rolled_out_again_where_trials_are_exact(nudge, monkeypatch):
+    """Whole trials (the nudge's rollouts cannot be cut exactly) roll as the extension would, so
+    the planner's extension takes the winner's outcome instead of rolling it again: the same
+    tree as rolling it again, fewer rollouts, and the push replays bit for bit. Trials cut into
+    parts where cutting is inexact are never offered."""
+    settings = {"goal_tournament.share": 0.5, "lookahead_controls.share": 1.0, "lookahead_controls.trial_chunks": 1}
+    a = aomj.plan(nudge, "ao-est", iterations=150, seed=2, nthread=1, settings=settings)
+    offered: list[int] = []
+    monkeypatch.setattr(base.SearchContext, "preroll", lambda self, parents, *args: offered.append(len(parents)))
+    b = aomj.plan(nudge, "ao-est", iterations=150, seed=2, nthread=1, settings=settings)
+    assert a.solved and b.solved and sum(offered) > 0
+    assert (a.cost, a.nodes, a.pruned, a.iterations) == (b.cost, b.nodes, b.pruned, b.iterations)
+    np.testing.assert_array_equal(a.trajectory.controls, b.trajectory.controls)
+    np.testing.assert_array_equal(a.trajectory.states, b.trajectory.states)
+    assert a.extensions == b.extensions - sum(offered) and a.rollout_steps < b.rollout_steps
+    rep = aomj.replay(nudge, a.trajectory)
+    assert rep.reached_goal and rep.obstacle_contacts == 0 and rep.final_error == 0.0
+    assert rep.cost == pytest.approx(a.cost, rel=1e-9, abs=1e-12)
+    offered.clear()
+    aomj.plan(nudge, "ao-est", iterations=40, seed=2, nthread=1, settings={**settings, "lookahead_controls.trial_chunks": 4})
+    assert not offered

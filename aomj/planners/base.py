@@ -104,8 +104,7 @@ class Candidates:
         ``ok`` (copies of the last one)."""
         n = len(self.parents)
         idx = np.arange(size) if n >= size else np.concatenate([np.arange(n), np.full(size - n, n - 1)])
-        ext = replace(self.ext, **{f.name: getattr(self.ext, f.name)[idx] for f in fields(Extensions)
-                                   if f.name != "rollout_steps" and getattr(self.ext, f.name) is not None})
+        ext = take_extensions(self.ext, idx)
         ok = self.ok[idx]
         ok[n:] = False
         return Candidates(self.parents[idx], self.controls[idx], ext, ok, None if self.f is None else self.f[idx],
@@ -123,6 +122,12 @@ class Candidates:
         return Candidates(np.concatenate([p.parents for p in parts]), np.concatenate([p.controls for p in parts]),
                           _concat_extensions([p.ext for p in parts]), np.concatenate([p.ok for p in parts]), f,
                           sum(p.rolled for p in parts))
+
+
+def take_extensions(ext: Extensions, idx: np.ndarray) -> Extensions:
+    """Members ``idx`` of a batch's outcomes (``rollout_steps`` kept: the batch's)."""
+    return replace(ext, **{f.name: getattr(ext, f.name)[idx] for f in fields(Extensions)
+                           if f.name != "rollout_steps" and getattr(ext, f.name) is not None})
 
 
 def _concat_extensions(parts: list[Extensions]) -> Extensions:
@@ -143,6 +148,31 @@ def _concat_extensions(parts: list[Extensions]) -> Extensions:
         else:
             out[f.name] = np.concatenate(vals)
     return Extensions(**out)
+
+
+@dataclass
+class Prerolled:
+    """Outcomes of extensions rolled out already (:meth:`SearchContext.preroll`): start rows,
+    controls, durations, their outcomes, and the bound and ``truncate`` they were rolled under."""
+
+    parents: np.ndarray
+    controls: np.ndarray
+    steps: np.ndarray
+    ext: Extensions
+    bound: float
+    truncate: bool
+
+    def lookup(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray, bound: float,
+               truncate: bool) -> np.ndarray | None:
+        """Per member, the row here rolled out from the same start row with the same control
+        and duration under the same bound and ``truncate`` (-1: none); None where none can."""
+        if bound != self.bound or truncate != self.truncate or not len(self.parents):
+            return None
+        def key(p: np.ndarray, u: np.ndarray, k: np.ndarray) -> list[bytes]:
+            rows = np.ascontiguousarray(np.column_stack([p.astype(np.float64), k.astype(np.float64), u]))
+            return [r.tobytes() for r in rows]
+        mine = {b: i for i, b in enumerate(key(self.parents, self.controls, self.steps))}
+        return np.array([mine.get(b, -1) for b in key(parents, controls, steps)], dtype=np.int64)
 
 
 @dataclass
@@ -170,6 +200,8 @@ class SearchContext:
     iteration: int = 0
     t0: float = 0.0
     deadline: float | None = None
+    #: outcomes rolled out already as the next :meth:`extend` would roll them (:meth:`preroll`)
+    prerolled: Prerolled | None = None
 
     def out_of_time(self) -> bool:
         """Whether the run's time budget is spent."""
@@ -275,10 +307,17 @@ class SearchContext:
             controls = cs.sample(self.rng, n)
         if steps is None:
             steps = cs.sample_steps(self.rng, n)
-        ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
-                                      truncate=truncate, stop_over_bound=True)
-        self.count(ext, rolled)
+        pre, self.prerolled = self.prerolled, None
+        known = pre.lookup(parents, controls, steps, bound, truncate) if pre is not None else None
+        if known is None or (known < 0).all():
+            ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
+                                          truncate=truncate, stop_over_bound=True)
+            self.count(ext, rolled)
+        else:
+            assert pre is not None
+            ext, rolled = self._extend_known(parents, controls, steps, bound, truncate, pre, known)
         ok = ext.feasible.copy()
+        ok[rolled:] = False
         f = None
         if np.isfinite(bound) and ok.any():
             f = ext.cost + self.heuristic(ext.x, ext.sites)
@@ -287,14 +326,51 @@ class SearchContext:
             ok &= under
         return Candidates(parents, controls, ext, ok, f, rolled)
 
+    def _extend_known(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray, bound: float,
+                      truncate: bool, pre: Prerolled, known: np.ndarray) -> tuple[Extensions, int]:
+        """:meth:`extend`'s rollouts where some members (``known >= 0``: their rows in ``pre``)
+        were rolled out already: only the others are rolled and counted. Returns the outcomes
+        in the members' order and how many members from the first were rolled out."""
+        todo = np.flatnonzero(known < 0)
+        have = np.flatnonzero(known >= 0)
+        parts = [take_extensions(pre.ext, known[have])]
+        parts[0] = replace(parts[0], rollout_steps=0)  # paid for already, where they were rolled
+        rolled = len(parents)
+        if len(todo):
+            new, done = self._propagate(parents[todo], controls[todo], steps[todo], stop_at_goal=True,
+                                        cost_bound=bound, truncate=truncate, stop_over_bound=True)
+            self.count(new, done)
+            if done < len(todo):  # the deadline passed: the members from the first one not rolled
+                rolled = int(todo[done])
+            parts.insert(0, new)
+        ext = _concat_extensions(parts)
+        order = np.empty(len(parents), dtype=np.int64)
+        order[np.concatenate([todo, have])] = np.arange(len(parents))
+        return take_extensions(ext, order), rolled
+
+    def preroll(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray, ext: Extensions,
+                bound: float, truncate: bool) -> None:
+        """Offer outcomes rolled out exactly as :meth:`extend` rolls an extension (the same start
+        row, control, duration, ``bound`` and ``truncate``, as :meth:`roll` with ``bound`` does,
+        and cut into no more parts than exact chunking allows): the next :meth:`extend` call takes
+        each of its members that matches one of them instead of rolling it again (the same
+        numbers: the rollout is the same), and forgets the rest."""
+        self.prerolled = Prerolled(np.asarray(parents), np.asarray(controls), np.asarray(steps), ext, bound,
+                                   truncate)
+
     def roll(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray,
-             inexact_chunks: int = 0) -> Candidates:
+             inexact_chunks: int = 0, bound: float | None = None, truncate: bool = False) -> Candidates:
         """Roll out given controls and durations from tree rows to their full length (no goal
         stop, no bound), counted like :meth:`extend`; ``ok`` is feasibility. ``inexact_chunks``:
         stop infeasible members early even where that is not exact (trials that only rank;
-        :meth:`Propagator.propagate`)."""
+        :meth:`Propagator.propagate`). With ``bound``, roll them as :meth:`extend` would under
+        that bound (stopping at the goal and over the bound; ``truncate`` too), so that the
+        outcomes can be offered to it (:meth:`preroll`)."""
         parents = np.asarray(parents)
-        ext, rolled = self._propagate(parents, controls, steps, inexact_chunks=inexact_chunks)
+        kw: dict[str, Any] = {}
+        if bound is not None:
+            kw = {"stop_at_goal": True, "cost_bound": bound, "truncate": truncate, "stop_over_bound": True}
+        ext, rolled = self._propagate(parents, controls, steps, inexact_chunks=inexact_chunks, **kw)
         self.count(ext, rolled)
         return Candidates(parents, controls, ext, ext.feasible.copy(), None, rolled)
 

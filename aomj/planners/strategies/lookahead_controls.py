@@ -26,6 +26,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from aomj.planners.base import take_extensions
 from aomj.planners.strategies.base import ControlProposal, ShareSettings
 from aomj.planners.strategies.goal_tournament import Reach
 from aomj.settings import nonnegative, one_of, positive
@@ -97,7 +98,11 @@ class LookaheadControls(ControlProposal):
             own = t.parent[parents[first]] >= 0
             if own.any():
                 u[first[own]] = cs.perturb(rng, t.control[parents[first[own]]], self.settings.noise)
-        cand = ctx.roll(parents, u, n, inexact_chunks=self.settings.trial_chunks)
+        # trials roll as the planner's extensions do (before a first path: stopping at the goal),
+        # so where they are exact (cut into no more parts than exact chunking cuts any rollout
+        # into) the winners are offered to the planner's extension, not rolled out again
+        truncate = bool(getattr(self.planner.settings, "truncate", False))
+        cand = ctx.roll(parents, u, n, inexact_chunks=self.settings.trial_chunks, bound=np.inf, truncate=truncate)
         flat = np.full(len(parents), np.inf)
         ok = np.flatnonzero(cand.ok)
         if len(ok):
@@ -110,3 +115,5 @@ class LookaheadControls(ControlProposal):
         controls[claimed[won]] = u[pick]
         if steps is not None:
             steps[claimed[won]] = n[pick]
+            if self.settings.trial_chunks <= ctx.propagator.chunks:
+                ctx.preroll(parents[pick], u[pick], n[pick], take_extensions(cand.ext, pick), np.inf, truncate)
