@@ -4,8 +4,10 @@
 Each run plans with one rollout thread until its first solution (or the time limit), and a
 solution counts only when ``aomj.replay`` re-simulates it to the goal, touching no obstacle, at
 the planner's cost. Per problem, planner and variant it prints the runs solved and verified,
-the median wall seconds to the first solution (unsolved runs count as never) and the median
-iteration of it (the same seed gives the same iteration on any machine). With ``--iterations``
+the median wall seconds to the first solution (unsolved runs count as never), the median
+iteration of it and the median MuJoCo steps simulated up to it (the same seed gives the same
+iteration and steps on any machine, so the steps price a setting's iterations in physics
+where timings are noisy). With ``--iterations``
 the budget is iterations too (whichever ends first), so that which runs are solved does not
 depend on the machine's load where ``--time`` is ample.
 
@@ -86,7 +88,8 @@ def run_one(problem: aomj.Problem, planner: str, seed: int, time_limit: float, s
     first_it = res.history[0][1] if res.history else None
     return {"solved": res.solved, "verified": verified, "time_to_first": res.time_to_first if verified else None,
             "iteration": first_it if verified else None, "cost": res.cost if verified else None,
-            "iterations": res.iterations}
+            "steps": res.rollout_steps if verified else None, "iterations": res.iterations,
+            "rollout_steps": res.rollout_steps, "extensions": res.extensions}
 
 
 def median_never(vals: list[float | None]) -> float:
@@ -108,8 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     variants = [parse_variant(v) for v in (args.variant or ["off:"])]
     planners = [p for p in args.planners.split(",") if p]
     out = args.json.open("w") if args.json else None
-    print("| problem | planner | variant | solved | median s to first | median iteration of first |")
-    print("|---|---|---|---|---|---|")
+    print("| problem | planner | variant | solved | median s to first | median iteration of first "
+          "| median MuJoCo steps to first |")
+    print("|---|---|---|---|---|---|---|")
     for path in problem_paths([p for p in args.problems.split(",") if p]):
         problem = aomj.load_problem(path)
         name = Path(path).stem
@@ -127,7 +131,9 @@ def main(argv: list[str] | None = None) -> int:
                 ok = sum(r["verified"] for r in rs)
                 t = median_never([r["time_to_first"] for r in rs])
                 it = median_never([r["iteration"] for r in rs])
-                print(f"| {name} | {planner} | {label} | {ok}/{len(rs)} | {t:.3g} | {it:.6g} |", flush=True)
+                steps = median_never([r["steps"] for r in rs])
+                print(f"| {name} | {planner} | {label} | {ok}/{len(rs)} | {t:.3g} | {it:.6g} | {steps:.4g} |",
+                      flush=True)
     if out:
         out.close()
     return 0

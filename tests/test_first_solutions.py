@@ -87,3 +87,5 @@ def test_first_solution_holds_an_iteration_budget(tmp_path, capsys):
                          "--variant", "off:", "--json", str(out)])
     rec = json.loads(out.read_text())
     assert rec["verified"] and rec["iteration"] > 16 and rec["iterations"] == rec["iteration"]
+    assert rec["steps"] == rec["rollout_steps"] > 0 and rec["extensions"] >= rec["iterations"]
+    assert f"| {rec['steps']:.4g} |" in capsys.readouterr().out.splitlines()[-1]
