@@ -12,11 +12,15 @@ of ``goal_tournament``). Infeasible trials never win; a candidate with no feasib
 its uniform draw. The trials are real rollouts, counted as extensions; only the candidate
 joins the tree, so the planner's own draws and picks are unchanged.
 
-A trial only ranks a control: the candidate is rolled out again, exactly. So a trial is cut
-into ``trial_chunks`` parts, and one that collides or leaves the bounds is not rolled past the
-part where it did, even in a model where cutting a rollout changes its numbers slightly (a
-continued part starts from a zero solver warm start; see
-:func:`aomj.propagate.chunking_is_exact`).
+Trials roll as the planner's extensions do (an extension before the first path stops at its
+first goal state, and so does a trial, which then ranks first). A trial is cut into
+``trial_chunks`` parts, and one that collides or leaves the bounds is not rolled past the part
+where it did, even in a model where cutting a rollout changes its numbers slightly (a continued
+part starts from a zero solver warm start; see :func:`aomj.propagate.chunking_is_exact`): such
+a trial only ranks its control, and the candidate is rolled out again, exactly. Where the
+trials are exact (no more parts than the propagator cuts every rollout into), the winner's
+outcome is the candidate's extension (:meth:`aomj.planners.base.SearchContext.preroll`) and it
+is not rolled out again.
 """
 
 from __future__ import annotations
