@@ -12,11 +12,15 @@ of ``goal_tournament``). Infeasible trials never win; a candidate with no feasib
 its uniform draw. The trials are real rollouts, counted as extensions; only the candidate
 joins the tree, so the planner's own draws and picks are unchanged.
 
-A trial only ranks a control: the candidate is rolled out again, exactly. So a trial is cut
-into ``trial_chunks`` parts, and one that collides or leaves the bounds is not rolled past the
-part where it did, even in a model where cutting a rollout changes its numbers slightly (a
-continued part starts from a zero solver warm start; see
-:func:`aomj.propagate.chunking_is_exact`).
+Trials roll as the planner's extensions do (an extension before the first path stops at its
+first goal state, and so does a trial, which then ranks first). A trial is cut into
+``trial_chunks`` parts, and one that collides or leaves the bounds is not rolled past the part
+where it did, even in a model where cutting a rollout changes its numbers slightly (a continued
+part starts from a zero solver warm start; see :func:`aomj.propagate.chunking_is_exact`): such
+a trial only ranks its control, and the candidate is rolled out again, exactly. Where the
+trials are exact (no more parts than the propagator cuts every rollout into), the winner's
+outcome is the candidate's extension (:meth:`aomj.planners.base.SearchContext.preroll`) and it
+is not rolled out again.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from aomj.planners.base import take_extensions
 from aomj.planners.strategies.base import ControlProposal, ShareSettings
 from aomj.planners.strategies.goal_tournament import Reach
 from aomj.settings import nonnegative, one_of, positive
@@ -97,7 +102,11 @@ class LookaheadControls(ControlProposal):
             own = t.parent[parents[first]] >= 0
             if own.any():
                 u[first[own]] = cs.perturb(rng, t.control[parents[first[own]]], self.settings.noise)
-        cand = ctx.roll(parents, u, n, inexact_chunks=self.settings.trial_chunks)
+        # trials roll as the planner's extensions do (before a first path: stopping at the goal),
+        # so where they are exact (cut into no more parts than exact chunking cuts any rollout
+        # into) the winners are offered to the planner's extension, not rolled out again
+        truncate = bool(getattr(self.planner.settings, "truncate", False))
+        cand = ctx.roll(parents, u, n, inexact_chunks=self.settings.trial_chunks, bound=np.inf, truncate=truncate)
         flat = np.full(len(parents), np.inf)
         ok = np.flatnonzero(cand.ok)
         if len(ok):
@@ -110,3 +119,5 @@ class LookaheadControls(ControlProposal):
         controls[claimed[won]] = u[pick]
         if steps is not None:
             steps[claimed[won]] = n[pick]
+            if self.settings.trial_chunks <= ctx.propagator.chunks:
+                ctx.preroll(parents[pick], u[pick], n[pick], take_extensions(cand.ext, pick), np.inf, truncate)
