@@ -415,3 +415,26 @@ def test_repair_under_the_planner_same_seed_same_tree(monkeypatch):
     assert plain != da
     check = aomj.replay(problem("double_integrator"), a.trajectory)
     assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - a.cost) <= 1e-9
+
+
+def test_the_pendulums_file_retimes_its_ao_est_paths(monkeypatch):
+    """The pendulum's file turns refinement on for AO-EST as for AO-RRT: with no settings given,
+    its rounds run under the planner, every one a retime (a finite set), and the path they leave
+    replays to the goal at the planner's cost."""
+    p = problem("pendulum")
+    assert p.planner_defaults["ao-est"]["refine"] is True
+    spy = Spy(monkeypatch)
+    seen: list[Refiner] = []
+    init = Refiner.__init__
+
+    def keep(self, *a, **kw):
+        init(self, *a, **kw)
+        seen.append(self)
+
+    monkeypatch.setattr(Refiner, "__init__", keep)
+    res = aomj.plan(p, "ao-est", iterations=500, seed=0, nthread=1)
+    (r,) = seen
+    assert spy.improved > 0 and r.won["repair"] == spy.improved == r.improvements
+    assert sum(r.drawn.values()) == r.drawn["repair"]
+    check = aomj.replay(p, res.trajectory)
+    assert check.reached_goal and check.out_of_bounds == 0 and abs(check.cost - res.cost) <= 1e-9
