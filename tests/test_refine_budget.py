@@ -130,11 +130,11 @@ def test_a_bad_budget_is_one_clear_error_naming_the_choices():
 
 
 def test_the_problem_files_turn_refinement_on_where_it_pays():
-    """The pendulum's, the double integrator's and dubins' files for AO-RRT, the double
-    integrator's for AO-EST too; elsewhere off."""
+    """The pendulum's, the double integrator's and dubins' files for AO-RRT, the pendulum's and
+    the double integrator's for AO-EST too; elsewhere off."""
     on = {(n, pl): aomj.plan(n, pl, iterations=1, seed=0, nthread=1).settings["refine"]
           for n in ("pendulum", "double_integrator", "dubins", "kink") for pl in ("ao-rrt", "ao-est")}
-    assert on == {("pendulum", "ao-rrt"): True, ("pendulum", "ao-est"): False,
+    assert on == {("pendulum", "ao-rrt"): True, ("pendulum", "ao-est"): True,
                   ("double_integrator", "ao-rrt"): True, ("double_integrator", "ao-est"): True,
                   ("dubins", "ao-rrt"): True, ("dubins", "ao-est"): False,
                   ("kink", "ao-rrt"): False, ("kink", "ao-est"): False}
