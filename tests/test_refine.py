@@ -190,9 +190,8 @@ def test_refinement_under_the_planner_same_seed_same_tree_and_replayed(monkeypat
     assert check.reached_goal and check.obstacle_contacts == 0 and abs(check.cost - a.cost) <= 1e-9
 
 
-def test_refinement_keeps_to_its_share(monkeypatch):
-    """The rounds' charged rollouts stay within refine_share of the run's extensions (one
-    round's worth over at most: the check comes before a round)."""
+def refiners_made(monkeypatch) -> list[Refiner]:
+    """The Refiners a plan makes, as it makes them."""
     seen: list[Refiner] = []
     init = Refiner.__init__
 
@@ -201,6 +200,13 @@ def test_refinement_keeps_to_its_share(monkeypatch):
         seen.append(self)
 
     monkeypatch.setattr(Refiner, "__init__", keep)
+    return seen
+
+
+def test_refinement_keeps_to_its_share(monkeypatch):
+    """The rounds' charged rollouts stay within refine_share of the run's extensions (one
+    round's worth over at most: the check comes before a round)."""
+    seen = refiners_made(monkeypatch)
     res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000)
     (r,) = seen
     assert r.rounds > 0
@@ -424,14 +430,7 @@ def test_the_pendulums_file_retimes_its_ao_est_paths(monkeypatch):
     p = problem("pendulum")
     assert p.planner_defaults["ao-est"]["refine"] is True
     spy = Spy(monkeypatch)
-    seen: list[Refiner] = []
-    init = Refiner.__init__
-
-    def keep(self, *a, **kw):
-        init(self, *a, **kw)
-        seen.append(self)
-
-    monkeypatch.setattr(Refiner, "__init__", keep)
+    seen = refiners_made(monkeypatch)
     res = aomj.plan(p, "ao-est", iterations=500, seed=0, nthread=1)
     (r,) = seen
     assert spy.improved > 0 and r.won["repair"] == spy.improved == r.improvements

@@ -584,6 +584,14 @@ class Refiner:
                 hi.append(min(max(a, b), cap))
         return np.array(seg, dtype=np.int64), np.array(dirs), np.array(lo), np.array(hi)
 
+    def _charge(self, before: int, extensions: int) -> None:
+        """Count a shooting batch's MuJoCo steps (those the propagator simulated since it read
+        ``before``) to refinement and to the run, and ``extensions`` against the budget."""
+        spent = self.ctx.propagator.rollout_steps - before
+        self.rollout_steps += spent
+        self.ctx.counters.rollout_steps += spent
+        self.extensions += extensions
+
     def repair_round(self, path: np.ndarray, bound: float) -> np.ndarray:
         """Shorten and repair: drop timesteps from one of the path's last m segments
         (:meth:`_shortened`), then aim the end of that shorter suffix back into the goal by
@@ -623,10 +631,7 @@ class Refiner:
                 return none
             before = ctx.propagator.rollout_steps
             lin = linearize(ctx.propagator, state0, cost0, uu, kk, segs, dirs)
-            spent = ctx.propagator.rollout_steps - before
-            self.rollout_steps += spent
-            ctx.counters.rollout_steps += spent
-            self.extensions += len(kk) * max(self.variants, len(segs) + 1)
+            self._charge(before, len(kk) * max(self.variants, len(segs) + 1))
             shot = lin.shot
             # the state bounds at every segment end, as rows a du <= b
             s0, js = lin.jacobian(shot.state[:, :, cc].reshape(len(segs) + 1, -1))
@@ -694,10 +699,7 @@ class Refiner:
         row = int(path[a])
         before = ctx.propagator.rollout_steps
         shot = shoot(ctx.propagator, t.state[row], float(t.cost[row]), np.repeat(pu[None], P + 1, axis=0), members)
-        spent = ctx.propagator.rollout_steps - before
-        self.rollout_steps += spent
-        ctx.counters.rollout_steps += spent
-        self.extensions += P * max(self.variants, P + 1)
+        self._charge(before, P * max(self.variants, P + 1))
         x_end, s_end = shot.x[:, -1], shot.sites[:, -1]
         cost = shot.cost[:, -1] + p.cost.phi(x_end)
         dc = cost[1:] - cost[0]
