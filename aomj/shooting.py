@@ -22,7 +22,7 @@ import numpy as np
 from aomj.goal import BallGoal, BoxGoal, Goal, _delta
 from aomj.propagate import Propagator
 
-__all__ = ["Linearization", "Shot", "damped_step", "goal_residual", "linearize", "shoot"]
+__all__ = ["Linearization", "Shot", "damped_step", "forward_differences", "goal_residual", "linearize", "shoot"]
 
 
 class Shot(NamedTuple):
@@ -62,9 +62,15 @@ class Linearization(NamedTuple):
     def jacobian(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``values`` (p + 1, r): any function of the members' shot, one row per member;
         returns its value at the sequence (r,) and its Jacobian (r, p) by forward differences
-        (per unit of each direction's step)."""
-        f0 = values[0]
-        return f0, (values[1:] - f0[None]).T
+        (per unit of each direction's step): :func:`forward_differences`."""
+        return forward_differences(values)
+
+
+def forward_differences(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (p + 1, r) of members whose first is the base and member 1 + i the base moved
+    one step along direction i: the base's value (r,) and the Jacobian (r, p) per unit step."""
+    f0 = values[0]
+    return f0, (values[1:] - f0[None]).T
 
 
 def linearize(prop: Propagator, state: np.ndarray, cost: float, controls: np.ndarray, steps: np.ndarray,

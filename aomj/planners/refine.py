@@ -58,7 +58,7 @@ from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
-from aomj.shooting import damped_step, goal_residual, linearize, shoot
+from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
 
@@ -493,12 +493,7 @@ class Refiner:
         rolls = self._roll(path, np.array(starts), suffixes, bound)
         if rolls is None:
             return none
-        finished = np.flatnonzero(rolls.done)
-        if not len(finished):
-            return none
-        w = int(finished[int(np.argmin(rolls.total[finished]))])
-        self.won[kind_of[w]] += 1
-        return self._adopt(rolls, w)
+        return self._winner(rolls, kind_of)
 
     # -- shorten and repair ----------------------------------------------------------------
     def _shortened(self, k: np.ndarray) -> tuple[int, np.ndarray, int] | None:
@@ -511,7 +506,7 @@ class Refiner:
         rng = self.ctx.rng
         lo = max(1, cs.min_steps)
         K = len(k)
-        per = max(1, sum(d is None for d in cs.discrete) - (1 if self._sphere() else 0))
+        per = self._free_per_segment()
         m = int(rng.integers(1, min(K, max(1, (self.variants - 1) // per)) + 1))
         kk = k[K - m:].copy()
         i = int(rng.choice(m, p=kk / kk.sum()))
@@ -530,7 +525,7 @@ class Refiner:
         profile (an acceleration that must end exactly at a speed bound)."""
         cs = self.ctx.problem.controls
         lo = max(1, cs.min_steps)
-        per = max(1, sum(d is None for d in cs.discrete) - (1 if self._sphere() else 0))
+        per = self._free_per_segment()
         uu, kk = list(u), list(int(n) for n in k)
         for _ in range(int(self.ctx.rng.integers(1, 4))):
             if per * (len(kk) + 1) > self.variants - 1:
@@ -542,6 +537,12 @@ class Refiner:
             kk[i: i + 1] = [half, kk[i] - half]
             uu[i: i + 1] = [uu[i], uu[i]]
         return np.array(uu), np.array(kk, dtype=np.int64)
+
+    def _free_per_segment(self) -> int:
+        """Free directions a segment's control gives the shooting (:meth:`_directions`): its
+        continuous actuators, one fewer on a sphere of controls; at least one."""
+        cs = self.ctx.problem.controls
+        return max(1, sum(d is None for d in cs.discrete) - (1 if self._sphere() else 0))
 
     def _sphere(self) -> bool:
         """Whether every control has the same norm (min_norm = max_norm, all continuous)."""
@@ -653,11 +654,8 @@ class Refiner:
             rolls = self._roll(path, np.full(len(cands), a), [(c, kk) for c in cands], bound)
             if rolls is None:
                 return none
-            finished = np.flatnonzero(rolls.done)
-            if len(finished):
-                w = int(finished[int(np.argmin(rolls.total[finished]))])
-                self.won[REPAIR] += 1
-                return self._adopt(rolls, w)
+            if rolls.done.any():
+                return self._winner(rolls, [REPAIR] * len(cands))
             clean = np.flatnonzero(rolls.clean)
             if not len(clean):
                 return none
@@ -703,9 +701,7 @@ class Refiner:
         x_end, s_end = shot.x[:, -1], shot.sites[:, -1]
         cost = shot.cost[:, -1] + p.cost.phi(x_end)
         dc = cost[1:] - cost[0]
-        res = goal_residual(p.goal, x_end, s_end)
-        r0 = res[0]
-        jac = (res[1:] - r0[None]).T
+        r0, jac = forward_differences(goal_residual(p.goal, x_end, s_end))
         box = isinstance(p.goal, BoxGoal)
         ball = isinstance(p.goal, BallGoal)
         lo_s = max(1, cs.min_steps)
@@ -754,11 +750,16 @@ class Refiner:
         rolls = self._roll(path, np.full(len(suffixes), a), suffixes, bound)
         if rolls is None:
             return none
+        return self._winner(rolls, [REPAIR] * len(suffixes))
+
+    def _winner(self, rolls: "_Rolls", kinds: list[str]) -> np.ndarray:
+        """The cheapest variant that reached the goal under the bound, adopted into the tree
+        (:meth:`_adopt`) and counted as a win of its kind (``kinds[v]``), or no rows."""
         finished = np.flatnonzero(rolls.done)
         if not len(finished):
-            return none
+            return np.empty(0, dtype=np.int64)
         w = int(finished[int(np.argmin(rolls.total[finished]))])
-        self.won[REPAIR] += 1
+        self.won[kinds[w]] += 1
         return self._adopt(rolls, w)
 
     def _roll(self, path: np.ndarray, starts: np.ndarray, suffixes: list[tuple[np.ndarray, np.ndarray]],
