@@ -310,9 +310,7 @@ class SearchContext:
         pre, self.prerolled = self.prerolled, None
         known = pre.lookup(parents, controls, steps, bound, truncate) if pre is not None else None
         if known is None or (known < 0).all():
-            ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
-                                          truncate=truncate, stop_over_bound=True)
-            self.count(ext, rolled)
+            ext, rolled = self._as_extensions(parents, controls, steps, bound, truncate)
         else:
             assert pre is not None
             ext, rolled = self._extend_known(parents, controls, steps, bound, truncate, pre, known)
@@ -337,9 +335,7 @@ class SearchContext:
         parts[0] = replace(parts[0], rollout_steps=0)  # paid for already, where they were rolled
         rolled = len(parents)
         if len(todo):
-            new, done = self._propagate(parents[todo], controls[todo], steps[todo], stop_at_goal=True,
-                                        cost_bound=bound, truncate=truncate, stop_over_bound=True)
-            self.count(new, done)
+            new, done = self._as_extensions(parents[todo], controls[todo], steps[todo], bound, truncate)
             if done < len(todo):  # the deadline passed: the members from the first one not rolled
                 rolled = int(todo[done])
             parts.insert(0, new)
@@ -367,12 +363,22 @@ class SearchContext:
         that bound (stopping at the goal and over the bound; ``truncate`` too), so that the
         outcomes can be offered to it (:meth:`preroll`)."""
         parents = np.asarray(parents)
-        kw: dict[str, Any] = {}
-        if bound is not None:
-            kw = {"stop_at_goal": True, "cost_bound": bound, "truncate": truncate, "stop_over_bound": True}
-        ext, rolled = self._propagate(parents, controls, steps, inexact_chunks=inexact_chunks, **kw)
-        self.count(ext, rolled)
+        if bound is None:
+            ext, rolled = self._propagate(parents, controls, steps, inexact_chunks=inexact_chunks)
+            self.count(ext, rolled)
+        else:
+            ext, rolled = self._as_extensions(parents, controls, steps, bound, truncate, inexact_chunks)
         return Candidates(parents, controls, ext, ext.feasible.copy(), None, rolled)
+
+    def _as_extensions(self, parents: np.ndarray, controls: np.ndarray, steps: np.ndarray, bound: float,
+                       truncate: bool, inexact_chunks: int = 0) -> tuple[Extensions, int]:
+        """Roll out and count members as :meth:`extend` rolls an extension: stopped at the goal
+        and over ``bound`` (``truncate``: at the bound's crossing). Returns the outcomes and how
+        many members from the first were rolled out."""
+        ext, rolled = self._propagate(parents, controls, steps, stop_at_goal=True, cost_bound=bound,
+                                      truncate=truncate, stop_over_bound=True, inexact_chunks=inexact_chunks)
+        self.count(ext, rolled)
+        return ext, rolled
 
     def split(self, rows: np.ndarray, steps: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
         """New nodes inside the edges into ``rows``: edge i's own control rolled out again from
