@@ -27,6 +27,7 @@ from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC, Problem, load_problem
 from aomj.propagate import Extensions, Propagator
+from aomj.scaffold import toml_key
 from aomj.settle import DRIFT_SECONDS, Drift, drift
 
 #: a reason, coordinate or pair this common among the extensions from the start gets an advice line
@@ -165,10 +166,6 @@ class ProbeReport:
         else:
             out.append("no advice: nothing stands out")
         return "\n".join(out)
-
-
-def _toml_key(name: str) -> str:
-    return f'"{name}"' if "." in name else name
 
 
 def _pct(x: float) -> str:
@@ -418,7 +415,7 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append("the start state already lies in the goal: planning ends at once; move [goal] away from it")
     dr = r.drift
     if dr is not None and dr.moved:
-        table = ", ".join(f"{_toml_key(k)} = {v:g}" for k, v in dr.start_values().items())
+        table = ", ".join(f"{toml_key(k)} = {v:g}" for k, v in dr.start_values().items())
         rest = ("where they come to rest" if dr.settled else
                 f"where they are after {dr.seconds:.3g} s, still moving: check that they settle")
         out.append(f"the start is not at rest: with the actuators idle, {dr.describe()} within {dr.seconds:.3g} s "
@@ -432,9 +429,8 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
             continue
         lo, hi = _bound_of(p, k) or (math.nan, math.nan)
         elo, ehi = s.excursion[k]
-        q = f'"{k}"' if "." in k else k
         msg = (f"{k} leaves its bound [{lo:.4g}, {hi:.4g}] in {100 * sh:.0f} % of extensions from the start "
-               f"(reaching {elo:.4g} .. {ehi:.4g}): widen state.bounds.{q}")
+               f"(reaching {elo:.4g} .. {ehi:.4g}): widen state.bounds.{toml_key(k)}")
         jr = _joint_range(p, k)
         if jr is not None and math.isclose(lo, jr[0]) and math.isclose(hi, jr[1]):
             msg += (f" past the joint range [{jr[0]:.4g}, {jr[1]:.4g}] (MuJoCo's joint limits are soft: a joint "
