@@ -24,7 +24,9 @@ The rules (each documented where it is computed):
   a door or a dropped box, counts only where no actuated one does), a velocity-servoed one's
   counting ``SERVO_TIMING`` of it (from rest at full effort, every powered one then covers the
   same share of its box in the longest extension: a servo moves at its command at once, a
-  force-driven one accelerates); the shortest a tenth of it (whole timesteps, at least one).
+  force-driven one accelerates), and at least ``ACTIVATION_SPAN`` times the slowest activation
+  time constant of the actuators that drive them (a muscle's, a filter's: see
+  :func:`activation_time`); the shortest a tenth of it (whole timesteps, at least one).
 * **metric weights**: every position coordinate's box has the same size in the metric,
   ``w_i = (W_ref / W_i)^2`` with ``W_ref`` the narrowest position box (which keeps weight 1),
   except that translations (slides, free joints' positions) all count the narrowest
@@ -62,6 +64,11 @@ SERVO_SPEED_MARGIN = 1.5
 SERVO_TIMING = DURATION_SHARE / 2 * SERVO_SPEED_MARGIN
 #: a damped joint's speed bound is at most this multiple of its terminal speed
 TERMINAL_SPEED_MARGIN = 2.0
+#: the longest extension is at least this multiple of the slowest activation time constant of
+#: the actuators that drive the timed degrees of freedom (a muscle's, a filter's): a shorter one
+#: ends before its command has changed the actuator's force much, so that its control barely
+#: matters and the tree's branches differ little
+ACTIVATION_SPAN = 2.0
 #: the goal ball's radius around a keyframe, in the metric (a tenth of the narrowest box)
 GOAL_RADIUS_SHARE = 0.1
 
@@ -116,6 +123,9 @@ class Guess:
         median_crossing: the median of ``crossing_time`` over the powered degrees of freedom
             (those the goal speaks of, where any is powered; a velocity-servoed one's times
             ``SERVO_TIMING``), which sets the durations.
+        activation_time: the slowest activation time constant of the actuators that drive
+            those degrees of freedom (0: none lags), whose ``ACTIVATION_SPAN`` multiple is the
+            longest duration's floor.
         acceleration: per degree of freedom, the acceleration bound used.
         timestep: the model's timestep.
     """
@@ -127,6 +137,7 @@ class Guess:
     median_crossing: float
     acceleration: np.ndarray
     timestep: float
+    activation_time: float = 0.0
 
     def coordinate(self, name: str) -> Coordinate:
         for c in self.coordinates:
@@ -159,11 +170,21 @@ def _joint_name(model: mujoco.MjModel, j: int) -> str:
 def actuator_force_bounds(model: mujoco.MjModel) -> np.ndarray:
     """(nu,) the largest force each actuator can exert: its gain times its largest command
     (times its command range for a servo, whose force is gain times an error within it),
-    capped by its forcerange; an actuator without ctrlrange counts a unit command."""
+    capped by its forcerange; an actuator without ctrlrange counts a unit command. A muscle's is
+    its peak isometric force (``gainprm[2]``; where the MJCF leaves it out, ``scale / acc0`` as
+    MuJoCo computes it): its ``gainprm[0]`` is the lower end of its operating length range."""
     m = model
     out = np.zeros(m.nu)
     for k in range(m.nu):
         lo, hi = m.actuator_ctrlrange[k] if m.actuator_ctrllimited[k] else (-1.0, 1.0)
+        if int(m.actuator_gaintype[k]) == int(mujoco.mjtGain.mjGAIN_MUSCLE):
+            f = float(m.actuator_gainprm[k, 2])  # at full activation, at its optimal length
+            if f < 0:  # MuJoCo's rule (mju_muscleGain): scale / acc0
+                f = float(m.actuator_gainprm[k, 3]) / max(float(m.actuator_acc0[k]), mujoco.mjMINVAL)
+            if m.actuator_forcelimited[k]:
+                f = min(f, float(np.max(np.abs(m.actuator_forcerange[k]))))
+            out[k] = f
+            continue
         gain = abs(float(m.actuator_gainprm[k, 0]))
         servo = int(m.actuator_biastype[k]) != int(mujoco.mjtBias.mjBIAS_NONE) and \
             (m.actuator_biasprm[k, 1] != 0 or m.actuator_biasprm[k, 2] != 0)
@@ -188,6 +209,21 @@ def _velocity_servo_speed(model: mujoco.MjModel, moment: np.ndarray) -> np.ndarr
         dofs = np.flatnonzero(moment[k] != 0)
         if len(dofs) == 1:  # a joint transmission: the joint's speed follows the command / gear
             out[dofs[0]] = max(out[dofs[0]], max(abs(lo), abs(hi)) / abs(moment[k, dofs[0]]))
+    return out
+
+
+def activation_time(model: mujoco.MjModel) -> np.ndarray:
+    """(nu,) each actuator's slowest activation time constant in seconds, 0 where its force follows
+    its command at once: a muscle's activation and deactivation constants (``dynprm[0:2]``, the
+    slower), a filter's ``dynprm[0]``; an integrator or a user's dynamics has none."""
+    m = model
+    out = np.zeros(m.nu)
+    for k in range(m.nu):
+        dyn = int(m.actuator_dyntype[k])
+        if dyn == int(mujoco.mjtDyn.mjDYN_MUSCLE):
+            out[k] = max(float(m.actuator_dynprm[k, 0]), float(m.actuator_dynprm[k, 1]))
+        elif dyn in (int(mujoco.mjtDyn.mjDYN_FILTER), int(mujoco.mjtDyn.mjDYN_FILTEREXACT)):
+            out[k] = float(m.actuator_dynprm[k, 0])
     return out
 
 
@@ -391,6 +427,11 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
     timed = timing[timed_mask] if timed_mask.any() else timing
     median = float(np.median(timed)) if m.nv else dt / DURATION_SHARE
     dmax = DURATION_SHARE * median
+    # an actuator whose force lags its command (a muscle's activation) sets a floor
+    lag_mask = timed_mask if timed_mask.any() else np.ones(m.nv, dtype=bool)
+    drives = (np.abs(mom[:, lag_mask]) > 0).any(axis=1) if m.nu else np.zeros(0, dtype=bool)
+    tau = float(activation_time(m)[drives].max(initial=0.0))
+    dmax = max(dmax, ACTIVATION_SPAN * tau)
     dmax = max(dt, round(round_sig(dmax) / dt) * dt)
     dmin = max(dt, round(round_sig(MIN_DURATION_SHARE * dmax) / dt) * dt)
     if dmin > dmax:
@@ -461,7 +502,8 @@ def guess(model: mujoco.MjModel, qpos: np.ndarray | None = None,
         coords.append(Coordinate(qvel_names[i], _joint_name(m, j), jtype[int(m.jnt_type[j])], True, lo, hi, False,
                                  round_sig(w_pos[i] * T * T), float(acc[i]), why[i]))
     return Guess(coordinates=tuple(coords), duration=(round_sig(dmin, 3), round_sig(dmax, 3)), cost_weight=1.0,
-                 crossing_time=crossing, median_crossing=median, acceleration=acc, timestep=dt)
+                 crossing_time=crossing, median_crossing=median, acceleration=acc, timestep=dt,
+                 activation_time=tau)
 
 
 def body_dofs(model: mujoco.MjModel, body: int) -> np.ndarray:
@@ -561,4 +603,5 @@ def contain(g: Guess, qpos: np.ndarray, qvel: np.ndarray, what: str, share: floa
             lo = -hi
         out.append(Coordinate(c.name, c.joint, c.kind, c.velocity, round_sig(lo, 4), round_sig(hi, 4), False,
                               c.weight, c.rate, f"{c.why}; widened to hold {what} ({v:.4g})"))
-    return Guess(tuple(out), g.duration, g.cost_weight, g.crossing_time, g.median_crossing, g.acceleration, g.timestep)
+    return Guess(tuple(out), g.duration, g.cost_weight, g.crossing_time, g.median_crossing, g.acceleration, g.timestep,
+                 g.activation_time)

@@ -112,6 +112,8 @@ def _actuator_kind(m: mujoco.MjModel, k: int) -> str:
             return "position servo"
         if b1 == 0 and b2 != 0 and np.isclose(b2, -gain):
             return "velocity servo"
+    if int(m.actuator_gaintype[k]) == int(mujoco.mjtGain.mjGAIN_MUSCLE):
+        return "muscle"
     if int(m.actuator_dyntype[k]) != int(mujoco.mjtDyn.mjDYN_NONE):
         return "actuator with activation"
     return "motor" if int(m.actuator_biastype[k]) == int(mujoco.mjtBias.mjBIAS_NONE) else "actuator"
@@ -333,8 +335,10 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
         L.append('type = "box"   # every actuator over its ctrlrange')
     L += [f"# duration = {toml_value(list(lg.duration))}   # guessed by the loader (no duration here): the longest "
           f"{autoconfig.DURATION_SHARE:g} x", f"# the median time ({lg.median_crossing:.3g} s) a powered joint takes to cross "
-          f"its box at its speed bound (a velocity servo's x {autoconfig.SERVO_TIMING:g}), among the joints that move what the goal measures (it changes with the goal), the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of "
-          f"{lg.timestep:g} s)", ""]
+          f"its box at its speed bound (a velocity servo's x {autoconfig.SERVO_TIMING:g}), among the joints that move what the goal measures (it changes with the goal)"
+          + (f", at least {autoconfig.ACTIVATION_SPAN:g} x the actuators' slowest activation time constant ({lg.activation_time:g} s)"
+             if lg.activation_time > 0 else "")
+          + f", the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of {lg.timestep:g} s)", ""]
     L += ["[cost]", 'type = "time"   # minimum time; others: path_length, control_effort, sum, callable', ""]
     ws = [c.name for c in coords if not c.velocity and not c.wrap and c.kind != "ball"
           and not (c.kind == "free" and c.name.endswith((".qw", ".qx", ".qy", ".qz")))][:3]
