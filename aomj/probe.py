@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from aomj import caveats
 from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC, Problem, load_problem
@@ -421,6 +422,14 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"the start is not at rest: with the actuators idle, {dr.describe()} within {dr.seconds:.3g} s "
                    "(no actuator moves these), so a plan starts from that motion; if the task means them at rest "
                    f"(a goal written against the start's numbers), set [start] qpos = {{ {table} }} ({rest})")
+    held = caveats.mocap_advice(caveats.mocap_holds(p.model))
+    if held:
+        out.append(held)
+    d = mujoco.MjData(p.model)
+    mujoco.mj_setState(p.model, d, np.asarray(p.start_state, dtype=float), STATE_SPEC)
+    outside = caveats.range_advice(caveats.outside_ranges(p.model, d.qpos), "the start")
+    if outside:
+        out.append(outside)
     if s.n and s.feasible == 0:
         out.append("no extension from the start is feasible: a planner cannot leave it (see the reasons above)")
     for k, cnt in sorted(s.coordinates.items(), key=lambda kv: -kv[1]):

@@ -34,7 +34,7 @@ from aomj.spec.controls import read_controls
 from aomj.spec.costs import CostReader
 from aomj.spec.fields import Field, Source
 from aomj.spec.goals import GoalReader, check_goal_in_bounds, goal_dofs
-from aomj.spec.model import ModelNames
+from aomj.spec.model import ModelNames, load_error
 from aomj.spec.obstacles import geoms_can_collide, read_obstacles
 from aomj.spec.planners import read_planner_defaults
 from aomj.spec.start import check_start, read_start
@@ -273,8 +273,7 @@ def _compile_model(top: Field, path: Path) -> tuple[Path, mujoco.MjSpec, mujoco.
         mspec = mujoco.MjSpec.from_file(str(model_path))
         base = mspec.compile()
     except Exception as e:  # MuJoCo raises ValueError for malformed or refused MJCF
-        msg = str(e).strip().replace("\n", " ")
-        raise ProblemError(f"MuJoCo cannot load the model: {msg}", file=str(model_path)) from None
+        raise ProblemError(f"MuJoCo cannot load the model: {load_error(e, model_path)}", file=str(model_path)) from None
     return model_path, mspec, base
 
 

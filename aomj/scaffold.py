@@ -27,12 +27,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from aomj import autoconfig
+from aomj import autoconfig, caveats
 from aomj.errors import ProblemError
 from aomj.fileio import atomic_write_text
 from aomj.problem import Problem, build_problem, load_problem, tomllib
 from aomj.settle import DRIFT_SECONDS, Drift, drift
-from aomj.space import STATE_SPEC, wrap_angle
+from aomj.spec.model import load_error
+from aomj.space import STATE_SPEC, coordinate_names, wrap_angle
 
 #: the keyframes a bare MJCF needs to plan without a spec
 START_KEY, GOAL_KEY = "start", "goal"
@@ -80,8 +81,7 @@ def compile_model(model_path: str | Path) -> mujoco.MjModel:
     try:
         return mujoco.MjModel.from_xml_path(str(p))
     except Exception as e:  # MuJoCo raises ValueError for malformed or refused MJCF
-        msg = " ".join(str(e).split())
-        raise ProblemError(f"MuJoCo cannot load the model: {msg}", file=str(p)) from None
+        raise ProblemError(f"MuJoCo cannot load the model: {load_error(e, p)}", file=str(p)) from None
 
 
 def _key_state(m: mujoco.MjModel, name: str) -> tuple[np.ndarray, np.ndarray] | None:
@@ -119,12 +119,12 @@ def _actuator_kind(m: mujoco.MjModel, k: int) -> str:
     return "motor" if int(m.actuator_biastype[k]) == int(mujoco.mjtBias.mjBIAS_NONE) else "actuator"
 
 
-def _wrap_lines(items: Sequence[str], head: str, width: int = 96) -> list[str]:
+def _wrap_lines(items: Sequence[str], head: str, width: int = 96, joiner: str = ", ") -> list[str]:
     """``# head item, item, ...`` folded into comment lines of at most ``width`` characters."""
     lines: list[str] = []
     cur = f"#   {head}"
     for i, it in enumerate(items):
-        piece = it + (", " if i < len(items) - 1 else "")
+        piece = it + (joiner if i < len(items) - 1 else "")
         if len(cur) + len(piece) > width and cur.strip() != f"#   {head}".strip():
             lines.append(cur.rstrip())
             cur = "#     "
@@ -244,6 +244,18 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
           ""]
     L += model_summary(m)
     L.append("")
+    outside: list[tuple[str, float, float, float]] = []
+    if start is None:  # the start init writes: qpos0, or where its loose bodies come to rest
+        q0 = m.qpos0.copy()
+        if dr is not None and dr.moved:
+            index = {n: i for i, n in enumerate(coordinate_names(m)[0])}
+            for k, v in dr.start_values().items():
+                q0[index[k]] = v
+        outside = caveats.outside_ranges(m, q0)
+    notes = [caveats.mocap_advice(caveats.mocap_holds(m)),
+             caveats.range_advice(outside, "the start (no keyframe \"start\")")]
+    for note in filter(None, notes):
+        L += _wrap_lines(note.split(" "), "NOTE: ", joiner=" ") + [""]
     if start is not None:
         L.append('# [start]: the keyframe "start" (the default)')
     elif dr is not None and dr.moved:
@@ -254,7 +266,8 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
               "# the table the start is qpos0, where they fall or slide",
               "[start]", f"qpos = {toml_value(dr.start_values())}"]
     else:
-        L += ["# [start]: the model has no keyframe \"start\", so the start is qpos0 at rest. To start elsewhere:",
+        L += ["# [start]: the model has no keyframe \"start\", so the start is qpos0" + (" (see the NOTE above)"
+              if outside else " at rest") + ". To start elsewhere:",
               f"# [start]\n# qpos = {toml_value([float(x) for x in m.qpos0])}"]
     L.append("")
     wrap = [c.name for c in coords if c.wrap]

@@ -8,13 +8,30 @@ its kind.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from aomj.space import coordinate_names
 from aomj.spec.fields import Field
+
+def load_error(exc: BaseException, model_path: str | Path) -> str:
+    """The one-line reason MuJoCo refused ``model_path``: its own message, and where a file it
+    could not open (a mesh, a texture, an include) names a relative path, the absolute path that
+    MuJoCo tried: the model's folder joined with it (and so with the compiler's ``meshdir``,
+    ``texturedir`` or ``assetdir``, which MuJoCo's message already includes)."""
+    msg = " ".join(str(exc).split())
+    hit = re.search(r"Error opening file '([^']+)'", msg)
+    if hit and not Path(hit.group(1)).is_absolute():
+        tried = (Path(model_path).resolve().parent / hit.group(1)).resolve()
+        if not tried.exists():
+            msg += (f" (no file {tried}: MuJoCo reads a relative path from the model's folder; copy or link the "
+                    "missing files there, or set the compiler's meshdir / texturedir / assetdir)")
+    return msg
+
 
 #: the entity kinds a spec can name, and MuJoCo's object type for each
 ENTITY_TYPES = {"site": mujoco.mjtObj.mjOBJ_SITE, "body": mujoco.mjtObj.mjOBJ_BODY, "geom": mujoco.mjtObj.mjOBJ_GEOM}
