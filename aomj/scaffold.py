@@ -133,9 +133,22 @@ def _wrap_lines(items: Sequence[str], head: str, width: int = 96, joiner: str = 
     return lines
 
 
+def _tendon_sites(m: mujoco.MjModel) -> set[int]:
+    """The sites tendons pass through or wrap by (their via points and side sites)."""
+    out: set[int] = set()
+    for w in range(m.nwrap):
+        kind = int(m.wrap_type[w])
+        if kind == int(mujoco.mjtWrap.mjWRAP_SITE):
+            out.add(int(m.wrap_objid[w]))
+        elif kind in (int(mujoco.mjtWrap.mjWRAP_SPHERE), int(mujoco.mjtWrap.mjWRAP_CYLINDER)) and m.wrap_prm[w] >= 0:
+            out.add(int(m.wrap_prm[w]))
+    return out
+
+
 def model_summary(m: mujoco.MjModel) -> list[str]:
     """Comment lines listing what the model has: joints (with ranges), actuators (with their
-    kind, transmission and ctrlrange), sites, bodies, geoms by group, and keyframes."""
+    kind, transmission and ctrlrange), sites (those on tendon paths counted, not named), bodies,
+    geoms by group, and keyframes."""
     out = ["# The model has"]
     joints = []
     for j in range(m.njnt):
@@ -153,7 +166,11 @@ def model_summary(m: mujoco.MjModel) -> list[str]:
                if m.actuator_ctrllimited[k] else " no ctrlrange")
         acts.append(f"{name} ({_actuator_kind(m, k)} on {_transmission(m, k)},{rng})")
     out += _wrap_lines(acts, f"{m.nu} actuators: ")
-    sites = [s for s in _names(m, _OBJ.mjOBJ_SITE, m.nsite) if s]
+    on_paths = _tendon_sites(m)
+    snames = _names(m, _OBJ.mjOBJ_SITE, m.nsite)
+    sites = [s for i, s in enumerate(snames) if s and i not in on_paths]
+    if on_paths:  # a musculoskeletal model's hundreds of via points would bury the rest
+        sites.append(f"{len(on_paths)} more on tendon paths")
     out += _wrap_lines(sites or ["(none named)"], f"{m.nsite} sites: ")
     bodies = [b for b in _names(m, _OBJ.mjOBJ_BODY, m.nbody)[1:] if b]
     out += _wrap_lines(bodies or ["(none named)"], f"{m.nbody - 1} bodies: ")

@@ -152,6 +152,7 @@ def test_init_names_muscles_and_its_spec_plans_and_replays(tmp_path):
     text = scaffold.init_toml(model, tmp_path / "x.toml")
     assert "flexor (muscle on tendon t_flex, ctrlrange [0, 1])" in text
     assert "activation time constant (0.04 s)" in text
+    assert "#   5 sites: tip, 4 more on tendon paths" in text  # via points counted, not listed
     p = aomj.load_problem(spec_with_goal(tmp_path, model, ELBOW_GOAL))
     assert p.controls.max_steps * p.dt >= 0.08 - 1e-9
     res = aomj.plan(p, "ao-rrt", iterations=400, seed=0, nthread=1)
