@@ -457,6 +457,16 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"geom {a} touches obstacle {b} in {100 * sh:.0f} % of extensions from the start: if that contact "
                    f"is allowed, take {b} out of [obstacles]; else the start lies close to it")
     for pop in (s, rnd):
+        if pop is rnd and pop.n and pop.share(pop.diverged) >= 0.01 and s.n and s.share(s.diverged) < 0.01:
+            # a random state takes every velocity uniformly in its box; a plan reaches states by
+            # rollouts from the start, which do not diverge here
+            out.append(f"{100 * pop.share(pop.diverged):.0f} % of extensions from the random states diverge (MuJoCo's "
+                       "instability warning or non-finite numbers), under 1 % from the start: random states take "
+                       "every velocity uniformly in its box, and the guessed boxes can be faster than the model "
+                       "moves (a muscle's force fades with its speed); a plan reaches states only by rollouts from "
+                       "the start, so this matters where its tree gets that fast: bound the fastest joints' "
+                       "speeds in [state.bounds], or take a smaller timestep")
+            continue
         if pop.n and pop.share(pop.diverged) >= 0.01:
             out.append(f"{100 * pop.share(pop.diverged):.0f} % of extensions from the {pop.label} "
                        f"{'state' if pop.label == 'start' else 'states'} diverge (MuJoCo's instability warning or "

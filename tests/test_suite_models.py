@@ -209,6 +209,33 @@ def test_init_and_check_name_a_start_outside_a_joint_range(tmp_path):
     assert caveats.outside_ranges(m, m.qpos0) == []
 
 
+# ---- random states faster than the start's rollouts ------------------------------------------
+# A block in water on a rail: the drag (quadratic in speed) is stiff for the explicit integrator only
+# at speeds far above what its motor reaches from rest
+WATER_XML = """<mujoco model="water_rail">
+  <option timestep="0.01" density="1000" gravity="0 0 0" integrator="Euler"/>
+  <worldbody>
+    <body name="block">
+      <joint name="x" type="slide" axis="1 0 0" range="-1 1"/>
+      <geom type="box" size="0.05 0.05 0.05" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="push" joint="x" ctrlrange="-1 1"/></actuator>
+</mujoco>
+"""
+
+
+def test_check_says_when_only_random_states_diverge(tmp_path):
+    model = write(tmp_path, "water_rail.xml", WATER_XML)
+    goal = '[goal]\ntype = "box"\nlower = { x = 0.5 }\nupper = { x = 0.7 }\n'
+    spec = spec_with_goal(tmp_path, model, goal)
+    spec.write_text(spec.read_text().replace("[state.bounds]", '[state.bounds]\n"x.vel" = [-3000, 3000]', 1))
+    r = probe.check(aomj.load_problem(spec), samples=64)
+    assert r.start.share(r.start.diverged) < 0.01 and r.random.share(r.random.diverged) > 0.2
+    said = [a for a in r.advice if "diverge" in a]
+    assert len(said) == 1 and "under 1 % from the start" in said[0] and "velocity uniformly" in said[0]
+
+
 # ---- files MuJoCo cannot open -----------------------------------------------------------------
 def test_a_missing_mesh_names_the_path_mujoco_tried(tmp_path, capsys):
     (tmp_path / "robot").mkdir()
