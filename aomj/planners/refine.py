@@ -57,6 +57,7 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
+from aomj.planners.rephase import DROP, drop_round
 from aomj.propagate import Extensions
 from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
 
@@ -191,9 +192,12 @@ class Refiner:
         repair: the share of rounds that shorten the path and repair the miss by shooting
             (:meth:`Refiner.repair_round` where some actuator is continuous, else
             :meth:`Refiner.retime_round`).
+        drop: where no actuator is continuous, the share of rounds that drop a phase of the
+            path and repair the miss (:func:`aomj.planners.rephase.drop_round`), drawn before
+            ``repair``.
     """
 
-    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0):
+    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, drop: float = 0.0):
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
@@ -201,6 +205,7 @@ class Refiner:
         self.repair = repair
         #: a repair moves the continuous controls; without any, the switching times
         self.repair_controls = cs.values is None and any(d is None for d in cs.discrete)
+        self.drop = 0.0 if self.repair_controls else drop
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
@@ -212,7 +217,7 @@ class Refiner:
         self.rounds = 0
         self.improvements = 0
         #: per kind of change: the variants drawn (that applied) and the rounds each won
-        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ())
+        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((DROP,) if self.drop > 0 else ())
         self.drawn: dict[str, int] = dict.fromkeys(counted, 0)
         self.won: dict[str, int] = dict.fromkeys(counted, 0)
         self._kind = ""
@@ -461,6 +466,8 @@ class Refiner:
         seg = path[1:]
         if len(seg) == 0:
             return none
+        if self.drop > 0 and ctx.rng.uniform() < self.drop:
+            return drop_round(self, path, bound)
         if self.repair > 0 and ctx.rng.uniform() < self.repair:
             return self.repair_round(path, bound) if self.repair_controls else self.retime_round(path, bound)
         u, k = t.control[seg], t.steps[seg]
