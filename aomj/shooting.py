@@ -36,15 +36,23 @@ class Shot(NamedTuple):
 
 def shoot(prop: Propagator, state: np.ndarray, cost: float, controls: np.ndarray, steps: np.ndarray) -> Shot:
     """Roll out V control sequences of m segments from one physics ``state`` (accumulated cost
-    ``cost``): ``controls`` (V, m, nu), ``steps`` (m,) or (V, m) timesteps per segment (>= 1)."""
+    ``cost``): ``controls`` (V, m, nu), ``steps`` (m,) or (V, m) timesteps per segment (>= 1).
+    Members that agree on their first segments share those segments' rollouts."""
     controls = np.asarray(controls, dtype=np.float64)
     V, m, nu = controls.shape
     steps = np.broadcast_to(np.asarray(steps, dtype=np.int64), (V, m))
     s = np.repeat(np.asarray(state, dtype=np.float64)[None], V, axis=0)
     c = np.full(V, float(cost))
     out_s, out_x, out_c, out_f = [], [], [], []
+    history = np.concatenate([controls.reshape(V, m * nu), steps.astype(np.float64)], axis=1)
+    order = np.concatenate([np.arange(m * nu).reshape(m, nu), m * nu + np.arange(m)[:, None]], axis=1)
     for j in range(m):
-        s, x, c, f = prop.prefix(s, c, controls[:, j], steps[:, j])
+        # members whose controls and steps agree up to this segment share its end: roll one each
+        _, first, back = np.unique(history[:, order[: j + 1].reshape(-1)], axis=0, return_index=True,
+                                   return_inverse=True)
+        back = back.reshape(-1)
+        s, x, c, f = prop.prefix(s[first], c[first], controls[first, j], steps[first, j])
+        s, x, c, f = s[back], x[back], c[back], f[back]
         out_s.append(s)
         out_x.append(x)
         out_c.append(c)

@@ -30,13 +30,16 @@ if TYPE_CHECKING:
 __all__ = ["DROP", "drop_round", "phases"]
 
 import os
-_DEBUG = bool(os.environ.get("DROP_DEBUG"))
+_DEBUG = os.environ.get("DROP_DEBUG", "")
 #: the kind of round that drops a phase and repairs the miss
 DROP = "drop"
 #: sequential linear programming iterations of one drop round at most
 DROP_ITERATIONS = 6
 #: the last this many phases of a path are free (the shooting starts where the first begins)
 DROP_PHASES = 8
+DROP_FIRST = True
+#: a round with no trial in the goal after this many iterations stops
+DROP_HOPELESS = 3
 #: trust regions (steps a phase may move) of each iteration's trials
 DROP_RADII = (4, 16, 64)
 #: the linear programs aim the end this far inside the goal (in units of its half-width)
@@ -90,7 +93,9 @@ def _edits(refiner: "Refiner", pn: np.ndarray, count: int) -> list[np.ndarray]:
 def _shoot(refiner: "Refiner", row: int, controls: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Members (V) of phases ``controls`` (P, nu) held for ``lengths`` (V, P) steps each (0: the
     phase left out) from tree row ``row``, one batch per phase (plain MuJoCo): their end
-    states, features and costs; each batch charged as a full one of the round's variants."""
+    states, features and costs. Members whose lengths agree so far share their states, so
+    each batch rolls out only the distinct ones; each is charged as a full one of the round's
+    variants."""
     ctx = refiner.ctx
     t = ctx.tree
     prop = ctx.propagator
@@ -100,13 +105,18 @@ def _shoot(refiner: "Refiner", row: int, controls: np.ndarray, lengths: np.ndarr
     sites = np.repeat(t.sites[row][None], V, axis=0)
     cost = np.full(V, float(t.cost[row]))
     for j in range(P):
-        live = np.flatnonzero(lengths[:, j] > 0)
-        if not len(live):
+        if not (lengths[:, j] > 0).any():
             continue
+        # one member per distinct history of lengths up to this phase
+        _, first, back = np.unique(lengths[:, : j + 1], axis=0, return_index=True, return_inverse=True)
+        back = back.reshape(-1)
+        roll = first[lengths[first, j] > 0]
         before = prop.rollout_steps
-        state[live], x[live], cost[live], sites[live] = prop.prefix(
-            state[live], cost[live], np.repeat(controls[j][None], len(live), axis=0), lengths[live, j])
-        refiner._charge(before, max(refiner.variants, len(live)))
+        s_, x_, c_, f_ = prop.prefix(state[roll], cost[roll], np.repeat(controls[j][None], len(roll), axis=0),
+                                     lengths[roll, j])
+        refiner._charge(before, max(refiner.variants, len(roll)))
+        state[roll], x[roll], cost[roll], sites[roll] = s_, x_, c_, f_
+        state, x, cost, sites = state[first[back]], x[first[back]], cost[first[back]], sites[first[back]]
     return x, sites, cost
 
 
@@ -150,8 +160,10 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     found: dict[bytes, tuple[np.ndarray, int]] = {}
     fd = np.eye(P, dtype=np.int64)
     best: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+    limit = float(t.cost[int(path[-1])] - t.cost[root]) / p.dt  # the steps to beat
     scale = 1.0  # the trust regions' factor: a quarter after an iteration that gained nothing
     misses = 0
+    iters = 0
     for _ in range(DROP_ITERATIONS):
         if ctx.out_of_time() or not trials:
             break
@@ -180,10 +192,13 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
                 best = (merit, n, r0, jac)
                 gained = True
         assert best is not None
-        if _DEBUG:
+        iters += 1
+        if _DEBUG == "1":
             print("  it", round(best[0], 1), best[1], np.round(best[2], 2), len(found), [int(n.sum()) for n in trials], scale)
         misses = 0 if gained else misses + 1
-        if misses >= 2:
+        # stop at the first cheaper path in the goal (later rounds go on from it), after two
+        # iterations that gained nothing, or after DROP_HOPELESS with no trial in the goal
+        if misses >= 2 or (DROP_FIRST and any(f[1] < limit - 0.5 for f in found.values())) or (not found and iters >= DROP_HOPELESS):
             break
         if not gained:
             scale /= 4.0
@@ -214,10 +229,11 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
             if n.tobytes() not in seen and n.tobytes() not in found and not (n == n0).all():
                 seen.add(n.tobytes())
                 trials.append(n)
+    if _DEBUG:
+        print("  round", P, "iters", iters, "found", len(found), "best", None if best is None else round(best[0], 1), "cheaper", sum(1 for f in found.values() if f[1] < float(t.cost[int(path[-1])] - t.cost[root]) / p.dt - 0.5))
     if not found:
         return none
     ordered = sorted(found.values(), key=lambda f: f[1])
-    limit = float(t.cost[int(path[-1])] - t.cost[root]) / p.dt
     suffixes: list[tuple[np.ndarray, np.ndarray]] = []
     lo_s = max(1, cs.min_steps)
     for n, total in ordered:
