@@ -460,14 +460,15 @@ def test_problems_lists_each_problems_own_planner_defaults(capsys):
     assert main(["problems"]) == 0
     rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
     assert rows["pendulum"].endswith("; ao-rrt defaults: nn_eps=0.3, refine=true, refine_repair=1.0, "
-                                     "refine_floor=0.25, refine_patience=16; ao-est defaults: refine=true, "
+                                     "refine_floor=0.25, refine_patience=16, refine_drop=0.5; ao-est defaults: refine=true, "
                                      "refine_repair=1.0, refine_floor=0.25, refine_patience=16, "
                                      "goal_bias.share=0.05, goal_bias.until_first=false")
     assert "defaults" not in rows["bugtrap"]
     assert main(["problems", "--json"]) == 0
     data = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
     assert data["pendulum"]["planner_defaults"] == {"ao-rrt": {"nn_eps": 0.3, "refine": True, "refine_repair": 1.0,
-                                                               "refine_floor": 0.25, "refine_patience": 16},
+                                                               "refine_floor": 0.25, "refine_patience": 16,
+                                                               "refine_drop": 0.5},
                                                    "ao-est": {"refine": True, "refine_repair": 1.0, "refine_floor": 0.25,
                                                               "refine_patience": 16,
                                                               "goal_bias": {"share": 0.05, "until_first": False}}}

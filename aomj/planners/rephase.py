@@ -3,16 +3,19 @@
 A path over a finite control set is a sequence of *phases* (runs of segments with one
 control). The retime round (:meth:`aomj.planners.refine.Refiner.retime_round`) moves its
 switching times by a few steps and keeps every phase, so a path that coasts (a phase at zero
-torque between two pushes) or swings once too often keeps doing so. A drop round removes one
-phase (its steps go to the phase before it, to the one after it, half to each, or nowhere), or
-two consecutive ones (a pump), merges neighbours that now hold the same control, and repairs
-the miss at the goal by sequential linear programming on the phase lengths from the path's
-start: each iteration rolls out one :func:`aomj.shooting.shoot` batch of a few trial lengths,
-each with its finite differences (one more step of each phase), keeps the trial with the
-lowest merit (total steps plus a penalty on the end's distance past a depth inside the goal
-box), and solves a linear program on its linearization for the next trials, one per trust
-region. The trials whose end lies in the goal then roll out checked as extensions, and the
-cheapest under the bound joins the tree, as every refinement round's winner does.
+torque between two pushes) or swings once too often keeps doing so. A drop round
+(:func:`drop_round`) takes the path's last ``DROP_PHASES`` phases from the node where the
+first of them begins, draws a few edits of them (one phase dropped, never the last, short ones
+most often, its steps moved to the phase before it, to the one after it, split between them,
+or lost; or two consecutive phases dropped, a pump), and repairs the miss at the goal by
+sequential linear programming on the phase lengths: each iteration rolls out one batch per
+phase of its trials and their finite differences (one more step of each phase), keeps the
+trial of lowest merit (its steps plus a penalty on its end's distance past a depth inside the
+goal box), and solves a linear program on that trial's linearization (fewest steps, the end
+inside the goal, a penalty for what stays outside) at a few trust regions for the next trials.
+The members whose end lies in the goal with fewer steps than the path then roll out checked as
+extensions, and the cheapest under the bound joins the tree, as every refinement round's
+winner does; it may have fewer phases, or swing once fewer, than any retime could reach.
 """
 
 from __future__ import annotations
@@ -22,24 +25,26 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aomj.goal import BallGoal, BoxGoal
-from aomj.shooting import forward_differences, goal_residual, shoot
+from aomj.shooting import forward_differences, goal_residual
 
 if TYPE_CHECKING:
     from aomj.planners.refine import Refiner
 
 __all__ = ["DROP", "drop_round", "phases"]
 
-import os
-_DEBUG = os.environ.get("DROP_DEBUG", "")
 #: the kind of round that drops a phase and repairs the miss
 DROP = "drop"
 #: sequential linear programming iterations of one drop round at most
 DROP_ITERATIONS = 6
 #: the last this many phases of a path are free (the shooting starts where the first begins)
 DROP_PHASES = 8
-DROP_FIRST = True
+#: a round whose edits all end further than this from the goal's depth (summed over its
+#: coordinates, in units of its half-widths) stops after its first batch
+DROP_REACH = 16.0
 #: a round with no trial in the goal after this many iterations stops
 DROP_HOPELESS = 3
+#: the share of edits that drop two consecutive phases (a pump) instead of one
+DROP_PUMP = 0.25
 #: trust regions (steps a phase may move) of each iteration's trials
 DROP_RADII = (4, 16, 64)
 #: the linear programs aim the end this far inside the goal (in units of its half-width)
@@ -68,7 +73,7 @@ def _edits(refiner: "Refiner", pn: np.ndarray, count: int) -> list[np.ndarray]:
         if len(out) >= count:
             break
         n = pn.copy()
-        if P >= 4 and rng.uniform() < 0.25:
+        if P >= 4 and rng.uniform() < DROP_PUMP:
             i = int(rng.integers(P - 2))
             n[i: i + 2] = 0
         else:
@@ -90,7 +95,8 @@ def _edits(refiner: "Refiner", pn: np.ndarray, count: int) -> list[np.ndarray]:
     return out
 
 
-def _shoot(refiner: "Refiner", row: int, controls: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _shoot(refiner: "Refiner", row: int, controls: np.ndarray, lengths: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Members (V) of phases ``controls`` (P, nu) held for ``lengths`` (V, P) steps each (0: the
     phase left out) from tree row ``row``, one batch per phase (plain MuJoCo): their end
     states, features and costs. Members whose lengths agree so far share their states, so
@@ -117,7 +123,7 @@ def _shoot(refiner: "Refiner", row: int, controls: np.ndarray, lengths: np.ndarr
         refiner._charge(before, max(refiner.variants, len(roll)))
         state[roll], x[roll], cost[roll], sites[roll] = s_, x_, c_, f_
         state, x, cost, sites = state[first[back]], x[first[back]], cost[first[back]], sites[first[back]]
-    return x, sites, cost
+    return x, sites, cost, state
 
 
 def _residual_box(refiner: "Refiner", x: np.ndarray, sites: np.ndarray) -> np.ndarray:
@@ -163,8 +169,7 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     limit = float(t.cost[int(path[-1])] - t.cost[root]) / p.dt  # the steps to beat
     scale = 1.0  # the trust regions' factor: a quarter after an iteration that gained nothing
     misses = 0
-    iters = 0
-    for _ in range(DROP_ITERATIONS):
+    for iteration in range(DROP_ITERATIONS):
         if ctx.out_of_time() or not trials:
             break
         # each trial and its finite differences (one more step of each phase it keeps)
@@ -173,7 +178,7 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
             rows.append(n)
             rows.extend(n + fd[n > 0])
         L = np.array(rows, dtype=np.int64)
-        x, sites, _ = _shoot(refiner, root, pu, L)
+        x, sites, _, _ = _shoot(refiner, root, pu, L)
         r = _residual_box(refiner, x, sites)
         inside = (np.abs(r) <= 1.0).all(axis=1) if box else r[:, 0] <= 0.0
         for v in np.flatnonzero(inside):
@@ -192,13 +197,13 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
                 best = (merit, n, r0, jac)
                 gained = True
         assert best is not None
-        iters += 1
-        if _DEBUG == "1":
-            print("  it", round(best[0], 1), best[1], np.round(best[2], 2), len(found), [int(n.sum()) for n in trials], scale)
         misses = 0 if gained else misses + 1
-        # stop at the first cheaper path in the goal (later rounds go on from it), after two
-        # iterations that gained nothing, or after DROP_HOPELESS with no trial in the goal
-        if misses >= 2 or (DROP_FIRST and any(f[1] < limit - 0.5 for f in found.values())) or (not found and iters >= DROP_HOPELESS):
+        # stop at the first cheaper member in the goal (later rounds go on from it), after two
+        # iterations that gained nothing, where every edit ended beyond reach, or after
+        # DROP_HOPELESS iterations with no member in the goal
+        far = iteration == 0 and best[0] - float(best[1].sum()) > DROP_PENALTY * DROP_REACH
+        cheaper = any(f[1] < limit - 0.5 for f in found.values())
+        if far or cheaper or misses >= 2 or (not found and iteration + 1 >= DROP_HOPELESS):
             break
         if not gained:
             scale /= 4.0
@@ -229,8 +234,6 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
             if n.tobytes() not in seen and n.tobytes() not in found and not (n == n0).all():
                 seen.add(n.tobytes())
                 trials.append(n)
-    if _DEBUG:
-        print("  round", P, "iters", iters, "found", len(found), "best", None if best is None else round(best[0], 1), "cheaper", sum(1 for f in found.values() if f[1] < float(t.cost[int(path[-1])] - t.cost[root]) / p.dt - 0.5))
     if not found:
         return none
     ordered = sorted(found.values(), key=lambda f: f[1])
@@ -245,9 +248,9 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
             if nj == 0:
                 continue
             pieces = max(1, -(-int(nj) // cs.max_steps))
-            for q in range(pieces):
+            for piece in range(pieces):
                 cu.append(uj)
-                ck.append(int(nj) // pieces + (1 if q < int(nj) % pieces else 0))
+                ck.append(int(nj) // pieces + (1 if piece < int(nj) % pieces else 0))
         if any(c_ < lo_s for c_ in ck[:-1]):
             continue
         ck[-1] = cs.max_steps
@@ -258,3 +261,4 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     if rolls is None:
         return none
     return refiner._winner(rolls, [DROP] * len(suffixes))
+
