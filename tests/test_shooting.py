@@ -41,6 +41,28 @@ def test_shoot_matches_plain_mujoco_steps(di):
             assert shot.cost[v, j] == pytest.approx(steps[: j + 1].sum() * p.dt, abs=1e-12)
 
 
+def test_members_sharing_first_segments_roll_them_once(di):
+    """Members that agree on their first segments share those rollouts: the same numbers as
+    each member shot alone, for fewer MuJoCo steps."""
+    p, prop = di
+    rng = np.random.default_rng(1)
+    base = rng.uniform(-5, 5, size=(4, 2))
+    controls = np.repeat(base[None], 5, axis=0)
+    for v in range(1, 5):  # member v differs from the base from segment v - 1 on
+        controls[v, v - 1:] += rng.uniform(-1, 1, size=(5 - v, 2))
+    steps = np.array([[3, 2, 4, 1]] * 5)
+    steps[2, 3] = 2
+    before = prop.rollout_steps
+    shot = shoot(prop, p.start_state, 0.0, controls, steps)
+    together = prop.rollout_steps - before
+    before = prop.rollout_steps
+    alone = [shoot(prop, p.start_state, 0.0, controls[v: v + 1], steps[v: v + 1]) for v in range(5)]
+    assert together < prop.rollout_steps - before
+    for v in range(5):
+        for field in ("state", "x", "cost", "sites"):
+            assert np.array_equal(getattr(shot, field)[v], getattr(alone[v], field)[0])
+
+
 def test_one_gauss_newton_step_lands_on_a_linear_systems_target(di):
     """Four end coordinates, six free controls (3 segments x 2 actuators): the minimum-norm
     step of the finite-difference Jacobian reaches an end state another control sequence
