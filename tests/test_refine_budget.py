@@ -93,8 +93,8 @@ def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed
     p = aomj.load_problem("pendulum")
     spy = BudgetSpy(monkeypatch)
     # the budget's own floor and patience, and the local changes alone (the pendulum's file
-    # raises both and repairs every round)
-    on = {"refine": True, "refine_floor": 0.05, "refine_patience": 4, "refine_repair": 0.0}
+    # raises both, repairs every round and drops a phase in half of them)
+    on = {"refine": True, "refine_floor": 0.05, "refine_patience": 4, "refine_repair": 0.0, "refine_drop": 0.0}
     a = aomj.plan(p, "ao-rrt", iterations=4000, seed=0, nthread=1, settings=on)
     assert a.settings["refine_budget"] == "adaptive"
     past = [r for r in spy.rounds if r[2] > r[3] and not r[4]]  # a new path's first round runs whatever the rates
