@@ -35,12 +35,16 @@ class MocapHold:
         mocap: the mocap body's name.
         body: the held body's name.
         joints: the joints that move the held body (its own and its ancestors').
+        index: the constraint's index in the model.
+        between_sites: whether the constraint names two sites (of these bodies), not the bodies.
     """
 
     equality: str
     mocap: str
     body: str
     joints: tuple[str, ...]
+    index: int = -1
+    between_sites: bool = False
 
     def describe(self) -> str:
         """One phrase: what holds what, and which joints it holds."""
@@ -58,7 +62,8 @@ def mocap_holds(model: mujoco.MjModel) -> list[MocapHold]:
     for e in range(m.neq):
         if int(m.eq_type[e]) not in _HOLDS or not m.eq_active0[e]:
             continue
-        if int(m.eq_objtype[e]) != int(_OBJ.mjOBJ_BODY):  # a weld between sites
+        sites = int(m.eq_objtype[e]) != int(_OBJ.mjOBJ_BODY)
+        if sites:  # a weld between sites
             b1 = int(m.site_bodyid[m.eq_obj1id[e]])
             b2 = int(m.site_bodyid[m.eq_obj2id[e]])
         else:
@@ -76,7 +81,7 @@ def mocap_holds(model: mujoco.MjModel) -> list[MocapHold]:
         joints.reverse()
         label = mujoco.mj_id2name(m, _OBJ.mjOBJ_EQUALITY, e)
         out.append(MocapHold(f"equality {label or e}", _name(m, _OBJ.mjOBJ_BODY, mocap, "body"),
-                             _name(m, _OBJ.mjOBJ_BODY, body, "body"), tuple(joints)))
+                             _name(m, _OBJ.mjOBJ_BODY, body, "body"), tuple(joints), e, sites))
     return out
 
 
@@ -85,10 +90,13 @@ def mocap_advice(holds: list[MocapHold]) -> str:
     if not holds:
         return ""
     what = "; ".join(h.describe() for h in holds)
+    stages = ", ".join(f'{{ body = "{m}", speed = 1.0 }}' for m in dict.fromkeys(h.mocap for h in holds))
     return (f"{what}: only code that sets data.mocap_pos / mocap_quat moves a mocap body, and a plan's controls are "
             "the actuators' (the mocap pose stays where the start puts it), so those joints stay where the "
-            "constraint holds them; to plan for them, deactivate the constraint (<weld ... active=\"false\"/>, or "
-            "MjSpec's equality.active = False) and give the joints actuators")
+            "constraint holds them; to move it as a suite's code does, make the mocap body a stage of "
+            f"velocity-commanded x, y, z slides: [model_edits] mocap_stages = [{stages}] (speed: the fastest "
+            "the code moves it, m/s; docs/problem-format.md, \"Model edits\"); or deactivate the constraint "
+            "(<weld ... active=\"false\"/>, or MjSpec's equality.active = False) and give the joints actuators")
 
 
 #: a position counts as outside its joint's range past this share of the range (a joint resting

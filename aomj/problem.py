@@ -32,6 +32,7 @@ from aomj.goal import Goal
 from aomj.space import STATE_SPEC, StateSpace
 from aomj.spec.controls import read_controls
 from aomj.spec.costs import CostReader
+from aomj.spec.edits import MocapStage, anchor_holds, read_model_edits
 from aomj.spec.fields import Field, Source
 from aomj.spec.goals import GoalReader, check_goal_in_bounds, goal_dofs
 from aomj.spec.model import ModelNames, load_error
@@ -50,7 +51,7 @@ else:  # pragma: no cover
 __all__ = ["Problem", "Steering", "STATE_SPEC", "bundled_problems", "geoms_can_collide", "is_bare_model",
            "load_problem", "problem_digest", "tomllib"]
 
-_TOP_KEYS = {"sst", "steering", "name", "model", "description", "start", "state", "metric", "goal", "obstacles",
+_TOP_KEYS = {"sst", "steering", "name", "model", "model_edits", "description", "start", "state", "metric", "goal", "obstacles",
              "controls", "cost", "heuristic", "view", "planners"}
 
 
@@ -262,7 +263,9 @@ def load_problem(name_or_path: str | Path) -> Problem:
     return build_problem(path, spec)
 
 
-def _compile_model(top: Field, path: Path) -> tuple[Path, mujoco.MjSpec, mujoco.MjModel]:
+def _compile_model(top: Field, path: Path) -> tuple[Path, mujoco.MjSpec, mujoco.MjModel, list[MocapStage]]:
+    """The MJCF's path, its MjSpec with ``[model_edits]`` applied, that spec compiled, and the
+    mocap stages it has."""
     mf = top["model"]
     if not mf.present:
         raise mf.err("missing: the MJCF file of this problem, relative to the spec")
@@ -274,7 +277,14 @@ def _compile_model(top: Field, path: Path) -> tuple[Path, mujoco.MjSpec, mujoco.
         base = mspec.compile()
     except Exception as e:  # MuJoCo raises ValueError for malformed or refused MJCF
         raise ProblemError(f"MuJoCo cannot load the model: {load_error(e, model_path)}", file=str(model_path)) from None
-    return model_path, mspec, base
+    stages = read_model_edits(top["model_edits"], mspec, base)
+    if stages:
+        try:
+            base = mspec.compile()
+        except Exception as e:
+            raise ProblemError(f"MuJoCo cannot compile the model with its mocap stages: {load_error(e, model_path)}",
+                               file=str(model_path), field="model_edits") from None
+    return model_path, mspec, base, stages
 
 
 def _start_qpos(start: Field, model: mujoco.MjModel, names: ModelNames) -> np.ndarray | None:
@@ -293,12 +303,14 @@ def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
     """Validate a parsed spec (the TOML file at ``path``) into a Problem."""
     src = Source(str(path))
     top = src.root(spec).keys(_TOP_KEYS)
-    model_path, mspec, base = _compile_model(top, path)
+    model_path, mspec, base, stages = _compile_model(top, path)
     names = ModelNames(base)
     features = FeatureList()
 
-    state = read_state(top["state"], top["metric"], names, _start_qpos(top["start"], base, names),
-                       goal_dofs(top["goal"].value, names))
+    start_qpos = _start_qpos(top["start"], base, names)
+    if stages and start_qpos is not None:
+        anchor_holds(mspec, base, stages, start_qpos)
+    state = read_state(top["state"], top["metric"], names, start_qpos, goal_dofs(top["goal"].value, names))
     space = state.space
     guessed = dict(state.guessed)
     obstacles = read_obstacles(top["obstacles"], names)
