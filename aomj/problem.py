@@ -32,7 +32,7 @@ from aomj.goal import Goal
 from aomj.space import STATE_SPEC, StateSpace
 from aomj.spec.controls import read_controls
 from aomj.spec.costs import CostReader
-from aomj.spec.edits import MocapStage, anchor_holds, read_model_edits
+from aomj.spec.edits import MocapStage, anchor_holds, read_model_edits, set_anchors
 from aomj.spec.fields import Field, Source
 from aomj.spec.goals import GoalReader, check_goal_in_bounds, goal_dofs
 from aomj.spec.model import ModelNames, load_error
@@ -308,8 +308,7 @@ def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
     features = FeatureList()
 
     start_qpos = _start_qpos(top["start"], base, names)
-    if stages and start_qpos is not None:
-        anchor_holds(mspec, base, stages, start_qpos)
+    anchors = anchor_holds(base, stages, start_qpos) if stages and start_qpos is not None else {}
     state = read_state(top["state"], top["metric"], names, start_qpos, goal_dofs(top["goal"].value, names))
     space = state.space
     guessed = dict(state.guessed)
@@ -329,6 +328,7 @@ def build_problem(path: Path, spec: dict[str, Any]) -> Problem:
     obstacles.add_sensors(mspec)
     features.add_sensors(mspec)
     model = mspec.compile()
+    set_anchors(model, anchors)
     if not model.npair and not model.nflex and not geoms_can_collide(model).any():
         # no two geoms can ever touch: MuJoCo's collision stage only costs time, and skipping
         # it changes no number

@@ -18,19 +18,20 @@ from aomj.problem import STATE_SPEC
 from aomj.spec import edits
 
 # The weld's reference pose (qpos0: the ball 0.1 m below the mocap body) is not the start's, which
-# puts the ball elsewhere; a weak motor on the ball stands for a gripper (aomj init needs an actuator)
+# puts the ball elsewhere; the mocap body's frame is turned (the stage moves along the world's axes);
+# a weak motor on the ball stands for a gripper (aomj init needs an actuator)
 XML = """<mujoco model="mocap_ball">
   <option timestep="0.005"/>
   <worldbody>
     <geom name="floor" type="plane" size="1 1 0.1" pos="0 0 -0.2" contype="0" conaffinity="0"/>
-    <body name="handle" mocap="true" pos="0 0 0.1">
+    <body name="handle" mocap="true" pos="0 0 0.1" euler="0 0 90">
       <geom type="sphere" size="0.01" contype="0" conaffinity="0" group="2"/>
     </body>
     <body name="ball">
       <joint name="bx" type="slide" axis="1 0 0" damping="1"/>
       <joint name="by" type="slide" axis="0 1 0" damping="1"/>
       <joint name="bz" type="slide" axis="0 0 1" damping="1"/>
-      <geom name="ball" type="sphere" size="0.03" mass="0.5"/>
+      <geom name="ball" type="sphere" size="0.03" mass="2"/>
     </body>
     <geom name="pillar" type="box" pos="0.15 0 0" size="0.03 0.06 0.3" group="3"/>
     <body name="other_mocap" mocap="true" pos="1 1 1"/>
@@ -100,9 +101,9 @@ def test_a_stage_replaces_the_mocap_body_and_its_servos_are_controls(tmp_path):
     assert m.nmocap == 1  # other_mocap is not staged
     b = m.body("handle").id
     assert m.body_gravcomp[b] == 1.0
-    assert m.body_mass[b] == pytest.approx(edits.MIN_STAGE_MASS)  # the ball it holds weighs 0.5
+    assert m.body_mass[b] == pytest.approx(2.0)  # what the ball it holds weighs
     assert np.allclose(p.controls.lower[1:], -0.5) and np.allclose(p.controls.upper[1:], 0.5)
-    gain = edits.MIN_STAGE_MASS / (edits.SERVO_STEPS * m.opt.timestep)
+    gain = 2.0 / (edits.SERVO_STEPS * m.opt.timestep)
     assert np.allclose(m.actuator_gainprm[1:, 0], gain) and np.allclose(m.actuator_biasprm[1:, 2], -gain)
     # the weld holds the ball where the start puts it: the start is at rest
     assert eq_residual(m, p.start_state) < 1e-9
@@ -124,8 +125,22 @@ def test_the_welded_body_follows_the_commanded_velocity(tmp_path):
     # the servo settles in a few timesteps, the weld a little later: most of 0.4 s at the commanded speed
     assert moved[0] == pytest.approx(-0.2, abs=0.03) and moved[1] == pytest.approx(-0.1, abs=0.02)
     # the stage is gravity-compensated; the ball's weight sinks it at weight / gain
-    sink = 0.5 * 9.81 / m.actuator_gainprm[1, 0]
+    sink = 2.0 * 9.81 / m.actuator_gainprm[1, 0]
     assert moved[2] == pytest.approx(-0.4 * sink, abs=0.01)
+
+
+@pytest.mark.parametrize("old, new", [
+    # the ball also turns, and the start turns it: the weld's orientation is re-anchored too
+    ('<joint name="bz" type="slide" axis="0 0 1" damping="1"/>',
+     '<joint name="bz" type="slide" axis="0 0 1" damping="1"/><joint name="spin" axis="0 0 1" damping="1"/>'),
+    ('<weld name="grab" body1="handle" body2="ball"/>', '<connect name="grab" body1="handle" body2="ball" anchor="0 0 0"/>'),
+    ('<weld name="grab" body1="handle" body2="ball"/>', '<weld name="grab" body1="ball" body2="handle" relpose="0 0 0.3 1 0 0 0"/>'),
+])
+def test_every_weld_or_connect_holds_at_the_start(tmp_path, old, new):
+    spec = write(tmp_path, SPEC.replace("by = 0.02 }", "by = 0.02, spin = 0.5 }") if "spin" in new else SPEC)
+    (tmp_path / "mocap_ball.xml").write_text(XML.replace(old, new))
+    p = aomj.load_problem(spec)
+    assert eq_residual(p.model, p.start_state) < 1e-9
 
 
 def test_a_plan_moves_the_welded_body_round_the_pillar_and_replays(tmp_path):

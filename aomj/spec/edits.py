@@ -137,10 +137,12 @@ def read_model_edits(f: Field, mspec: mujoco.MjSpec, model: mujoco.MjModel) -> l
     return stages
 
 
-def anchor_holds(mspec: mujoco.MjSpec, model: mujoco.MjModel, stages: list[MocapStage], qpos: np.ndarray) -> None:
-    """Set each staged weld's relative pose (a connect's second anchor) in ``mspec`` and in
-    ``model`` (``mspec`` compiled with the stages) to what ``model`` has at ``qpos``, so that the
-    constraint holds at the start."""
+def anchor_holds(model: mujoco.MjModel, stages: list[MocapStage], qpos: np.ndarray) -> dict[int, np.ndarray]:
+    """The data of each staged constraint (``model.eq_data`` rows, by index) that holds at
+    ``qpos``: a weld's relative pose, a connect's second anchor, as ``model`` (compiled with the
+    stages) has them there. Written into ``model``; :func:`set_anchors` writes them into another
+    compile of the same spec (MuJoCo's compiler computes a connect's second anchor itself)."""
+    out: dict[int, np.ndarray] = {}
     d = mujoco.MjData(model)
     d.qpos[:] = qpos
     mujoco.mj_kinematics(model, d)
@@ -164,5 +166,12 @@ def anchor_holds(mspec: mujoco.MjSpec, model: mujoco.MjModel, stages: list[Mocap
                 data[6:10] = rel
             else:  # connect: obj1's anchor (data[0:3]) and obj2's (data[3:6]) at one point
                 data[3:6] = r2.T @ (p1 + r1 @ data[0:3] - p2)
-            model.eq_data[e] = data
-            mspec.equalities[e].data = data[: len(mspec.equalities[e].data)]
+            out[e] = data
+    set_anchors(model, out)
+    return out
+
+
+def set_anchors(model: mujoco.MjModel, anchors: dict[int, np.ndarray]) -> None:
+    """Write :func:`anchor_holds`' constraint data into ``model``."""
+    for e, data in anchors.items():
+        model.eq_data[e] = data
