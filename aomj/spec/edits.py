@@ -14,7 +14,8 @@ hand). The stage:
   heavy one run ahead;
 * is gravity-compensated (``gravcomp = 1``): it keeps its height at zero command;
 * servos its velocity with the time constant :data:`SERVO_STEPS` timesteps (gain = mass /
-  (SERVO_STEPS x timestep)), which the explicit Euler integrator keeps stable;
+  (SERVO_STEPS x timestep)), which the explicit Euler integrator keeps stable (what it holds
+  and nothing else carries sinks it at that weight / gain);
 * does not rotate: a weld keeps the held body's orientation where the start puts it.
 
 Every active weld or connect constraint between the stage and another body is re-anchored at
@@ -66,6 +67,13 @@ class MocapStage:
     holds: tuple[int, ...]
 
 
+def _mat(quat: np.ndarray) -> np.ndarray:
+    """The 3x3 rotation matrix of a unit quaternion (w x y z)."""
+    flat = np.zeros(9)
+    mujoco.mju_quat2Mat(flat, np.asarray(quat, dtype=float))
+    return flat.reshape(3, 3)
+
+
 def _held_mass(model: mujoco.MjModel, hold: MocapHold) -> float:
     """The mass the joints that hold ``hold.body`` move: the subtree of its outermost ancestor
     with a joint (0 where no joint moves it)."""
@@ -109,9 +117,7 @@ def read_model_edits(f: Field, mspec: mujoco.MjSpec, model: mujoco.MjModel) -> l
         mass = max(MIN_STAGE_MASS, sum(_held_mass(model, h) for h in mine))
         gain = mass / (SERVO_STEPS * float(model.opt.timestep))
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, model.body_quat[bid])
-        rot = rot.reshape(3, 3)  # body frame -> world (a mocap body's parent is the world)
+        rot = _mat(model.body_quat[bid])  # body frame -> world (a mocap body's parent is the world)
         body = mspec.body(name)
         body.mocap = False
         body.gravcomp = 1.0
@@ -150,10 +156,7 @@ def anchor_holds(model: mujoco.MjModel, stages: list[MocapStage], qpos: np.ndarr
         for e in s.holds:
             b1, b2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
             p1, q1, p2, q2 = d.xpos[b1], d.xquat[b1], d.xpos[b2], d.xquat[b2]
-            r1, r2 = np.zeros(9), np.zeros(9)
-            mujoco.mju_quat2Mat(r1, q1)
-            mujoco.mju_quat2Mat(r2, q2)
-            r1, r2 = r1.reshape(3, 3), r2.reshape(3, 3)
+            r1, r2 = _mat(q1), _mat(q2)
             data = np.array(model.eq_data[e], dtype=float)
             if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_WELD):
                 # the weld's point (data[0:3], in obj2's frame) at obj1's frame + R1 relpos, and
