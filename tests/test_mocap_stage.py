@@ -154,6 +154,10 @@ def test_a_plan_moves_the_welded_body_round_the_pillar_and_replays(tmp_path):
     out = tmp_path / "t.json"
     res.trajectory.save(out)
     assert main(["replay", str(out), "--json"]) == 0
+    csv = tmp_path / "t.csv"
+    assert main(["export", str(out), "--out", str(csv)]) == 0
+    head = csv.read_text().splitlines()[0].split(",")
+    assert "handle_x" in head and "handle_vx.ctrl" in head
     # a stage of another speed is another model
     spec.write_text(SPEC.replace("speed = 0.5", "speed = 0.6"))
     assert aomj.load_problem(spec).digest != p.digest
