@@ -168,7 +168,7 @@ def test_a_plan_moves_the_welded_body_round_the_pillar_and_replays(tmp_path):
     ('mocap_stages = [{ body = "nope", speed = 0.5 }]', "model_edits.mocap_stages[0].body",
      "unknown mocap body 'nope'; valid: handle, other_mocap"),
     ('mocap_stages = [{ body = "ball", speed = 0.5 }]', "model_edits.mocap_stages[0].body",
-     "unknown mocap body 'ball'; valid: handle, other_mocap"),
+     "body 'ball' is not a mocap body (mocap=\"true\"); the model's mocap bodies: handle, other_mocap"),
     ('mocap_stages = [{ body = "handle", speed = -1 }]', "model_edits.mocap_stages[0].speed", "must be > 0"),
     ('mocap_stages = [{ body = "handle", speed = "fast" }]', "model_edits.mocap_stages[0].speed", "number"),
     ('mocap_stages = [{ body = "handle" }]', "model_edits.mocap_stages[0].speed", "missing"),

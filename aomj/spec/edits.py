@@ -101,18 +101,23 @@ def read_model_edits(f: Field, mspec: mujoco.MjSpec, model: mujoco.MjModel) -> l
     stages: list[MocapStage] = []
     for item in items:
         item.table().keys({"body", "speed"})
-        name = item["body"].name(mocaps, "mocap body")
+        bf = item["body"]
+        if bf.present and isinstance(bf.value, str) and bf.value not in mocaps and \
+                mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, bf.value) >= 0:
+            raise bf.err(f"body {bf.value!r} is not a mocap body (mocap=\"true\"); "
+                         f"the model's mocap bodies: {', '.join(mocaps) or '(none)'}")
+        name = bf.name(mocaps, "mocap body")
         if any(s.body == name for s in stages):
-            raise item["body"].err(f"mocap body {name!r} is staged twice")
+            raise bf.err(f"mocap body {name!r} is staged twice")
         speed = item["speed"].number(positive=True)
         jnames = tuple(f"{name}_{a}" for a in AXES)
         anames = tuple(f"{name}_v{a}" for a in AXES)
         for n in jnames:
             if n in joints:
-                raise item["body"].err(f"the model already has a joint {n!r}, the name of the stage's {n[-1]} joint")
+                raise bf.err(f"the model already has a joint {n!r}, the name of the stage's {n[-1]} joint")
         for n in anames:
             if n in actuators:
-                raise item["body"].err(f"the model already has an actuator {n!r}, the name of a stage servo")
+                raise bf.err(f"the model already has an actuator {n!r}, the name of a stage servo")
         mine = [h for h in holds if h.mocap == name]
         mass = max(MIN_STAGE_MASS, sum(_held_mass(model, h) for h in mine))
         gain = mass / (SERVO_STEPS * float(model.opt.timestep))
