@@ -51,7 +51,8 @@ else:  # pragma: no cover
 __all__ = ["Problem", "Steering", "STATE_SPEC", "bundled_problems", "geoms_can_collide", "is_bare_model",
            "load_problem", "problem_digest", "tomllib"]
 
-_TOP_KEYS = {"sst", "steering", "name", "model", "model_edits", "description", "start", "state", "metric", "goal", "obstacles",
+_TOP_KEYS = {"sst", "steering", "name", "model", "model_edits", "description", "start", "state", "metric", "goal",
+             "obstacles",
              "controls", "cost", "heuristic", "view", "planners"}
 
 

@@ -129,12 +129,16 @@ def test_the_welded_body_follows_the_commanded_velocity(tmp_path):
     assert moved[2] == pytest.approx(-0.4 * sink, abs=0.01)
 
 
+WELD = '<weld name="grab" body1="handle" body2="ball"/>'
+
+
 @pytest.mark.parametrize("old, new", [
     # the ball also turns, and the start turns it: the weld's orientation is re-anchored too
     ('<joint name="bz" type="slide" axis="0 0 1" damping="1"/>',
      '<joint name="bz" type="slide" axis="0 0 1" damping="1"/><joint name="spin" axis="0 0 1" damping="1"/>'),
-    ('<weld name="grab" body1="handle" body2="ball"/>', '<connect name="grab" body1="handle" body2="ball" anchor="0 0 0"/>'),
-    ('<weld name="grab" body1="handle" body2="ball"/>', '<weld name="grab" body1="ball" body2="handle" relpose="0 0 0.3 1 0 0 0"/>'),
+    (WELD, '<connect name="grab" body1="handle" body2="ball" anchor="0 0 0"/>'),
+    # the ball holds the mocap body, at a stated pose the start does not satisfy
+    (WELD, '<weld name="grab" body1="ball" body2="handle" relpose="0 0 0.3 1 0 0 0"/>'),
 ])
 def test_every_weld_or_connect_holds_at_the_start(tmp_path, old, new):
     spec = write(tmp_path, SPEC.replace("by = 0.02 }", "by = 0.02, spin = 0.5 }") if "spin" in new else SPEC)

@@ -20,8 +20,9 @@ hand). The stage:
 
 Every active weld or connect constraint between the stage and another body is re-anchored at
 the start: the constraint holds the other body where the start places it relative to the stage
-(:func:`anchor_holds`; a weld between two sites keeps the MJCF's pose), so a plan starts at rest instead of with the jerk of a weld whose
-reference pose (the MJCF's, or qpos0's) the start does not satisfy.
+(:func:`anchor_holds`; a weld between two sites keeps the MJCF's pose), so a plan starts at
+rest instead of with the jerk of a weld whose reference pose (the MJCF's, or qpos0's) the start
+does not satisfy.
 """
 
 from __future__ import annotations
