@@ -52,8 +52,7 @@ __all__ = ["Problem", "Steering", "STATE_SPEC", "bundled_problems", "geoms_can_c
            "load_problem", "problem_digest", "tomllib"]
 
 _TOP_KEYS = {"sst", "steering", "name", "model", "model_edits", "description", "start", "state", "metric", "goal",
-             "obstacles",
-             "controls", "cost", "heuristic", "view", "planners"}
+             "obstacles", "controls", "cost", "heuristic", "view", "planners"}
 
 
 @dataclass(eq=False)
