@@ -53,6 +53,12 @@ class Goal(ABC):
     def distance_to(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """How far ``(x, sites)`` lies outside the region (0 inside), shape ``x.shape[:-1]``."""
 
+    def residual(self, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
+        """How far ``(x, sites)`` lies from the goal as a vector to drive to zero, (..., r): this
+        goal's distance (:meth:`distance_to`, 0 inside) as one row. A box or ball gives its
+        offset from the centre in units of its size instead (see :meth:`BoxGoal.residual`)."""
+        return self.distance_to(x, sites)[..., None]
+
     def distance(self, v: np.ndarray, sub: np.ndarray) -> np.ndarray:
         """A lower bound on the Euclidean distance from ``v`` to the region over the goal columns
         listed in ``sub`` (positions within ``columns``); ``v`` holds planning states, or features
@@ -97,6 +103,15 @@ class BoxGoal(Goal):
     def distance_to(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         return self.distance(x, np.arange(len(self.columns)))
 
+    def residual(self, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
+        """Each coordinate's offset from the centre in units of its half-width, (..., k); driven
+        to zero it aims at the centre. With ``edge`` (in (0, 1]) only how far past ``edge`` of
+        the way to the boundary each lies (0 there and inside): the least change into the box."""
+        r = _delta(x, self.columns, self.center, self.wrap) / self.half
+        if edge is None:
+            return r
+        return np.sign(r) * np.maximum(np.abs(r) - edge, 0.0)
+
     def sample(self, rng: np.random.Generator, n: int, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         x = uniform(rng, lower, upper, (n, len(lower)))
         v = self.center + uniform(rng, -self.half, self.half, (n, len(self.columns)))
@@ -130,6 +145,15 @@ class BallGoal(Goal):
 
     def distance_to(self, x: np.ndarray, sites: np.ndarray) -> np.ndarray:
         return self.distance(x, np.arange(len(self.columns)))
+
+    def residual(self, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
+        """The offset from the centre in units of the radius (sqrt(w) d / radius), (..., k);
+        driven to zero it aims at the centre. With ``edge`` (in (0, 1]) one row: how far past
+        ``edge`` of the way to the boundary the state lies (0 there and inside)."""
+        r = _delta(x, self.columns, self.center, self.wrap) * np.sqrt(self.weights) / self.radius
+        if edge is None:
+            return r
+        return np.maximum(np.linalg.norm(r, axis=-1) - edge, 0.0)[..., None]
 
     def sample(self, rng: np.random.Generator, n: int, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         x = uniform(rng, lower, upper, (n, len(lower)))

@@ -5,9 +5,10 @@ physics state is a function of its controls: :func:`shoot` rolls V such control 
 in one batch per segment (:meth:`aomj.propagate.Propagator.prefix`: plain MuJoCo, no
 feasibility checks), and returns the states at every segment's end. :func:`linearize` turns one
 sequence and its finite-difference neighbours (one member per free control, all in the same
-batches) into the segment-end states' Jacobian; :func:`goal_residual` says how far a state is
-from the goal, as a vector to drive to zero; :func:`damped_step` is the damped least-squares
-step on a linearization, within bounds on the controls and linear bounds on the states.
+batches) into the Jacobian of the segment-end states, or of any function of them such as a
+goal's residual (:meth:`aomj.goal.Goal.residual`: how far a state is from the goal, as a vector
+to drive to zero); :func:`damped_step` is the damped least-squares step on a linearization,
+within bounds on the controls and linear bounds on the states.
 
 Nothing here decides what a path is for: :mod:`aomj.planners.refine` shortens a path and
 repairs its miss with these, and a first-solution strategy could aim a rollout at the goal.
@@ -19,10 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from aomj.goal import BallGoal, BoxGoal, Goal, _delta
 from aomj.propagate import Propagator
 
-__all__ = ["Linearization", "Shot", "damped_step", "forward_differences", "goal_residual", "linearize", "shoot"]
+__all__ = ["Linearization", "Shot", "damped_step", "forward_differences", "linearize", "shoot"]
 
 
 class Shot(NamedTuple):
@@ -93,29 +93,6 @@ def linearize(prop: Propagator, state: np.ndarray, cost: float, controls: np.nda
     batch = np.repeat(controls[None], len(segment) + 1, axis=0)
     batch[1 + np.arange(len(segment)), segment] += direction
     return Linearization(shoot(prop, state, cost, batch, steps), segment, direction)
-
-
-def goal_residual(goal: Goal, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
-    """How far planning states ``x`` (V, n) with features ``sites`` lie from the goal, (V, r).
-
-    A ball: its offset from the centre in units of the radius (sqrt(w) d / radius); a box: each
-    coordinate's offset from the centre in units of its half-width; any other goal: its
-    distance (:meth:`aomj.goal.Goal.distance_to`, 0 inside). Driven to zero these aim at the
-    centre. With ``edge`` (in (0, 1]) a ball or box gives only how far past ``edge`` of the way
-    to its boundary a state lies (a ball one row, a box one per coordinate; 0 there and
-    inside): what aims at just inside the boundary, the least change that reaches the goal.
-    """
-    if isinstance(goal, BallGoal):
-        r = _delta(x, goal.columns, goal.center, goal.wrap) * np.sqrt(goal.weights) / goal.radius
-        if edge is None:
-            return r
-        return np.maximum(np.linalg.norm(r, axis=-1) - edge, 0.0)[..., None]
-    if isinstance(goal, BoxGoal):
-        r = _delta(x, goal.columns, goal.center, goal.wrap) / goal.half
-        if edge is None:
-            return r
-        return np.sign(r) * np.maximum(np.abs(r) - edge, 0.0)
-    return goal.distance_to(x, sites)[..., None]
 
 
 def damped_step(jac: np.ndarray, residual: np.ndarray, damping: float, lower: np.ndarray, upper: np.ndarray,

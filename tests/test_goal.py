@@ -15,7 +15,7 @@ import pytest
 
 import aomj
 from aomj.errors import ProblemError, UnknownNameError
-from aomj.goal import AnyGoal, BoxGoal, PositionGoal, quat_angle, quat_yaw
+from aomj.goal import AnyGoal, BallGoal, BoxGoal, PositionGoal, quat_angle, quat_yaw
 
 MODELS = Path(__file__).resolve().parent / "models"
 BASE = (MODELS / "chase.toml").read_text()
@@ -357,3 +357,23 @@ def test_entity_goals_sample_uniformly_in_the_box(tmp_path):
     a = p.goal.sample(np.random.default_rng(3), 400, lo, hi)
     b = p.space.sample(np.random.default_rng(3), 400)
     np.testing.assert_array_equal(a, b)
+
+
+def test_residuals():
+    """A ball's and a box's residual are offsets in units of their size (wrapped angles the
+    short way), the edge mode only what lies past that share of the way to the boundary; any
+    other goal's is its distance as one row."""
+    ball = BallGoal(columns=np.array([0, 1]), center=np.array([1.0, 2.0]), radius=0.5,
+                    weights=np.array([1.0, 4.0]))
+    x = np.array([[1.0, 2.0], [1.5, 2.0], [1.0, 2.25], [2.0, 2.0]])
+    r = ball.residual(x, np.zeros((4, 0)))
+    assert np.linalg.norm(r, axis=1) == pytest.approx([0.0, 1.0, 1.0, 2.0])
+    edge = ball.residual(x, np.zeros((4, 0)), edge=0.8)
+    assert edge[:, 0] == pytest.approx([0.0, 0.2, 0.2, 1.2])
+    box = BoxGoal(columns=np.array([0]), center=np.array([0.0]), half=np.array([2.0]),
+                  wrap=np.array([True]))
+    y = np.array([[1.0], [-3.0], [2 * np.pi + 0.5]])
+    assert box.residual(y, np.zeros((3, 0)))[:, 0] == pytest.approx([0.5, -1.5, 0.25])
+    assert box.residual(y, np.zeros((3, 0)), edge=0.5)[:, 0] == pytest.approx([0.0, -1.0, 0.0])
+    any_goal = AnyGoal(parts=(box, BoxGoal(columns=np.array([0]), center=np.array([10.0]), half=np.array([1.0]))))
+    assert any_goal.residual(y, np.zeros((3, 0))) == pytest.approx(any_goal.distance_to(y, np.zeros((3, 0)))[:, None])

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 import aomj
-from aomj.goal import BallGoal, BoxGoal
 from aomj.propagate import Propagator
-from aomj.shooting import damped_step, goal_residual, linearize, shoot
+from aomj.shooting import damped_step, linearize, shoot
 
 
 @pytest.fixture(scope="module")
@@ -99,18 +98,3 @@ def test_the_damped_step_keeps_to_its_bounds_and_rows():
     free = damped_step(jac, r, 0.0, np.full(2, -50.0), np.full(2, 50.0))
     damped = damped_step(jac, r, 1.0, np.full(2, -50.0), np.full(2, 50.0))
     assert free == pytest.approx([5.0, 5.0]) and 0 < damped.sum() < 10.0 - 1.0
-
-
-def test_goal_residuals():
-    ball = BallGoal(columns=np.array([0, 1]), center=np.array([1.0, 2.0]), radius=0.5,
-                    weights=np.array([1.0, 4.0]))
-    x = np.array([[1.0, 2.0], [1.5, 2.0], [1.0, 2.25], [2.0, 2.0]])
-    r = goal_residual(ball, x, np.zeros((4, 0)))
-    assert np.linalg.norm(r, axis=1) == pytest.approx([0.0, 1.0, 1.0, 2.0])
-    edge = goal_residual(ball, x, np.zeros((4, 0)), edge=0.8)
-    assert edge[:, 0] == pytest.approx([0.0, 0.2, 0.2, 1.2])
-    box = BoxGoal(columns=np.array([0]), center=np.array([0.0]), half=np.array([2.0]),
-                  wrap=np.array([True]))
-    y = np.array([[1.0], [-3.0], [2 * np.pi + 0.5]])
-    assert goal_residual(box, y, np.zeros((3, 0)))[:, 0] == pytest.approx([0.5, -1.5, 0.25])
-    assert goal_residual(box, y, np.zeros((3, 0)), edge=0.5)[:, 0] == pytest.approx([0.0, -1.0, 0.0])

@@ -59,7 +59,7 @@ from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
 from aomj.planners.rephase import DROP, drop_round
 from aomj.propagate import Extensions
-from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
+from aomj.shooting import damped_step, forward_differences, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
 
@@ -606,7 +606,7 @@ class Refiner:
         damped Gauss-Newton steps on its segments' continuous controls (:mod:`aomj.shooting`).
         Each iteration linearizes the suffix's segment-end states by finite differences (one
         batch of a member per free control), takes the least-squares steps toward the goal's
-        centre and toward just inside its boundary (:func:`aomj.shooting.goal_residual`), each
+        centre and toward just inside its boundary (:meth:`aomj.goal.Goal.residual`), each
         at two dampings, with the state bounds at the segment ends as linear constraints and the
         control set's box as bounds, rolls each out at a few lengths, checked as extensions
         (one batch per segment), and keeps the cheapest that reaches the goal under the bound;
@@ -650,7 +650,7 @@ class Refiner:
             rows_b = np.concatenate([hi_b[up] - s0[up], s0[dn] - lo_b[dn]])
             cands: list[np.ndarray] = []
             for edge in (None, REPAIR_EDGE):
-                r0, jr = lin.jacobian(goal_residual(p.goal, shot.x[:, -1], shot.sites[:, -1], edge))
+                r0, jr = lin.jacobian(p.goal.residual(shot.x[:, -1], shot.sites[:, -1], edge))
                 for damping in REPAIR_DAMPING:
                     du = damped_step(jr, r0, damping, dlo, dhi, rows_a, rows_b)
                     for length in REPAIR_LENGTHS:
@@ -666,7 +666,7 @@ class Refiner:
             clean = np.flatnonzero(rolls.clean)
             if not len(clean):
                 return none
-            miss = np.linalg.norm(goal_residual(p.goal, rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
+            miss = np.linalg.norm(p.goal.residual(rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
             uu = cands[int(clean[int(np.argmin(miss))])]
         return none
 
@@ -677,7 +677,7 @@ class Refiner:
         timesteps. One :func:`aomj.shooting.shoot` batch gives the end's goal residual and cost
         and their finite differences for one more step of each phase; a linear program over
         the lengths' changes then lowers the linearized cost with the linearized end within
-        the goal (:func:`aomj.shooting.goal_residual`, at two depths), inside trust regions of
+        the goal (:meth:`aomj.goal.Goal.residual`, at two depths), inside trust regions of
         a few sizes; its solutions, rounded to whole steps, are ranked by the linearized cost,
         and the ``variants`` best roll out (each phase cut into segments within the duration
         range), checked as :meth:`round` does."""
@@ -708,7 +708,7 @@ class Refiner:
         x_end, s_end = shot.x[:, -1], shot.sites[:, -1]
         cost = shot.cost[:, -1] + p.cost.phi(x_end)
         dc = cost[1:] - cost[0]
-        r0, jac = forward_differences(goal_residual(p.goal, x_end, s_end))
+        r0, jac = forward_differences(p.goal.residual(x_end, s_end))
         box = isinstance(p.goal, BoxGoal)
         ball = isinstance(p.goal, BallGoal)
         lo_s = max(1, cs.min_steps)

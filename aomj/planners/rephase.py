@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aomj.goal import BallGoal, BoxGoal
-from aomj.shooting import forward_differences, goal_residual
+from aomj.shooting import forward_differences
 
 if TYPE_CHECKING:
     from aomj.planners.refine import Refiner
@@ -130,7 +130,7 @@ def _residual_box(refiner: "Refiner", x: np.ndarray, sites: np.ndarray) -> np.nd
     """The end's offset from the goal's centre, per coordinate in units of its half-width (a
     ball: its inscribed box), or the goal's distance (1 row) for any other goal."""
     goal = refiner.ctx.problem.goal
-    r = goal_residual(goal, x, sites)
+    r = goal.residual(x, sites)
     if isinstance(goal, BallGoal):
         r = r * np.sqrt(r.shape[-1])
     return r
