@@ -23,7 +23,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from aomj import caveats
+from aomj import caveats, draws as draws_mod
+from aomj.draws import Draws
 from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC, Problem, load_problem
@@ -104,7 +105,8 @@ class Population:
 
 @dataclass
 class ProbeReport:
-    """The result of :func:`check`: the two populations, the goal's size and advice lines."""
+    """The result of :func:`check`: the two populations, the goal's size, the probe tree's
+    draws (None when not grown) and advice lines."""
 
     problem: str
     spec: str
@@ -116,6 +118,7 @@ class ProbeReport:
     start_in_goal: bool
     advice: list[str] = field(default_factory=list)
     drift: Drift | None = None
+    draws: Draws | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The object ``aomj check --json`` prints."""
@@ -126,6 +129,7 @@ class ProbeReport:
                 "start_in_goal": self.start_in_goal,
                 "start_drift": {} if self.drift is None else {k: list(v) for k, v in self.drift.moved.items()},
                 "start_settled": None if self.drift is None or not self.drift.moved else self.drift.settled,
+                "draws": None if self.draws is None else self.draws.to_json(),
                 "advice": list(self.advice)}
 
     def text(self) -> str:
@@ -161,6 +165,12 @@ class ProbeReport:
         if self.drift is not None and self.drift.moved:
             out.append(f"  with the actuators idle for {self.drift.seconds:.3g} s the start drifts: {self.drift.describe()}"
                        + ("" if self.drift.settled else " (still moving)"))
+        dw = self.draws
+        if dw is not None:
+            out.append(f"  an AO-RRT tree of {dw.iterations} iterations ({dw.nodes} nodes"
+                       + (", reached the goal" if dw.solved else "") + f"): its most-drawn 1 % of nodes are nearest "
+                       f"to {_pct(dw.top_share)} of uniform targets; velocities carry {_pct(dw.velocity_share)} "
+                       "of the target-to-nearest distance")
         if self.advice:
             out.append("advice:")
             out += [f"  - {a}" for a in self.advice]
@@ -348,9 +358,10 @@ def goal_size(problem: Problem) -> tuple[float, str]:
 
 
 def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None = None,
-          seed: int | None = 0, nthread: int | None = 1) -> ProbeReport:
+          seed: int | None = 0, nthread: int | None = 1, draws: int = draws_mod.ITERATIONS) -> ProbeReport:
     """Probe ``problem`` with ``samples`` random extensions from the start and as many from
-    random states in the box; see the module docstring. Randomness comes from ``rng`` (or a
+    random states in the box, and grow an AO-RRT tree of ``draws`` iterations (0: none) to see
+    where its draws go; see the module docstring. Randomness comes from ``rng`` (or a
     generator seeded with ``seed``)."""
     if rng is None:
         rng = np.random.default_rng(seed)
@@ -369,8 +380,9 @@ def check(problem: Problem, samples: int = 256, rng: np.random.Generator | None 
         moved = "the goal's coordinates (" + ", ".join(p.space.names[i] for i in g.columns) + ", in the metric)"
     else:
         moved = "the state (in the metric)"
+    dw = None if draws < 1 or in_goal else draws_mod.measure(p, rng, draws, nthread=nthread)
     report = ProbeReport(p.name, str(p.spec_path), start, rand, size, what, moved, in_goal,
-                         drift=start_drift(p))
+                         drift=start_drift(p), draws=dw)
     report.advice = advise(p, report)
     return report
 
@@ -493,6 +505,20 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"speed bounds stated in [state.bounds] end extensions ({names}): a stated bound is a feasibility "
                    "bound; where the task limits no such speed, leave the entry out (the loader then guesses a box "
                    "that bounds sampling only)")
+    dw = r.draws
+    if dw is not None and dw.concentrated():
+        def reach(k: str) -> str:
+            lo, hi = dw.reached[k]
+            blo, bhi = dw.box[k]
+            return f"{k} {lo:.3g} .. {hi:.3g} (box [{blo:.4g}, {bhi:.4g}])"
+        names = dw.unreached()
+        bounds = ", ".join(f"{toml_key(k)} = [{-v:g}, {v:g}]" for k, v in dw.suggested_bounds().items())
+        out.append(f"AO-RRT's nearest-node draws concentrate: in a {dw.iterations}-iteration tree the most-drawn 1 % of "
+                   f"nodes are nearest to {100 * dw.top_share:.0f} % of uniform targets, and velocities carry "
+                   f"{100 * dw.velocity_share:.0f} % of the target-to-nearest distance, while the tree spans "
+                   f"{', '.join(reach(k) for k in names)}: AO-RRT keeps extending the few nodes at the tree's velocity "
+                   "edge; plan with --planner ao-est, or bound those speeds near what the tree reached, "
+                   f"[state.bounds] {bounds} (a stated bound is also a feasibility bound and sets the guessed durations)")
     m = s.goal_motion
     if len(m):
         med = float(np.median(m))
@@ -513,7 +539,7 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``aomj check SPEC [--json] [--samples N] [--seed S]``."""
-    report = check(load_problem(args.problem), samples=args.samples, seed=args.seed)
+    report = check(load_problem(args.problem), samples=args.samples, seed=args.seed, draws=args.draws)
     print(json.dumps(report.to_json()) if args.json else report.text())
     return 0
 
@@ -525,6 +551,8 @@ def add_parser(sub: Any, parents: Sequence[argparse.ArgumentParser]) -> None:
     p.add_argument("problem", help="bundled problem name, path to a .toml spec, or an MJCF with keyframes start and goal")
     p.add_argument("--samples", type=_positive, default=256, help="extensions from the start, and from random states")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same report)")
+    p.add_argument("--draws", type=_nonnegative, default=draws_mod.ITERATIONS,
+                   help="AO-RRT iterations of the tree whose nearest-node draws are measured (0: none)")
     p.set_defaults(func=cmd_check)
 
 
@@ -535,4 +563,14 @@ def _positive(s: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
+    return v
+
+
+def _nonnegative(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {s!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {s!r}")
     return v
