@@ -507,16 +507,13 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
                    "that bounds sampling only)")
     dw = r.draws
     if dw is not None and dw.concentrated():
-        def reach(k: str) -> str:
-            lo, hi = dw.reached[k]
-            blo, bhi = dw.box[k]
-            return f"{k} {lo:.3g} .. {hi:.3g} (box [{blo:.4g}, {bhi:.4g}])"
-        names = dw.unreached()
+        spans = ", ".join(f"{k} {dw.reached[k][0]:.3g} .. {dw.reached[k][1]:.3g} (box [{dw.box[k][0]:.4g}, "
+                          f"{dw.box[k][1]:.4g}])" for k in dw.unreached())
         bounds = ", ".join(f"{toml_key(k)} = [{-v:g}, {v:g}]" for k, v in dw.suggested_bounds().items())
         out.append(f"AO-RRT's nearest-node draws concentrate: in a {dw.iterations}-iteration tree the most-drawn 1 % of "
                    f"nodes are nearest to {100 * dw.top_share:.0f} % of uniform targets, and velocities carry "
                    f"{100 * dw.velocity_share:.0f} % of the target-to-nearest distance, while the tree spans "
-                   f"{', '.join(reach(k) for k in names)}: AO-RRT keeps extending the few nodes at the tree's velocity "
+                   f"{spans}: AO-RRT keeps extending the few nodes at the tree's velocity "
                    "edge; plan with --planner ao-est, or bound those speeds near what the tree reached, "
                    f"[state.bounds] {bounds} (a stated bound is also a feasibility bound and sets the guessed durations)")
     m = s.goal_motion
