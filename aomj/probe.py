@@ -513,9 +513,10 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"AO-RRT's nearest-node draws concentrate: in a {dw.iterations}-iteration tree the most-drawn 1 % of "
                    f"nodes are nearest to {100 * dw.top_share:.0f} % of uniform targets, and velocities carry "
                    f"{100 * dw.velocity_share:.0f} % of the target-to-nearest distance, while the tree spans "
-                   f"{spans}: AO-RRT keeps extending the few nodes at the tree's velocity "
-                   "edge; plan with --planner ao-est, or bound those speeds near what the tree reached, "
-                   f"[state.bounds] {bounds} (a stated bound is also a feasibility bound and sets the guessed durations)")
+                   f"{spans}: AO-RRT keeps extending the few nodes at the tree's velocity edge; "
+                   "plan with --planner ao-est (it draws by density). Bounding those speeds near what "
+                   f"the tree reached, [state.bounds] {bounds}, spreads AO-RRT's draws, but a stated bound is also a "
+                   "feasibility bound and sets the guessed durations")
     m = s.goal_motion
     if len(m):
         med = float(np.median(m))
