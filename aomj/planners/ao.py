@@ -69,6 +69,9 @@ class MetaSettings:
     refine_repair: float = field(default=0.0, metadata={
         "help": "share of refinement rounds that shorten the path and repair the miss by shooting "
                 "(its continuous controls, or its switching times where none is continuous)"})
+    refine_taut: float = field(default=0.0, metadata={
+        "help": "share of refinement rounds that pull a stretch of the path taut by steered straight legs "
+                "(problems with a steering function)"})
     refine_noise: float = field(default=0.1, metadata={
         "help": "largest perturbation of a continuous control, as a share of each actuator's range"})
 
@@ -76,7 +79,7 @@ class MetaSettings:
         from aomj.errors import SettingsError
 
         nonnegative(self, "epsilon", "refine_noise")
-        in_unit(self, "refine_share", "refine_floor", "refine_repair")
+        in_unit(self, "refine_share", "refine_floor", "refine_repair", "refine_taut")
         one_of(self, "refine_budget", ("adaptive", "share"))
         positive(self, "refine_variants", "refine_patience")
         if self.max_nodes is not None and self.max_nodes < 16:
@@ -106,7 +109,8 @@ class MetaPlanner(AnytimeSearch):
         self.bound = np.inf
         self.h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
         self.step_below = bound_step(s.epsilon, p.cost_quantum if s.quantum else None)
-        self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise, s.refine_repair) if s.refine and not s.restart else None
+        self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise, s.refine_repair,
+                               s.refine_taut) if s.refine and not s.restart else None
         self.refine_budget = RefineBudget(s.refine_share, s.refine_floor, s.refine_budget == "adaptive")
         self.refine_due = 0  # refinement rounds left for the current best path
         self.refined = False  # the rows the last step returned are a refinement round's

@@ -58,6 +58,7 @@ from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
 from aomj.propagate import Extensions
+from aomj.planners.taut import TAUT, taut_round
 from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
@@ -193,7 +194,7 @@ class Refiner:
             :meth:`Refiner.retime_round`).
     """
 
-    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0):
+    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, taut: float = 0.0):
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
@@ -202,6 +203,8 @@ class Refiner:
         #: a repair moves the continuous controls; without any, the switching times
         self.repair_controls = cs.values is None and any(d is None for d in cs.discrete)
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
+        #: the share of rounds that pull the path taut (:mod:`aomj.planners.taut`; steering only)
+        self.taut = taut if ctx.problem.steering is not None else 0.0
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
         #: and the MuJoCo steps they simulated
@@ -212,7 +215,7 @@ class Refiner:
         self.rounds = 0
         self.improvements = 0
         #: per kind of change: the variants drawn (that applied) and the rounds each won
-        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ())
+        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((TAUT,) if self.taut > 0 else ())
         self.drawn: dict[str, int] = dict.fromkeys(counted, 0)
         self.won: dict[str, int] = dict.fromkeys(counted, 0)
         self._kind = ""
@@ -463,6 +466,8 @@ class Refiner:
             return none
         if self.repair > 0 and ctx.rng.uniform() < self.repair:
             return self.repair_round(path, bound) if self.repair_controls else self.retime_round(path, bound)
+        if self.taut > 0 and ctx.rng.uniform() < self.taut:
+            return taut_round(self, path, bound)
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []

@@ -1,0 +1,358 @@
+"""Pull a path taut: string pulling by steered legs, a refinement round for problems with a
+steering function (:mod:`aomj.planners.refine`, the ``refine_taut`` share of rounds).
+
+A path whose bends each waste less than one cost quantum cannot lose a quantum by any one
+local change. A taut round changes a long stretch at once: from one of the path's nodes (the
+root half the time) to the goal, it rebuilds the path leg by leg as straight steered lines.
+From where a partial path ends, a leg aims at one of the next path states (``TAUT_AHEAD``:
+skipping the ones between), pulled part of the way toward the straight line from there to
+the path state after it (``TAUT_PULLS``; all the way drops that state, none keeps it). Where
+the straight line is blocked, the pulls that stay collision-free are the ones that hug the
+obstacle's vertex; the search over them is a beam: each depth rolls every kept partial path's
+legs out in one :meth:`aomj.propagate.Propagator.propagate` batch (through the refiner, so each
+is checked exactly as an extension: obstacles, bounds, c + h(x) against the bound, the stop at
+the goal), and keeps the partial paths of least estimated total (their cost, the rest of their
+leg, and the path's own cost from the state after the one they aimed at), with the least
+pulled one always among them, so a pull that ends in a dead corner never leaves the round
+without a way on. The last leg aims at the path's end, or at the goal's centre where the goal
+is a ball or box over steering coordinates. The cheapest rebuilt path that reaches the goal
+under the bound joins the tree below the stretch's first node.
+
+Every leg is whole timesteps within the duration range (a long one cut into equal pieces),
+so the sum of many bends a rebuilt path straightens is what it saves.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from aomj.goal import BallGoal, BoxGoal
+from aomj.propagate import Extensions
+
+if TYPE_CHECKING:
+    from aomj.planners.refine import Refiner
+
+__all__ = ["TAUT", "TAUT_AHEAD", "TAUT_PULLS", "taut_round"]
+
+#: the kind of round that pulls the path taut
+TAUT = "taut"
+#: how far along the path (as a multiple of the longest duration's length) a leg may aim
+TAUT_REACH = 2.0
+#: partial paths a taut round goes on with from each depth
+TAUT_BEAM = 2
+#: passes of a taut round at most, each pulling the last one's path again (kept where it
+#: costs no more and ends deeper in the goal)
+TAUT_PASSES = 3
+TAUT_STOP = True
+TAUT_SHORT = 0.0
+TAUT_VERTEX = True
+TAUT_FAR = True
+HINTS = [0, 0]
+DEBUG = 0
+
+
+class _Member(NamedTuple):
+    """A partial rebuilt path: the physics state, cost, planning state and features where it
+    ends; ``s``, the arc length along the old path (steering coordinates) of the point its
+    last leg aimed at; ``tail``, the old path's cost from there on; ``at``, (depth, column) of
+    its last rollout ((-1, 0): the stretch's first node)."""
+
+    state: np.ndarray
+    cost: float
+    x: np.ndarray
+    sites: np.ndarray
+    s: float
+    tail: float
+    at: tuple[int, int]
+    hint: "_Leg | None" = None
+
+    @property
+    def score(self) -> float:
+        """The estimated total cost: its own and the old path's from where it aimed."""
+        return self.cost + self.tail
+
+
+class _Leg(NamedTuple):
+    member: int
+    u: np.ndarray
+    steps: int
+    s: float
+    tail: float
+    final: bool
+    estimate: float
+
+
+def goal_columns(refiner: "Refiner") -> np.ndarray | None:
+    """Where the goal's centre goes among the steering coordinates (a last leg also aims at
+    the path's end with those replaced by the centre): the positions of the goal's columns in
+    the steering's, where the goal is a ball or box over steering coordinates alone (no
+    angles); None elsewhere."""
+    p = refiner.ctx.problem
+    st = p.steering
+    g = p.goal
+    if st is None or not isinstance(g, (BallGoal, BoxGoal)) or (g.wrap is not None and g.wrap.any()):
+        return None
+    where = {int(c): i for i, c in enumerate(st.columns)}
+    if not all(int(c) in where for c in g.columns):
+        return None
+    return np.array([where[int(c)] for c in g.columns], dtype=np.int64)
+
+
+def taut_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray:
+    """One taut round over the path along tree rows ``path`` (root first) under ``bound``: the
+    rows of the cheapest rebuilt path's new nodes, or none (see the module docstring)."""
+    ctx = refiner.ctx
+    p = ctx.problem
+    t = ctx.tree
+    st = p.steering
+    assert st is not None
+    rng = ctx.rng
+    none = np.empty(0, dtype=np.int64)
+    K = len(path) - 1
+    if K < 2:
+        return none
+    a = 0 if rng.uniform() < 0.5 else int(rng.integers(K - 1))
+    nodes = path[a:]
+    refiner.drawn[TAUT] += 1
+    r0 = int(nodes[0])
+    start = _Member(t.state[r0], float(t.cost[r0]), t.x[r0], t.sites[r0], 0.0, 0.0, (-1, 0))
+    P = t.x[nodes][:, st.columns]
+    C = t.cost[nodes]
+    cur = (float(t.cost[nodes[-1]] + p.cost.phi(t.x[nodes[-1:]])[0]), _depth_key(refiner, t.x[nodes[-1]]))
+    found: list[_Piece] | None = None
+    for _ in range(TAUT_PASSES):
+        out = _pull(refiner, start, P, C, cur[0])
+        if out is None or out[0] >= cur:
+            if TAUT_STOP:
+                break
+            continue
+        cur, chain = out
+        found = chain
+        if DEBUG:
+            print('pass', round(cur[0], 4), round(cur[1], 5), 'bound', round(bound, 4))
+        P = np.vstack([start.x[st.columns]] + [c.x[None, st.columns] for c in chain])
+        C = np.concatenate([[start.cost], [c.cost for c in chain]])
+    if found is None or cur[0] > bound:
+        return none
+    refiner.won[TAUT] += 1
+    return _adopt(refiner, r0, found)
+
+
+class _Piece(NamedTuple):
+    """One leg of a rebuilt path: its control, steps and outcome at its end."""
+
+    u: np.ndarray
+    steps: int
+    state: np.ndarray
+    x: np.ndarray
+    cost: float
+    sites: np.ndarray
+
+
+def _depth_key(refiner: "Refiner", x: np.ndarray) -> float:
+    """How far a path's end lies from the goal's centre over steering coordinates (ties
+    between rebuilt paths of one cost go to the deeper end: the one a later pass can shorten);
+    0 where the goal has no such centre."""
+    p = refiner.ctx.problem
+    idx = goal_columns(refiner)
+    if idx is None:
+        return 0.0
+    return float(np.linalg.norm(x[p.goal.columns] - p.goal.center))
+
+
+def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0: float
+          ) -> tuple[tuple[float, float], list[_Piece]] | None:
+    """One pass of string pulling from ``start`` along the old path through steering points
+    ``P`` with costs ``C``: the least (total cost, depth key) of a rebuilt path that reaches the
+    goal at a total of at most ``cap0``, and its legs; None where none does."""
+    ctx = refiner.ctx
+    p = ctx.problem
+    st = p.steering
+    assert st is not None
+    rng = ctx.rng
+    cs = p.controls
+    lo, hi = max(1, cs.min_steps), cs.max_steps
+    step = st.speed * p.dt
+    S = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    end_s = float(S[-1])
+    reach = TAUT_REACH * hi * step
+    grid = max(2, refiner.variants // (TAUT_BEAM + 1))
+    jitter = float(rng.uniform())
+    aim_idx = goal_columns(refiner)
+
+    def point(s_: float) -> tuple[np.ndarray, float]:
+        """The old path's point and cost at arc length ``s_``."""
+        i = int(np.clip(np.searchsorted(S, s_, side="right") - 1, 0, len(S) - 2))
+        f = 0.0 if S[i + 1] == S[i] else (s_ - S[i]) / (S[i + 1] - S[i])
+        return P[i] + f * (P[i + 1] - P[i]), float(C[i] + f * (C[i + 1] - C[i]))
+
+    members = [start._replace(tail=float(C[-1] - C[0]))]
+    links: list[list[tuple[int, int]]] = []  # per depth, per column: the (depth, column) it extends
+    depths: list[tuple[np.ndarray, Extensions]] = []  # per depth: controls, outcome
+    best: tuple[float, float, int, int] | None = None  # (total, depth key, depth, column)
+    slack = 1e-9 * max(1.0, abs(cap0))
+    for _ in range(4 * len(P) + 8):
+        if not members or ctx.out_of_time():
+            break
+        legs: list[_Leg] = []
+        members_before = members
+        for b, mb in enumerate(members):
+            if mb.hint is not None:
+                legs.append(mb.hint._replace(member=b))
+                continue
+            here = mb.x[st.columns]
+            first = mb.s + lo * step
+            last = min(end_s, mb.s + reach)
+            targets: list[tuple[np.ndarray, float, float, bool]] = []  # (point, s, tail, final)
+            if last > first:
+                for g in range(grid):
+                    s_ = first + (last - first) * (g + jitter) / grid
+                    q, c_ = point(s_)
+                    targets.append((q, s_, float(C[-1]) - c_, False))
+            if float(np.linalg.norm(P[-1] - here)) <= reach:
+                targets.append((P[-1], end_s, 0.0, True))
+            if aim_idx is not None and float(p.goal.distance_to(mb.x[None], mb.sites[None])[0]) < reach:
+                c2 = P[-1].copy()
+                c2[aim_idx] = p.goal.center
+                targets.append((c2, end_s, 0.0, True))
+            for tgt, s_, tail, final in targets:
+                dist = float(np.linalg.norm(tgt - here))
+                if dist < 0.5 * step:
+                    continue
+                if not final and TAUT_SHORT > 0 and rng.uniform() < TAUT_SHORT:
+                    # stop short on the way: where a line grazes a vertex, the rest of the
+                    # path may run straight on from the vertex itself
+                    lam = float(rng.uniform(0.5, 1.0))
+                    tail += (1.0 - lam) * dist
+                    s_ -= (1.0 - lam) * dist
+                    tgt = here + lam * (tgt - here)
+                    dist *= lam
+                need = min(hi, max(lo, math.ceil(dist / step))) if final else int(round(dist / step))
+                if need > hi and TAUT_FAR:
+                    # toward a point further than one leg: as far as a leg goes, on the line
+                    short = dist - hi * step
+                    tail += short
+                    s_ -= short
+                    need = hi
+                if not lo <= need <= hi:
+                    continue
+                xt = mb.x.copy()
+                xt[st.columns] = tgt
+                u, _ = st.steer(mb.x[None], xt[None], p.dt, hi)
+                legs.append(_Leg(b, u[0], need, s_, tail, final, mb.cost + dist + tail))
+        if not legs:
+            break
+        # an equal share of the batch per member, its best estimates first
+        per: dict[int, list[int]] = {}
+        for i, leg in enumerate(legs):
+            per.setdefault(leg.member, []).append(i)
+        hinted = sum(1 for mb in members if mb.hint is not None)
+        share = max(1, (refiner.variants - hinted) // max(1, len(per) - hinted))
+        chosen = sorted(i for idx in per.values() for i in sorted(idx, key=lambda i: legs[i].estimate)[:share])
+        picked = [legs[i] for i in chosen[: max(1, refiner.variants)]]
+        cap = (cap0 if best is None else min(cap0, best[0])) + slack
+        states = np.stack([members[g.member].state for g in picked])
+        costs = np.array([members[g.member].cost for g in picked])
+        controls = np.stack([g.u for g in picked])
+        steps = np.array([g.steps for g in picked], dtype=np.int64)
+        ext = refiner._propagate(states, costs, controls, steps, cap)
+        ok = ext.feasible.copy()
+        if ok.any():
+            ok &= ext.cost + ctx.heuristic(ext.x, ext.sites) <= cap
+        totals = ext.cost + p.cost.phi(ext.x)
+        goal = ok & ext.in_goal & (totals <= cap)
+        depth = len(depths)
+        depths.append((controls, ext))
+        links.append([members[g.member].at for g in picked])
+        for j in np.flatnonzero(goal):
+            cand = (float(totals[j]), _depth_key(refiner, ext.x[j]), depth, int(j))
+            if best is None or cand[:2] < best[:2]:
+                best = cand
+        grown: list[_Member] = []
+        for j, g in enumerate(picked):
+            if not ok[j] or goal[j] or g.final:
+                continue  # infeasible, finished, or a last leg that ended outside the goal
+            grown.append(_Member(ext.state[j], float(ext.cost[j]), ext.x[j], ext.sites[j], g.s, g.tail, (depth, j)))
+        members = _keep(grown, TAUT_BEAM, step)
+        if TAUT_VERTEX:
+            members += _vertex_hints(members_before, picked, ext, ok, step, lo)
+        if DEBUG > 1:
+            print('depth', depth, 'legs', len(picked), 'ok', int(ok.sum()), 'goal', int(goal.sum()),
+                  'best', best and round(best[0], 4),
+                  'kept', [(round(m.s, 3), round(m.score, 4), m.x[st.columns].round(4).tolist())
+                           for m in members])
+    if best is None:
+        return None
+    chain: list[_Piece] = []
+    at = (best[2], best[3])
+    while at[0] >= 0:
+        controls, ext = depths[at[0]]
+        j = at[1]
+        chain.append(_Piece(controls[j], int(ext.steps[j]), ext.state[j], ext.x[j], float(ext.cost[j]), ext.sites[j]))
+        at = links[at[0]][j]
+    return (best[0], best[1]), chain[::-1]
+
+
+def _vertex_hints(members: list[_Member], picked: list[_Leg], ext: Extensions, ok: np.ndarray, step: float,
+                  lo: int) -> list[_Member]:
+    """Where a member's legs toward the old path were feasible up to some point and the next
+    one along collided, the obstacle's vertex lies between the two lines, about as far out as
+    the collision: the member again, to roll once more along the last feasible leg only that
+    far (a prefix of a feasible rollout), so that the next legs can start from the vertex."""
+    out: list[_Member] = []
+    for b, mb in enumerate(members):
+        if mb.hint is not None:
+            continue
+        mine = sorted((g.s, j) for j, g in enumerate(picked) if g.member == b and not g.final)
+        for (s_ok, j_ok), (_, j_bad) in reversed(list(zip(mine, mine[1:]))):
+            if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
+                continue
+            n = int(ext.first_bad[j_bad]) - 1
+            g = picked[j_ok]
+            if not lo <= n < g.steps:
+                continue
+            short = (g.steps - n) * step
+            out.append(mb._replace(hint=g._replace(steps=n, s=s_ok - short, tail=g.tail + short)))
+            HINTS[0] += 1
+            break
+    return out
+
+
+def _keep(grown: list[_Member], beam: int, step: float) -> list[_Member]:
+    """The partial paths to go on with: the ``beam`` least estimated totals (one of any that
+    end within half a step of each other), and the one aiming least far along the old path
+    (the surest way on)."""
+    if not grown:
+        return []
+    order = sorted(range(len(grown)), key=lambda i: grown[i].score)
+    kept: list[int] = []
+    for i in order:
+        if len(kept) >= beam:
+            break
+        xi = grown[i].x
+        if all(float(np.linalg.norm(xi - grown[k].x)) >= 0.5 * step for k in kept):
+            kept.append(i)
+    safe = min(order, key=lambda i: (grown[i].s, grown[i].score))
+    if safe not in kept:
+        kept.append(safe)
+    return [grown[i] for i in kept]
+
+
+def _adopt(refiner: "Refiner", start: int, chain: list[_Piece]) -> np.ndarray:
+    """A rebuilt path's legs added to the tree below row ``start``; their rows."""
+    ctx = refiner.ctx
+    t = ctx.tree
+    parent = start
+    rows: list[int] = []
+    for c in chain:
+        r = t.add(np.array([parent]), c.state[None], c.x[None], np.array([c.cost]), c.u[None],
+                  np.array([c.steps], dtype=np.int64), c.sites[None])
+        if ctx.emit is not None:
+            ctx.announce(r, np.array([parent]))
+        parent = int(r[0])
+        rows.append(parent)
+    refiner.improvements += 1
+    return np.array(rows, dtype=np.int64)
