@@ -49,7 +49,9 @@ TAUT_PASSES = 3
 TAUT_STOP = True
 TAUT_SHORT = 0.0
 TAUT_VERTEX = True
+TAUT_FINE = 3
 TAUT_FAR = True
+TAUT_ROOT = 0.5
 HINTS = [0, 0]
 DEBUG = 0
 
@@ -67,7 +69,7 @@ class _Member(NamedTuple):
     s: float
     tail: float
     at: tuple[int, int]
-    hint: "_Leg | None" = None
+    hint: tuple["_Leg", ...] = ()
 
     @property
     def score(self) -> float:
@@ -114,7 +116,7 @@ def taut_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     K = len(path) - 1
     if K < 2:
         return none
-    a = 0 if rng.uniform() < 0.5 else int(rng.integers(K - 1))
+    a = 0 if rng.uniform() < TAUT_ROOT else int(rng.integers(K - 1))
     nodes = path[a:]
     refiner.drawn[TAUT] += 1
     r0 = int(nodes[0])
@@ -194,63 +196,60 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
     depths: list[tuple[np.ndarray, Extensions]] = []  # per depth: controls, outcome
     best: tuple[float, float, int, int] | None = None  # (total, depth key, depth, column)
     slack = 1e-9 * max(1.0, abs(cap0))
+    def make_leg(b: int, mb: _Member, tgt: np.ndarray, s_: float, tail: float, final: bool) -> _Leg | None:
+        """The straight leg from member ``mb`` toward ``tgt`` (the old path's point at arc
+        length ``s_``, ``tail`` its cost from there on), in whole steps within the range; one
+        toward a point further than the longest leg goes that far along the line."""
+        here = mb.x[st.columns]
+        dist = float(np.linalg.norm(tgt - here))
+        if dist < 0.5 * step:
+            return None
+        need = min(hi, max(lo, math.ceil(dist / step))) if final else int(round(dist / step))
+        if need > hi:
+            short = dist - hi * step
+            tail += short
+            s_ -= short
+            need = hi
+        if need < lo:
+            return None
+        xt = mb.x.copy()
+        xt[st.columns] = tgt
+        u, _ = st.steer(mb.x[None], xt[None], p.dt, hi)
+        return _Leg(b, u[0], need, s_, tail, final, mb.cost + dist + tail)
+
+    def toward(b: int, mb: _Member, s_: float) -> _Leg | None:
+        q, c_ = point(s_)
+        return make_leg(b, mb, q, s_, float(C[-1]) - c_, False)
+
     for _ in range(4 * len(P) + 8):
         if not members or ctx.out_of_time():
             break
         legs: list[_Leg] = []
-        members_before = members
         for b, mb in enumerate(members):
-            if mb.hint is not None:
-                legs.append(mb.hint._replace(member=b))
+            if mb.hint:
+                legs += [g._replace(member=b) for g in mb.hint]
                 continue
             here = mb.x[st.columns]
             first = mb.s + lo * step
             last = min(end_s, mb.s + reach)
-            targets: list[tuple[np.ndarray, float, float, bool]] = []  # (point, s, tail, final)
+            found: list[_Leg | None] = []
             if last > first:
-                for g in range(grid):
-                    s_ = first + (last - first) * (g + jitter) / grid
-                    q, c_ = point(s_)
-                    targets.append((q, s_, float(C[-1]) - c_, False))
+                found += [toward(b, mb, first + (last - first) * (g + jitter) / grid) for g in range(grid)]
             if float(np.linalg.norm(P[-1] - here)) <= reach:
-                targets.append((P[-1], end_s, 0.0, True))
+                found.append(make_leg(b, mb, P[-1], end_s, 0.0, True))
             if aim_idx is not None and float(p.goal.distance_to(mb.x[None], mb.sites[None])[0]) < reach:
                 c2 = P[-1].copy()
                 c2[aim_idx] = p.goal.center
-                targets.append((c2, end_s, 0.0, True))
-            for tgt, s_, tail, final in targets:
-                dist = float(np.linalg.norm(tgt - here))
-                if dist < 0.5 * step:
-                    continue
-                if not final and TAUT_SHORT > 0 and rng.uniform() < TAUT_SHORT:
-                    # stop short on the way: where a line grazes a vertex, the rest of the
-                    # path may run straight on from the vertex itself
-                    lam = float(rng.uniform(0.5, 1.0))
-                    tail += (1.0 - lam) * dist
-                    s_ -= (1.0 - lam) * dist
-                    tgt = here + lam * (tgt - here)
-                    dist *= lam
-                need = min(hi, max(lo, math.ceil(dist / step))) if final else int(round(dist / step))
-                if need > hi and TAUT_FAR:
-                    # toward a point further than one leg: as far as a leg goes, on the line
-                    short = dist - hi * step
-                    tail += short
-                    s_ -= short
-                    need = hi
-                if not lo <= need <= hi:
-                    continue
-                xt = mb.x.copy()
-                xt[st.columns] = tgt
-                u, _ = st.steer(mb.x[None], xt[None], p.dt, hi)
-                legs.append(_Leg(b, u[0], need, s_, tail, final, mb.cost + dist + tail))
+                found.append(make_leg(b, mb, c2, end_s, 0.0, True))
+            legs += [g for g in found if g is not None]
         if not legs:
             break
         # an equal share of the batch per member, its best estimates first
         per: dict[int, list[int]] = {}
         for i, leg in enumerate(legs):
             per.setdefault(leg.member, []).append(i)
-        hinted = sum(1 for mb in members if mb.hint is not None)
-        share = max(1, (refiner.variants - hinted) // max(1, len(per) - hinted))
+        hinted = sum(len(mb.hint) for mb in members)
+        share = max(1, (refiner.variants - hinted) // max(1, len(per) - sum(1 for mb in members if mb.hint)))
         chosen = sorted(i for idx in per.values() for i in sorted(idx, key=lambda i: legs[i].estimate)[:share])
         picked = [legs[i] for i in chosen[: max(1, refiner.variants)]]
         cap = (cap0 if best is None else min(cap0, best[0])) + slack
@@ -276,9 +275,30 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
             if not ok[j] or goal[j] or g.final:
                 continue  # infeasible, finished, or a last leg that ended outside the goal
             grown.append(_Member(ext.state[j], float(ext.cost[j]), ext.x[j], ext.sites[j], g.s, g.tail, (depth, j)))
+        before = members
         members = _keep(grown, TAUT_BEAM, step)
         if TAUT_VERTEX:
-            members += _vertex_hints(members_before, picked, ext, ok, step, lo)
+            # where a member's legs were feasible up to some point of the old path and the next
+            # one along collided, the obstacle's vertex lies between the two lines: the member
+            # goes on to the next depth too, with legs to points between the two, and along the
+            # last feasible line about as far as the collision (a prefix of a feasible rollout)
+            for b, mb in enumerate(before):
+                if mb.hint:
+                    continue
+                mine = sorted((g.s, j) for j, g in enumerate(picked) if g.member == b and not g.final)
+                for (s_ok, j_ok), (s_bad, j_bad) in reversed(list(zip(mine, mine[1:]))):
+                    if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
+                        continue
+                    hint = [toward(b, mb, s_ok + (s_bad - s_ok) * (q + 1) / (TAUT_FINE + 1)) for q in range(TAUT_FINE)]
+                    n = int(ext.first_bad[j_bad]) - 1
+                    g = picked[j_ok]
+                    if lo <= n < g.steps:
+                        short = (g.steps - n) * step
+                        hint.append(g._replace(steps=n, s=s_ok - short, tail=g.tail + short))
+                    kept = tuple(h for h in hint if h is not None)
+                    if kept:
+                        members.append(mb._replace(hint=kept))
+                    break
         if DEBUG > 1:
             print('depth', depth, 'legs', len(picked), 'ok', int(ok.sum()), 'goal', int(goal.sum()),
                   'best', best and round(best[0], 4),
@@ -294,31 +314,6 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
         chain.append(_Piece(controls[j], int(ext.steps[j]), ext.state[j], ext.x[j], float(ext.cost[j]), ext.sites[j]))
         at = links[at[0]][j]
     return (best[0], best[1]), chain[::-1]
-
-
-def _vertex_hints(members: list[_Member], picked: list[_Leg], ext: Extensions, ok: np.ndarray, step: float,
-                  lo: int) -> list[_Member]:
-    """Where a member's legs toward the old path were feasible up to some point and the next
-    one along collided, the obstacle's vertex lies between the two lines, about as far out as
-    the collision: the member again, to roll once more along the last feasible leg only that
-    far (a prefix of a feasible rollout), so that the next legs can start from the vertex."""
-    out: list[_Member] = []
-    for b, mb in enumerate(members):
-        if mb.hint is not None:
-            continue
-        mine = sorted((g.s, j) for j, g in enumerate(picked) if g.member == b and not g.final)
-        for (s_ok, j_ok), (_, j_bad) in reversed(list(zip(mine, mine[1:]))):
-            if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
-                continue
-            n = int(ext.first_bad[j_bad]) - 1
-            g = picked[j_ok]
-            if not lo <= n < g.steps:
-                continue
-            short = (g.steps - n) * step
-            out.append(mb._replace(hint=g._replace(steps=n, s=s_ok - short, tail=g.tail + short)))
-            HINTS[0] += 1
-            break
-    return out
 
 
 def _keep(grown: list[_Member], beam: int, step: float) -> list[_Member]:
