@@ -1,25 +1,27 @@
-"""Pull a path taut: string pulling by steered legs, a refinement round for problems with a
-steering function (:mod:`aomj.planners.refine`, the ``refine_taut`` share of rounds).
+"""Pull a path taut: string pulling by steered straight legs, a kind of refinement round for
+problems with a steering function (:mod:`aomj.planners.refine`, the ``refine_taut`` share of
+rounds).
 
-A path whose bends each waste less than one cost quantum cannot lose a quantum by any one
-local change. A taut round changes a long stretch at once: from one of the path's nodes (the
-root half the time) to the goal, it rebuilds the path leg by leg as straight steered lines.
-From where a partial path ends, a leg aims at one of the next path states (``TAUT_AHEAD``:
-skipping the ones between), pulled part of the way toward the straight line from there to
-the path state after it (``TAUT_PULLS``; all the way drops that state, none keeps it). Where
-the straight line is blocked, the pulls that stay collision-free are the ones that hug the
-obstacle's vertex; the search over them is a beam: each depth rolls every kept partial path's
-legs out in one :meth:`aomj.propagate.Propagator.propagate` batch (through the refiner, so each
-is checked exactly as an extension: obstacles, bounds, c + h(x) against the bound, the stop at
-the goal), and keeps the partial paths of least estimated total (their cost, the rest of their
-leg, and the path's own cost from the state after the one they aimed at), with the least
-pulled one always among them, so a pull that ends in a dead corner never leaves the round
-without a way on. The last leg aims at the path's end, or at the goal's centre where the goal
-is a ball or box over steering coordinates. The cheapest rebuilt path that reaches the goal
-under the bound joins the tree below the stretch's first node.
-
-Every leg is whole timesteps within the duration range (a long one cut into equal pieces),
-so the sum of many bends a rebuilt path straightens is what it saves.
+A path whose bends each waste less than one cost quantum cannot lose a quantum by any one local
+change. A taut round rebuilds a long stretch at once: from one of the path's nodes (the root
+``TAUT_ROOT`` of the time) to the goal, leg by leg, each leg a steered straight line of whole
+timesteps within the duration range. From where a partial path ends, its legs aim at points of
+the old path ahead of the point it last aimed at (a jittered grid of arc lengths, at least one
+shortest leg and at most ``TAUT_REACH`` longest legs ahead; a point further than one leg is
+approached as far as a leg goes), and at the path's end and the goal's centre once they are
+near. The search is a beam over depths: each depth rolls the legs of every kept partial path
+out in one :meth:`aomj.propagate.Propagator.propagate` batch through the refiner, each checked
+exactly as an extension (obstacles, bounds, c + h(x) against the bound, the stop at the goal),
+and keeps the ``TAUT_BEAM`` feasible partial paths of least estimated total (their cost and the
+old path's from where they aimed), with the one that aimed least far (the surest way on). The
+farthest feasible leg toward the old path grazes the obstacle's vertex in between; where the
+next one along collided, the member goes to the next depth again with legs to ``TAUT_FINE``
+points between the two, and with the feasible leg cut where the collision was (a prefix of a
+feasible rollout), so the following legs can leave from the vertex itself. A pass ends when no
+partial path is left; up to ``TAUT_PASSES`` passes each pull the last pass's path again, kept
+while it costs no more and ends deeper in the goal (what a later pass can turn into a whole
+quantum). The cheapest rebuilt path, where it costs at most the bound, joins the tree below
+the stretch's first node.
 """
 
 from __future__ import annotations
@@ -35,25 +37,20 @@ from aomj.propagate import Extensions
 if TYPE_CHECKING:
     from aomj.planners.refine import Refiner
 
-__all__ = ["TAUT", "TAUT_AHEAD", "TAUT_PULLS", "taut_round"]
+__all__ = ["TAUT", "TAUT_BEAM", "TAUT_FINE", "TAUT_PASSES", "TAUT_REACH", "TAUT_ROOT", "taut_round"]
 
 #: the kind of round that pulls the path taut
 TAUT = "taut"
-#: how far along the path (as a multiple of the longest duration's length) a leg may aim
+#: how far ahead along the old path a leg may aim, in longest legs
 TAUT_REACH = 2.0
-#: partial paths a taut round goes on with from each depth
+#: partial paths a pass keeps from each depth (besides the one that aimed least far)
 TAUT_BEAM = 2
-#: passes of a taut round at most, each pulling the last one's path again (kept where it
-#: costs no more and ends deeper in the goal)
-TAUT_PASSES = 3
-TAUT_STOP = True
-TAUT_SHORT = 0.0
-TAUT_VERTEX = True
+#: points between a feasible leg and the next one along that collided, tried at the next depth
 TAUT_FINE = 3
-TAUT_FAR = True
+#: passes of a round at most, each pulling the last one's path again
+TAUT_PASSES = 3
+#: the share of rounds that rebuild the path from the root (the others: from a node drawn uniformly)
 TAUT_ROOT = 0.5
-HINTS = [0, 0]
-DEBUG = 0
 
 
 class _Member(NamedTuple):
@@ -128,15 +125,10 @@ def taut_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     for _ in range(TAUT_PASSES):
         out = _pull(refiner, start, P, C, cur[0])
         if out is None or out[0] >= cur:
-            if TAUT_STOP:
-                break
-            continue
-        cur, chain = out
-        found = chain
-        if DEBUG:
-            print('pass', round(cur[0], 4), round(cur[1], 5), 'bound', round(bound, 4))
-        P = np.vstack([start.x[st.columns]] + [c.x[None, st.columns] for c in chain])
-        C = np.concatenate([[start.cost], [c.cost for c in chain]])
+            break
+        cur, found = out
+        P = np.vstack([start.x[st.columns]] + [c.x[None, st.columns] for c in found])
+        C = np.concatenate([[start.cost], [c.cost for c in found]])
     if found is None or cur[0] > bound:
         return none
     refiner.won[TAUT] += 1
@@ -196,6 +188,7 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
     depths: list[tuple[np.ndarray, Extensions]] = []  # per depth: controls, outcome
     best: tuple[float, float, int, int] | None = None  # (total, depth key, depth, column)
     slack = 1e-9 * max(1.0, abs(cap0))
+
     def make_leg(b: int, mb: _Member, tgt: np.ndarray, s_: float, tail: float, final: bool) -> _Leg | None:
         """The straight leg from member ``mb`` toward ``tgt`` (the old path's point at arc
         length ``s_``, ``tail`` its cost from there on), in whole steps within the range; one
@@ -218,6 +211,7 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
         return _Leg(b, u[0], need, s_, tail, final, mb.cost + dist + tail)
 
     def toward(b: int, mb: _Member, s_: float) -> _Leg | None:
+        """The leg from ``mb`` toward the old path's point at arc length ``s_``."""
         q, c_ = point(s_)
         return make_leg(b, mb, q, s_, float(C[-1]) - c_, False)
 
@@ -266,53 +260,50 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
         depth = len(depths)
         depths.append((controls, ext))
         links.append([members[g.member].at for g in picked])
-        for j in np.flatnonzero(goal):
-            cand = (float(totals[j]), _depth_key(refiner, ext.x[j]), depth, int(j))
+        for jg in np.flatnonzero(goal).tolist():
+            cand = (float(totals[jg]), _depth_key(refiner, ext.x[jg]), depth, int(jg))
             if best is None or cand[:2] < best[:2]:
                 best = cand
         grown: list[_Member] = []
         for j, g in enumerate(picked):
             if not ok[j] or goal[j] or g.final:
                 continue  # infeasible, finished, or a last leg that ended outside the goal
-            grown.append(_Member(ext.state[j], float(ext.cost[j]), ext.x[j], ext.sites[j], g.s, g.tail, (depth, j)))
+            grown.append(_Member(ext.state[j], float(ext.cost[j]), ext.x[j], ext.sites[j], g.s, g.tail,
+                                 (depth, j)))
         before = members
         members = _keep(grown, TAUT_BEAM, step)
-        if TAUT_VERTEX:
-            # where a member's legs were feasible up to some point of the old path and the next
-            # one along collided, the obstacle's vertex lies between the two lines: the member
-            # goes on to the next depth too, with legs to points between the two, and along the
-            # last feasible line about as far as the collision (a prefix of a feasible rollout)
-            for b, mb in enumerate(before):
-                if mb.hint:
+        # where a member's legs were feasible up to some point of the old path and the next
+        # one along collided, the obstacle's vertex lies between the two lines: the member
+        # goes on to the next depth too, with legs to points between the two, and along the
+        # last feasible line about as far as the collision (a prefix of a feasible rollout)
+        for b, mb in enumerate(before):
+            if mb.hint:
+                continue
+            mine = sorted((g.s, j) for j, g in enumerate(picked) if g.member == b and not g.final)
+            for (s_ok, j_ok), (s_bad, j_bad) in reversed(list(zip(mine, mine[1:]))):
+                if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
                     continue
-                mine = sorted((g.s, j) for j, g in enumerate(picked) if g.member == b and not g.final)
-                for (s_ok, j_ok), (s_bad, j_bad) in reversed(list(zip(mine, mine[1:]))):
-                    if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
-                        continue
-                    hint = [toward(b, mb, s_ok + (s_bad - s_ok) * (q + 1) / (TAUT_FINE + 1)) for q in range(TAUT_FINE)]
-                    n = int(ext.first_bad[j_bad]) - 1
-                    g = picked[j_ok]
-                    if lo <= n < g.steps:
-                        short = (g.steps - n) * step
-                        hint.append(g._replace(steps=n, s=s_ok - short, tail=g.tail + short))
-                    kept = tuple(h for h in hint if h is not None)
-                    if kept:
-                        members.append(mb._replace(hint=kept))
-                    break
-        if DEBUG > 1:
-            print('depth', depth, 'legs', len(picked), 'ok', int(ok.sum()), 'goal', int(goal.sum()),
-                  'best', best and round(best[0], 4),
-                  'kept', [(round(m.s, 3), round(m.score, 4), m.x[st.columns].round(4).tolist())
-                           for m in members])
+                hint = [toward(b, mb, s_ok + (s_bad - s_ok) * (q + 1) / (TAUT_FINE + 1))
+                        for q in range(TAUT_FINE)]
+                n = int(ext.first_bad[j_bad]) - 1
+                g = picked[j_ok]
+                if lo <= n < g.steps:
+                    short = (g.steps - n) * step
+                    hint.append(g._replace(steps=n, s=s_ok - short, tail=g.tail + short))
+                kept = tuple(h for h in hint if h is not None)
+                if kept:
+                    members.append(mb._replace(hint=kept))
+                break
     if best is None:
         return None
     chain: list[_Piece] = []
     at = (best[2], best[3])
     while at[0] >= 0:
         controls, ext = depths[at[0]]
-        j = at[1]
-        chain.append(_Piece(controls[j], int(ext.steps[j]), ext.state[j], ext.x[j], float(ext.cost[j]), ext.sites[j]))
-        at = links[at[0]][j]
+        col = at[1]
+        chain.append(_Piece(controls[col], int(ext.steps[col]), ext.state[col], ext.x[col], float(ext.cost[col]),
+                            ext.sites[col]))
+        at = links[at[0]][col]
     return (best[0], best[1]), chain[::-1]
 
 
