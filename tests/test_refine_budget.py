@@ -110,11 +110,12 @@ def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed
 
 
 def test_the_adaptive_budget_runs_fewer_rounds_than_the_share_where_they_do_not_pay(monkeypatch):
-    """On kink most rounds past the first find nothing: the adaptive budget stops them at the
-    floor, where the fixed share runs them up to it."""
+    """On kink most rounds of local changes past the first find nothing: the adaptive budget
+    stops them at the floor, where the fixed share runs them up to it (the budget's own floor,
+    no taut rounds: kink's file raises the one and turns on the other)."""
     p = aomj.load_problem("kink")
     spy = BudgetSpy(monkeypatch)
-    settings = {"refine": True, "refine_patience": 50, "refine_share": 0.5}
+    settings = {"refine": True, "refine_patience": 50, "refine_share": 0.5, "refine_floor": 0.05, "refine_taut": 0.0}
     aomj.plan(p, "ao-rrt", iterations=1500, seed=0, nthread=1, settings=settings)
     adaptive = len(spy.rounds)
     aomj.plan(p, "ao-rrt", iterations=1500, seed=0, nthread=1, settings=dict(settings, refine_budget="share"))
@@ -131,13 +132,17 @@ def test_a_bad_budget_is_one_clear_error_naming_the_choices():
 
 def test_the_problem_files_turn_refinement_on_where_it_pays():
     """The pendulum's, the double integrator's and dubins' files for AO-RRT, the pendulum's and
-    the double integrator's for AO-EST too; elsewhere off."""
+    the double integrator's for AO-EST too, kink's and box's for both (with taut rounds);
+    elsewhere off."""
     on = {(n, pl): aomj.plan(n, pl, iterations=1, seed=0, nthread=1).settings["refine"]
-          for n in ("pendulum", "double_integrator", "dubins", "kink") for pl in ("ao-rrt", "ao-est")}
+          for n in ("pendulum", "double_integrator", "dubins", "kink", "box", "bugtrap")
+          for pl in ("ao-rrt", "ao-est")}
     assert on == {("pendulum", "ao-rrt"): True, ("pendulum", "ao-est"): True,
                   ("double_integrator", "ao-rrt"): True, ("double_integrator", "ao-est"): True,
                   ("dubins", "ao-rrt"): True, ("dubins", "ao-est"): False,
-                  ("kink", "ao-rrt"): False, ("kink", "ao-est"): False}
+                  ("kink", "ao-rrt"): True, ("kink", "ao-est"): True,
+                  ("box", "ao-rrt"): True, ("box", "ao-est"): True,
+                  ("bugtrap", "ao-rrt"): False, ("bugtrap", "ao-est"): False}
 
 
 def test_refine_pairs_gives_both_runs_the_same_charged_extensions():

@@ -14,7 +14,7 @@ from aomj.errors import SettingsError
 from aomj.planners.anytime import trajectory_from_rows
 from aomj.planners.base import SearchContext
 from aomj.planners.refine import Refiner
-from aomj.planners.taut import TAUT
+from aomj.planners.taut import TAUT, TAUT_PASSES
 from aomj.propagate import Propagator
 from aomj.tree import Tree
 
@@ -116,6 +116,17 @@ def test_taut_without_steering_changes_nothing(monkeypatch):
     assert seen[0].taut == 0.0 and TAUT not in seen[0].drawn
     _, off = digest("pendulum", "ao-rrt", 1500, 0, refine_taut=0.0)
     assert on == off
+
+
+def test_taut_rounds_keep_to_the_share(monkeypatch):
+    """The rounds' charged rollouts stay within refine_share of the run's extensions, one taut
+    round's worth over at most (its passes, each at most 4 depths a path state and 8 more)."""
+    seen = refiners_made(monkeypatch)
+    res, _ = digest("kink", "ao-rrt", 1500, 0, refine_share=0.1, refine_floor=0.1, refine_taut=1.0)
+    (r,) = seen
+    assert r.drawn[TAUT] > 0
+    one_round = TAUT_PASSES * (4 * (int(res.trajectory.steps.size) + 1) + 8) * r.variants
+    assert r.extensions <= 0.1 * res.extensions + one_round
 
 
 @pytest.mark.parametrize("value", [1.5, -0.1])
