@@ -32,7 +32,8 @@ A share ``repair`` of the rounds instead shortens on purpose and repairs the mis
 path's suffix, then damped Gauss-Newton steps on its controls aim its end back into the goal;
 :meth:`Refiner.retime_round` otherwise: a linear program on the suffix's phase lengths lowers
 the linearized cost with the end kept in the goal), both by :mod:`aomj.shooting`'s batched
-finite differences.
+finite differences. Where the problem has a steering function, a share ``taut`` of the other
+rounds rebuilds a long stretch of the path by string pulling (:mod:`aomj.planners.taut`).
 
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
@@ -57,8 +58,8 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
-from aomj.propagate import Extensions
 from aomj.planners.taut import TAUT, taut_round
+from aomj.propagate import Extensions
 from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
@@ -192,6 +193,9 @@ class Refiner:
         repair: the share of rounds that shorten the path and repair the miss by shooting
             (:meth:`Refiner.repair_round` where some actuator is continuous, else
             :meth:`Refiner.retime_round`).
+        taut: the share of the other rounds that pull a long stretch of the path taut by
+            steered straight legs (:mod:`aomj.planners.taut`; only where the problem has a
+            steering function, else 0).
     """
 
     def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, taut: float = 0.0):
