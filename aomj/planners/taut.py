@@ -177,12 +177,6 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
     jitter = float(rng.uniform())
     aim_idx = goal_columns(refiner)
 
-    def point(s_: float) -> tuple[np.ndarray, float]:
-        """The old path's point and cost at arc length ``s_``."""
-        i = int(np.clip(np.searchsorted(S, s_, side="right") - 1, 0, len(S) - 2))
-        f = 0.0 if S[i + 1] == S[i] else (s_ - S[i]) / (S[i + 1] - S[i])
-        return P[i] + f * (P[i + 1] - P[i]), float(C[i] + f * (C[i + 1] - C[i]))
-
     members = [start._replace(tail=float(C[-1] - C[0]))]
     links: list[list[tuple[int, int]]] = []  # per depth, per column: the (depth, column) it extends
     depths: list[tuple[np.ndarray, Extensions]] = []  # per depth: controls, outcome
@@ -210,10 +204,29 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
         u, _ = st.steer(mb.x[None], xt[None], p.dt, hi)
         return _Leg(b, u[0], need, s_, tail, final, mb.cost + dist + tail)
 
-    def toward(b: int, mb: _Member, s_: float) -> _Leg | None:
-        """The leg from ``mb`` toward the old path's point at arc length ``s_``."""
-        q, c_ = point(s_)
-        return make_leg(b, mb, q, s_, float(C[-1]) - c_, False)
+    def toward(b: int, mb: _Member, arcs: np.ndarray) -> list[_Leg]:
+        """The legs from ``mb`` toward the old path's points at arc lengths ``arcs`` (as
+        :func:`make_leg` builds them, all at once)."""
+        here = mb.x[st.columns]
+        i = np.clip(np.searchsorted(S, arcs, side="right") - 1, 0, len(S) - 2)
+        span = S[i + 1] - S[i]
+        f = np.where(span > 0, (arcs - S[i]) / np.where(span > 0, span, 1.0), 0.0)
+        q = P[i] + f[:, None] * (P[i + 1] - P[i])
+        tail = float(C[-1]) - (C[i] + f * (C[i + 1] - C[i]))
+        dist = np.linalg.norm(q - here, axis=1)
+        need = np.rint(dist / step).astype(np.int64)
+        short = np.where(need > hi, dist - hi * step, 0.0)
+        need = np.minimum(need, hi)
+        keep = np.flatnonzero((dist >= 0.5 * step) & (need >= lo))
+        if not len(keep):
+            return []
+        xs = np.repeat(mb.x[None], len(keep), axis=0)
+        xt = xs.copy()
+        xt[:, st.columns] = q[keep]
+        u, _ = st.steer(xs, xt, p.dt, hi)
+        return [_Leg(b, u[n], int(need[k]), float(arcs[k] - short[k]), float(tail[k] + short[k]), False,
+                     mb.cost + float(dist[k]) + float(tail[k] + short[k]))
+                for n, k in enumerate(keep)]
 
     for _ in range(4 * len(P) + 8):
         if not members or ctx.out_of_time():
@@ -228,7 +241,7 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
             last = min(end_s, mb.s + reach)
             found: list[_Leg | None] = []
             if last > first:
-                found += [toward(b, mb, first + (last - first) * (g + jitter) / grid) for g in range(grid)]
+                legs += toward(b, mb, first + (last - first) * (np.arange(grid) + jitter) / grid)
             if float(np.linalg.norm(P[-1] - here)) <= reach:
                 found.append(make_leg(b, mb, P[-1], end_s, 0.0, True))
             if aim_idx is not None and float(p.goal.distance_to(mb.x[None], mb.sites[None])[0]) < reach:
@@ -283,16 +296,14 @@ def _pull(refiner: "Refiner", start: _Member, P: np.ndarray, C: np.ndarray, cap0
             for (s_ok, j_ok), (s_bad, j_bad) in reversed(list(zip(mine, mine[1:]))):
                 if not ok[j_ok] or ok[j_bad] or not ext.collided[j_bad]:
                     continue
-                hint = [toward(b, mb, s_ok + (s_bad - s_ok) * (q + 1) / (TAUT_FINE + 1))
-                        for q in range(TAUT_FINE)]
+                hint: list[_Leg] = toward(b, mb, s_ok + (s_bad - s_ok) * np.arange(1, TAUT_FINE + 1) / (TAUT_FINE + 1))
                 n = int(ext.first_bad[j_bad]) - 1
                 g = picked[j_ok]
                 if lo <= n < g.steps:
                     short = (g.steps - n) * step
                     hint.append(g._replace(steps=n, s=s_ok - short, tail=g.tail + short))
-                kept = tuple(h for h in hint if h is not None)
-                if kept:
-                    members.append(mb._replace(hint=kept))
+                if hint:
+                    members.append(mb._replace(hint=tuple(hint)))
                 break
     if best is None:
         return None
