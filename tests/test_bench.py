@@ -206,7 +206,7 @@ def test_resume_refuses_runs_of_an_edited_problem(tmp_path):
     assert rec["problem_digest"] == aomj.load_problem(spec).digest
     # the same problem: resumed, nothing rerun
     assert run_bench(cfg, out, workers=0, runner=Counting(), plot=False, progress=None).skipped == 1
-    spec.write_text(spec.read_text() + "\n[planners.ao-rrt]\ngoal_bias = 0.2\n")
+    spec.write_text(spec.read_text() + "\n[planners.m-rrt]\ngoal_bias = 0.2\n")
     redo = Counting()
     with pytest.raises(AomjError, match="another version of that problem"):
         run_bench(cfg, out, workers=0, runner=redo, plot=False, progress=None)
