@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from aomj import caveats
 from aomj.goal import BoxGoal, Goal, CompoundGoal
 from aomj.mjwarnings import collect
 from aomj.problem import STATE_SPEC, Problem, load_problem
@@ -421,6 +422,14 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"the start is not at rest: with the actuators idle, {dr.describe()} within {dr.seconds:.3g} s "
                    "(no actuator moves these), so a plan starts from that motion; if the task means them at rest "
                    f"(a goal written against the start's numbers), set [start] qpos = {{ {table} }} ({rest})")
+    held = caveats.mocap_advice(caveats.mocap_holds(p.model))
+    if held:
+        out.append(held)
+    d = mujoco.MjData(p.model)
+    mujoco.mj_setState(p.model, d, np.asarray(p.start_state, dtype=float), STATE_SPEC)
+    outside = caveats.range_advice(caveats.outside_ranges(p.model, d.qpos), "the start")
+    if outside:
+        out.append(outside)
     if s.n and s.feasible == 0:
         out.append("no extension from the start is feasible: a planner cannot leave it (see the reasons above)")
     for k, cnt in sorted(s.coordinates.items(), key=lambda kv: -kv[1]):
@@ -448,6 +457,16 @@ def advise(problem: Problem, r: ProbeReport) -> list[str]:
         out.append(f"geom {a} touches obstacle {b} in {100 * sh:.0f} % of extensions from the start: if that contact "
                    f"is allowed, take {b} out of [obstacles]; else the start lies close to it")
     for pop in (s, rnd):
+        if pop is rnd and pop.n and pop.share(pop.diverged) >= 0.01 and s.n and s.share(s.diverged) < 0.01:
+            # a random state takes every velocity uniformly in its box; a plan reaches states by
+            # rollouts from the start, which do not diverge here
+            out.append(f"{100 * pop.share(pop.diverged):.0f} % of extensions from the random states diverge (MuJoCo's "
+                       "instability warning or non-finite numbers), under 1 % from the start: random states take "
+                       "every velocity uniformly in its box, and the guessed boxes can be faster than the model "
+                       "moves (a muscle's force fades with its speed); a plan reaches states only by rollouts from "
+                       "the start, so this matters where its tree gets that fast: bound the fastest joints' "
+                       "speeds in [state.bounds], or take a smaller timestep")
+            continue
         if pop.n and pop.share(pop.diverged) >= 0.01:
             out.append(f"{100 * pop.share(pop.diverged):.0f} % of extensions from the {pop.label} "
                        f"{'state' if pop.label == 'start' else 'states'} diverge (MuJoCo's instability warning or "

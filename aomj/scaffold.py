@@ -27,12 +27,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from aomj import autoconfig
+from aomj import autoconfig, caveats
 from aomj.errors import ProblemError
 from aomj.fileio import atomic_write_text
 from aomj.problem import Problem, build_problem, load_problem, tomllib
 from aomj.settle import DRIFT_SECONDS, Drift, drift
-from aomj.space import STATE_SPEC, wrap_angle
+from aomj.spec.model import load_error
+from aomj.space import STATE_SPEC, coordinate_names, wrap_angle
 
 #: the keyframes a bare MJCF needs to plan without a spec
 START_KEY, GOAL_KEY = "start", "goal"
@@ -80,8 +81,7 @@ def compile_model(model_path: str | Path) -> mujoco.MjModel:
     try:
         return mujoco.MjModel.from_xml_path(str(p))
     except Exception as e:  # MuJoCo raises ValueError for malformed or refused MJCF
-        msg = " ".join(str(e).split())
-        raise ProblemError(f"MuJoCo cannot load the model: {msg}", file=str(p)) from None
+        raise ProblemError(f"MuJoCo cannot load the model: {load_error(e, p)}", file=str(p)) from None
 
 
 def _key_state(m: mujoco.MjModel, name: str) -> tuple[np.ndarray, np.ndarray] | None:
@@ -112,17 +112,19 @@ def _actuator_kind(m: mujoco.MjModel, k: int) -> str:
             return "position servo"
         if b1 == 0 and b2 != 0 and np.isclose(b2, -gain):
             return "velocity servo"
+    if int(m.actuator_gaintype[k]) == int(mujoco.mjtGain.mjGAIN_MUSCLE):
+        return "muscle"
     if int(m.actuator_dyntype[k]) != int(mujoco.mjtDyn.mjDYN_NONE):
         return "actuator with activation"
     return "motor" if int(m.actuator_biastype[k]) == int(mujoco.mjtBias.mjBIAS_NONE) else "actuator"
 
 
-def _wrap_lines(items: Sequence[str], head: str, width: int = 96) -> list[str]:
+def _wrap_lines(items: Sequence[str], head: str, width: int = 96, joiner: str = ", ") -> list[str]:
     """``# head item, item, ...`` folded into comment lines of at most ``width`` characters."""
     lines: list[str] = []
     cur = f"#   {head}"
     for i, it in enumerate(items):
-        piece = it + (", " if i < len(items) - 1 else "")
+        piece = it + (joiner if i < len(items) - 1 else "")
         if len(cur) + len(piece) > width and cur.strip() != f"#   {head}".strip():
             lines.append(cur.rstrip())
             cur = "#     "
@@ -131,9 +133,22 @@ def _wrap_lines(items: Sequence[str], head: str, width: int = 96) -> list[str]:
     return lines
 
 
+def _tendon_sites(m: mujoco.MjModel) -> set[int]:
+    """The sites tendons pass through or wrap by (their via points and side sites)."""
+    out: set[int] = set()
+    for w in range(m.nwrap):
+        kind = int(m.wrap_type[w])
+        if kind == int(mujoco.mjtWrap.mjWRAP_SITE):
+            out.add(int(m.wrap_objid[w]))
+        elif kind in (int(mujoco.mjtWrap.mjWRAP_SPHERE), int(mujoco.mjtWrap.mjWRAP_CYLINDER)) and m.wrap_prm[w] >= 0:
+            out.add(int(m.wrap_prm[w]))
+    return out
+
+
 def model_summary(m: mujoco.MjModel) -> list[str]:
     """Comment lines listing what the model has: joints (with ranges), actuators (with their
-    kind, transmission and ctrlrange), sites, bodies, geoms by group, and keyframes."""
+    kind, transmission and ctrlrange), sites (those on tendon paths counted, not named), bodies,
+    geoms by group, and keyframes."""
     out = ["# The model has"]
     joints = []
     for j in range(m.njnt):
@@ -151,7 +166,11 @@ def model_summary(m: mujoco.MjModel) -> list[str]:
                if m.actuator_ctrllimited[k] else " no ctrlrange")
         acts.append(f"{name} ({_actuator_kind(m, k)} on {_transmission(m, k)},{rng})")
     out += _wrap_lines(acts, f"{m.nu} actuators: ")
-    sites = [s for s in _names(m, _OBJ.mjOBJ_SITE, m.nsite) if s]
+    on_paths = _tendon_sites(m)
+    snames = _names(m, _OBJ.mjOBJ_SITE, m.nsite)
+    sites = [s for i, s in enumerate(snames) if s and i not in on_paths]
+    if on_paths:  # a musculoskeletal model's hundreds of via points would bury the rest
+        sites.append(f"{len(on_paths)} more on tendon paths")
     out += _wrap_lines(sites or ["(none named)"], f"{m.nsite} sites: ")
     bodies = [b for b in _names(m, _OBJ.mjOBJ_BODY, m.nbody)[1:] if b]
     out += _wrap_lines(bodies or ["(none named)"], f"{m.nbody - 1} bodies: ")
@@ -242,6 +261,18 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
           ""]
     L += model_summary(m)
     L.append("")
+    outside: list[tuple[str, float, float, float]] = []
+    if start is None:  # the start init writes: qpos0, or where its loose bodies come to rest
+        q0 = m.qpos0.copy()
+        if dr is not None and dr.moved:
+            index = {n: i for i, n in enumerate(coordinate_names(m)[0])}
+            for k, v in dr.start_values().items():
+                q0[index[k]] = v
+        outside = caveats.outside_ranges(m, q0)
+    notes = [caveats.mocap_advice(caveats.mocap_holds(m)),
+             caveats.range_advice(outside, "the start (no keyframe \"start\")")]
+    for note in filter(None, notes):
+        L += _wrap_lines(note.split(" "), "NOTE: ", joiner=" ") + [""]
     if start is not None:
         L.append('# [start]: the keyframe "start" (the default)')
     elif dr is not None and dr.moved:
@@ -252,7 +283,8 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
               "# the table the start is qpos0, where they fall or slide",
               "[start]", f"qpos = {toml_value(dr.start_values())}"]
     else:
-        L += ["# [start]: the model has no keyframe \"start\", so the start is qpos0 at rest. To start elsewhere:",
+        L += ["# [start]: the model has no keyframe \"start\", so the start is qpos0" + (" (see the NOTE above)"
+              if outside else " at rest") + ". To start elsewhere:",
               f"# [start]\n# qpos = {toml_value([float(x) for x in m.qpos0])}"]
     L.append("")
     wrap = [c.name for c in coords if c.wrap]
@@ -333,8 +365,10 @@ def _spec_lines(model_path: Path, model_ref: str, name: str, require_goal: bool)
         L.append('type = "box"   # every actuator over its ctrlrange')
     L += [f"# duration = {toml_value(list(lg.duration))}   # guessed by the loader (no duration here): the longest "
           f"{autoconfig.DURATION_SHARE:g} x", f"# the median time ({lg.median_crossing:.3g} s) a powered joint takes to cross "
-          f"its box at its speed bound (a velocity servo's x {autoconfig.SERVO_TIMING:g}), among the joints that move what the goal measures (it changes with the goal), the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of "
-          f"{lg.timestep:g} s)", ""]
+          f"its box at its speed bound (a velocity servo's x {autoconfig.SERVO_TIMING:g}), among the joints that move what the goal measures (it changes with the goal)"
+          + (f", at least {autoconfig.ACTIVATION_SPAN:g} x the actuators' slowest activation time constant ({lg.activation_time:g} s)"
+             if lg.activation_time > 0 else "")
+          + f", the shortest {autoconfig.MIN_DURATION_SHARE:g} x the longest (whole timesteps of {lg.timestep:g} s)", ""]
     L += ["[cost]", 'type = "time"   # minimum time; others: path_length, control_effort, sum, callable', ""]
     ws = [c.name for c in coords if not c.velocity and not c.wrap and c.kind != "ball"
           and not (c.kind == "free" and c.name.endswith((".qw", ".qx", ".qy", ".qz")))][:3]

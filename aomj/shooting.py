@@ -5,9 +5,10 @@ physics state is a function of its controls: :func:`shoot` rolls V such control 
 in one batch per segment (:meth:`aomj.propagate.Propagator.prefix`: plain MuJoCo, no
 feasibility checks), and returns the states at every segment's end. :func:`linearize` turns one
 sequence and its finite-difference neighbours (one member per free control, all in the same
-batches) into the segment-end states' Jacobian; :func:`goal_residual` says how far a state is
-from the goal, as a vector to drive to zero; :func:`damped_step` is the damped least-squares
-step on a linearization, within bounds on the controls and linear bounds on the states.
+batches) into the Jacobian of the segment-end states, or of any function of them such as a
+goal's residual (:meth:`aomj.goal.Goal.residual`: how far a state is from the goal, as a vector
+to drive to zero); :func:`damped_step` is the damped least-squares step on a linearization,
+within bounds on the controls and linear bounds on the states.
 
 Nothing here decides what a path is for: :mod:`aomj.planners.refine` shortens a path and
 repairs its miss with these, and a first-solution strategy could aim a rollout at the goal.
@@ -19,10 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from aomj.goal import BallGoal, BoxGoal, Goal, _delta
 from aomj.propagate import Propagator
 
-__all__ = ["Linearization", "Shot", "damped_step", "forward_differences", "goal_residual", "linearize", "shoot"]
+__all__ = ["Linearization", "Shot", "damped_step", "forward_differences", "linearize", "shoot"]
 
 
 class Shot(NamedTuple):
@@ -36,15 +36,23 @@ class Shot(NamedTuple):
 
 def shoot(prop: Propagator, state: np.ndarray, cost: float, controls: np.ndarray, steps: np.ndarray) -> Shot:
     """Roll out V control sequences of m segments from one physics ``state`` (accumulated cost
-    ``cost``): ``controls`` (V, m, nu), ``steps`` (m,) or (V, m) timesteps per segment (>= 1)."""
+    ``cost``): ``controls`` (V, m, nu), ``steps`` (m,) or (V, m) timesteps per segment (>= 1).
+    Members that agree on their first segments share those segments' rollouts."""
     controls = np.asarray(controls, dtype=np.float64)
     V, m, nu = controls.shape
     steps = np.broadcast_to(np.asarray(steps, dtype=np.int64), (V, m))
     s = np.repeat(np.asarray(state, dtype=np.float64)[None], V, axis=0)
     c = np.full(V, float(cost))
     out_s, out_x, out_c, out_f = [], [], [], []
+    history = np.concatenate([controls.reshape(V, m * nu), steps.astype(np.float64)], axis=1)
+    order = np.concatenate([np.arange(m * nu).reshape(m, nu), m * nu + np.arange(m)[:, None]], axis=1)
     for j in range(m):
-        s, x, c, f = prop.prefix(s, c, controls[:, j], steps[:, j])
+        # members whose controls and steps agree up to this segment share its end: roll one each
+        _, first, back = np.unique(history[:, order[: j + 1].reshape(-1)], axis=0, return_index=True,
+                                   return_inverse=True)
+        back = back.reshape(-1)
+        s, x, c, f = prop.prefix(s[first], c[first], controls[first, j], steps[first, j])
+        s, x, c, f = s[back], x[back], c[back], f[back]
         out_s.append(s)
         out_x.append(x)
         out_c.append(c)
@@ -85,29 +93,6 @@ def linearize(prop: Propagator, state: np.ndarray, cost: float, controls: np.nda
     batch = np.repeat(controls[None], len(segment) + 1, axis=0)
     batch[1 + np.arange(len(segment)), segment] += direction
     return Linearization(shoot(prop, state, cost, batch, steps), segment, direction)
-
-
-def goal_residual(goal: Goal, x: np.ndarray, sites: np.ndarray, edge: float | None = None) -> np.ndarray:
-    """How far planning states ``x`` (V, n) with features ``sites`` lie from the goal, (V, r).
-
-    A ball: its offset from the centre in units of the radius (sqrt(w) d / radius); a box: each
-    coordinate's offset from the centre in units of its half-width; any other goal: its
-    distance (:meth:`aomj.goal.Goal.distance_to`, 0 inside). Driven to zero these aim at the
-    centre. With ``edge`` (in (0, 1]) a ball or box gives only how far past ``edge`` of the way
-    to its boundary a state lies (a ball one row, a box one per coordinate; 0 there and
-    inside): what aims at just inside the boundary, the least change that reaches the goal.
-    """
-    if isinstance(goal, BallGoal):
-        r = _delta(x, goal.columns, goal.center, goal.wrap) * np.sqrt(goal.weights) / goal.radius
-        if edge is None:
-            return r
-        return np.maximum(np.linalg.norm(r, axis=-1) - edge, 0.0)[..., None]
-    if isinstance(goal, BoxGoal):
-        r = _delta(x, goal.columns, goal.center, goal.wrap) / goal.half
-        if edge is None:
-            return r
-        return np.sign(r) * np.maximum(np.abs(r) - edge, 0.0)
-    return goal.distance_to(x, sites)[..., None]
 
 
 def damped_step(jac: np.ndarray, residual: np.ndarray, damping: float, lower: np.ndarray, upper: np.ndarray,

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 import aomj
-from aomj.goal import BallGoal, BoxGoal
 from aomj.propagate import Propagator
-from aomj.shooting import damped_step, goal_residual, linearize, shoot
+from aomj.shooting import damped_step, linearize, shoot
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +38,28 @@ def test_shoot_matches_plain_mujoco_steps(di):
             x = np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]])
             assert np.array_equal(shot.x[v, j], x)
             assert shot.cost[v, j] == pytest.approx(steps[: j + 1].sum() * p.dt, abs=1e-12)
+
+
+def test_members_sharing_first_segments_roll_them_once(di):
+    """Members that agree on their first segments share those rollouts: the same numbers as
+    each member shot alone, for fewer MuJoCo steps."""
+    p, prop = di
+    rng = np.random.default_rng(1)
+    base = rng.uniform(-5, 5, size=(4, 2))
+    controls = np.repeat(base[None], 5, axis=0)
+    for v in range(1, 5):  # member v differs from the base from segment v - 1 on
+        controls[v, v - 1:] += rng.uniform(-1, 1, size=(5 - v, 2))
+    steps = np.array([[3, 2, 4, 1]] * 5)
+    steps[2, 3] = 2
+    before = prop.rollout_steps
+    shot = shoot(prop, p.start_state, 0.0, controls, steps)
+    together = prop.rollout_steps - before
+    before = prop.rollout_steps
+    alone = [shoot(prop, p.start_state, 0.0, controls[v: v + 1], steps[v: v + 1]) for v in range(5)]
+    assert together < prop.rollout_steps - before
+    for v in range(5):
+        for field in ("state", "x", "cost", "sites"):
+            assert np.array_equal(getattr(shot, field)[v], getattr(alone[v], field)[0])
 
 
 def test_one_gauss_newton_step_lands_on_a_linear_systems_target(di):
@@ -77,18 +98,3 @@ def test_the_damped_step_keeps_to_its_bounds_and_rows():
     free = damped_step(jac, r, 0.0, np.full(2, -50.0), np.full(2, 50.0))
     damped = damped_step(jac, r, 1.0, np.full(2, -50.0), np.full(2, 50.0))
     assert free == pytest.approx([5.0, 5.0]) and 0 < damped.sum() < 10.0 - 1.0
-
-
-def test_goal_residuals():
-    ball = BallGoal(columns=np.array([0, 1]), center=np.array([1.0, 2.0]), radius=0.5,
-                    weights=np.array([1.0, 4.0]))
-    x = np.array([[1.0, 2.0], [1.5, 2.0], [1.0, 2.25], [2.0, 2.0]])
-    r = goal_residual(ball, x, np.zeros((4, 0)))
-    assert np.linalg.norm(r, axis=1) == pytest.approx([0.0, 1.0, 1.0, 2.0])
-    edge = goal_residual(ball, x, np.zeros((4, 0)), edge=0.8)
-    assert edge[:, 0] == pytest.approx([0.0, 0.2, 0.2, 1.2])
-    box = BoxGoal(columns=np.array([0]), center=np.array([0.0]), half=np.array([2.0]),
-                  wrap=np.array([True]))
-    y = np.array([[1.0], [-3.0], [2 * np.pi + 0.5]])
-    assert goal_residual(box, y, np.zeros((3, 0)))[:, 0] == pytest.approx([0.5, -1.5, 0.25])
-    assert goal_residual(box, y, np.zeros((3, 0)), edge=0.5)[:, 0] == pytest.approx([0.0, -1.0, 0.0])

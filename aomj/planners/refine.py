@@ -58,9 +58,10 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
+from aomj.planners.rephase import DROP, drop_round
 from aomj.planners.taut import TAUT, taut_round
 from aomj.propagate import Extensions
-from aomj.shooting import damped_step, forward_differences, goal_residual, linearize, shoot
+from aomj.shooting import damped_step, forward_differences, linearize, shoot
 
 __all__ = ["KINDS", "REPAIR", "SHORTCUT", "RefineBudget", "Refiner", "Shortcut"]
 
@@ -193,12 +194,16 @@ class Refiner:
         repair: the share of rounds that shorten the path and repair the miss by shooting
             (:meth:`Refiner.repair_round` where some actuator is continuous, else
             :meth:`Refiner.retime_round`).
+        drop: where no actuator is continuous, the share of rounds that drop a phase of the
+            path and repair the miss (:func:`aomj.planners.rephase.drop_round`), drawn before
+            ``repair``.
         taut: the share of the other rounds that pull a long stretch of the path taut by
             steered straight legs (:mod:`aomj.planners.taut`; only where the problem has a
             steering function, else 0).
     """
 
-    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, taut: float = 0.0):
+    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, drop: float = 0.0,
+                 taut: float = 0.0):
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
@@ -206,6 +211,7 @@ class Refiner:
         self.repair = repair
         #: a repair moves the continuous controls; without any, the switching times
         self.repair_controls = cs.values is None and any(d is None for d in cs.discrete)
+        self.drop = 0.0 if self.repair_controls else drop
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
         #: the share of rounds that pull the path taut (:mod:`aomj.planners.taut`; steering only)
         self.taut = taut if ctx.problem.steering is not None else 0.0
@@ -219,7 +225,8 @@ class Refiner:
         self.rounds = 0
         self.improvements = 0
         #: per kind of change: the variants drawn (that applied) and the rounds each won
-        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((TAUT,) if self.taut > 0 else ())
+        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((DROP,) if self.drop > 0 else ()) \
+            + ((TAUT,) if self.taut > 0 else ())
         self.drawn: dict[str, int] = dict.fromkeys(counted, 0)
         self.won: dict[str, int] = dict.fromkeys(counted, 0)
         self._kind = ""
@@ -468,6 +475,8 @@ class Refiner:
         seg = path[1:]
         if len(seg) == 0:
             return none
+        if self.drop > 0 and ctx.rng.uniform() < self.drop:
+            return drop_round(self, path, bound)
         if self.repair > 0 and ctx.rng.uniform() < self.repair:
             return self.repair_round(path, bound) if self.repair_controls else self.retime_round(path, bound)
         if self.taut > 0 and ctx.rng.uniform() < self.taut:
@@ -608,7 +617,7 @@ class Refiner:
         damped Gauss-Newton steps on its segments' continuous controls (:mod:`aomj.shooting`).
         Each iteration linearizes the suffix's segment-end states by finite differences (one
         batch of a member per free control), takes the least-squares steps toward the goal's
-        centre and toward just inside its boundary (:func:`aomj.shooting.goal_residual`), each
+        centre and toward just inside its boundary (:meth:`aomj.goal.Goal.residual`), each
         at two dampings, with the state bounds at the segment ends as linear constraints and the
         control set's box as bounds, rolls each out at a few lengths, checked as extensions
         (one batch per segment), and keeps the cheapest that reaches the goal under the bound;
@@ -652,7 +661,7 @@ class Refiner:
             rows_b = np.concatenate([hi_b[up] - s0[up], s0[dn] - lo_b[dn]])
             cands: list[np.ndarray] = []
             for edge in (None, REPAIR_EDGE):
-                r0, jr = lin.jacobian(goal_residual(p.goal, shot.x[:, -1], shot.sites[:, -1], edge))
+                r0, jr = lin.jacobian(p.goal.residual(shot.x[:, -1], shot.sites[:, -1], edge))
                 for damping in REPAIR_DAMPING:
                     du = damped_step(jr, r0, damping, dlo, dhi, rows_a, rows_b)
                     for length in REPAIR_LENGTHS:
@@ -668,7 +677,7 @@ class Refiner:
             clean = np.flatnonzero(rolls.clean)
             if not len(clean):
                 return none
-            miss = np.linalg.norm(goal_residual(p.goal, rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
+            miss = np.linalg.norm(p.goal.residual(rolls.x_end[clean], rolls.sites_end[clean]), axis=-1)
             uu = cands[int(clean[int(np.argmin(miss))])]
         return none
 
@@ -679,7 +688,7 @@ class Refiner:
         timesteps. One :func:`aomj.shooting.shoot` batch gives the end's goal residual and cost
         and their finite differences for one more step of each phase; a linear program over
         the lengths' changes then lowers the linearized cost with the linearized end within
-        the goal (:func:`aomj.shooting.goal_residual`, at two depths), inside trust regions of
+        the goal (:meth:`aomj.goal.Goal.residual`, at two depths), inside trust regions of
         a few sizes; its solutions, rounded to whole steps, are ranked by the linearized cost,
         and the ``variants`` best roll out (each phase cut into segments within the duration
         range), checked as :meth:`round` does."""
@@ -710,7 +719,7 @@ class Refiner:
         x_end, s_end = shot.x[:, -1], shot.sites[:, -1]
         cost = shot.cost[:, -1] + p.cost.phi(x_end)
         dc = cost[1:] - cost[0]
-        r0, jac = forward_differences(goal_residual(p.goal, x_end, s_end))
+        r0, jac = forward_differences(p.goal.residual(x_end, s_end))
         box = isinstance(p.goal, BoxGoal)
         ball = isinstance(p.goal, BallGoal)
         lo_s = max(1, cs.min_steps)
