@@ -207,7 +207,8 @@ def test_refinement_keeps_to_its_share(monkeypatch):
     """The rounds' charged rollouts stay within refine_share of the run's extensions (one
     round's worth over at most: the check comes before a round)."""
     seen = refiners_made(monkeypatch)
-    res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000, refine_taut=0.0)
+    res, _ = digest("kink", "ao-rrt", 600, 0, refine=True, refine_share=0.1, refine_patience=1000, refine_taut=0.0,
+                    refine_wait=0.0)
     (r,) = seen
     assert r.rounds > 0
     # a round rolls out at most the path's segments, a split's, a shortcut's pieces and the

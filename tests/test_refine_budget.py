@@ -89,6 +89,30 @@ class BudgetSpy:
         monkeypatch.setattr(ao.MetaPlanner, "setup", keep)
 
 
+def test_a_wait_holds_every_round_until_the_search_spent_that_multiple_of_its_first_path():
+    b = RefineBudget(share=0.5, floor=0.5, wait=8.0)
+    assert not b.allows(100, 0)  # no path yet
+    b.search_improved(math.inf, 500)  # the first path after 500 of the search's extensions
+    assert not b.allows(500, 0) and not b.allows(3999, 0)  # a new path, but the wait holds it
+    assert b.allows(4000, 0)
+    assert RefineBudget(share=0.5, floor=0.5).allows(0, 0)  # without a wait: the first round at once
+
+
+def test_under_the_planner_a_wait_leaves_the_tree_unrefined_until_it_ends(monkeypatch):
+    """kink's file waits 8x its first path's extensions: no round runs before that."""
+    seen: list[tuple[int, int]] = []
+    real = ao.MetaPlanner._refine
+
+    def spy(self):
+        seen.append((self._search_extensions(), self.refine_budget._first))
+        return real(self)
+
+    monkeypatch.setattr(ao.MetaPlanner, "_refine", spy)
+    r = aomj.plan("kink", "ao-rrt", iterations=1500, seed=2, nthread=1)
+    assert r.settings["refine_wait"] == 8 and r.solved and seen
+    assert all(ext >= 8 * first for ext, first in seen)
+
+
 def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed_keeps_its_tree(monkeypatch):
     p = aomj.load_problem("pendulum")
     spy = BudgetSpy(monkeypatch)

@@ -63,6 +63,8 @@ class MetaSettings:
         "help": "refinement rolls out at most this share of the run's extensions (counted, so a seed keeps its tree)"})
     refine_floor: float = field(default=0.05, metadata={
         "help": "with refine_budget 'adaptive', the share of the extensions refinement may use whatever its rate"})
+    refine_wait: float = field(default=0.0, metadata={
+        "help": "no refinement round until the search has spent this many times the extensions of its first path"})
     refine_variants: int = field(default=32, metadata={"help": "changes of the best path rolled out per refinement round"})
     refine_patience: int = field(default=4, metadata={
         "help": "refinement rounds without a cheaper path before waiting for the next new best"})
@@ -81,7 +83,7 @@ class MetaSettings:
     def validate(self) -> None:
         from aomj.errors import SettingsError
 
-        nonnegative(self, "epsilon", "refine_noise")
+        nonnegative(self, "epsilon", "refine_noise", "refine_wait")
         in_unit(self, "refine_share", "refine_floor", "refine_repair", "refine_drop", "refine_taut")
         one_of(self, "refine_budget", ("adaptive", "share"))
         positive(self, "refine_variants", "refine_patience")
@@ -114,7 +116,8 @@ class MetaPlanner(AnytimeSearch):
         self.step_below = bound_step(s.epsilon, p.cost_quantum if s.quantum else None)
         self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise, s.refine_repair, s.refine_drop,
                                s.refine_taut) if s.refine and not s.restart else None
-        self.refine_budget = RefineBudget(s.refine_share, s.refine_floor, s.refine_budget == "adaptive")
+        self.refine_budget = RefineBudget(s.refine_share, s.refine_floor, s.refine_budget == "adaptive",
+                                          wait=s.refine_wait)
         self.refine_due = 0  # refinement rounds left for the current best path
         self.refined = False  # the rows the last step returned are a refinement round's
         self.previous_best = np.inf

@@ -101,13 +101,17 @@ class RefineBudget:
     round runs on each path the search found (its first round: refinement's rate is measured
     on every new path), then while refinement's rate is at least the search's, or while
     refinement has used at most ``floor`` of the extensions; never past ``share`` of them. Without, a round runs while
-    refinement has used at most ``share`` of them.
+    refinement has used at most ``share`` of them. With ``wait`` > 0 no round runs until the search
+    has spent ``wait`` times the extensions its first path took (a first path is often of a class
+    a better one replaces soon, and polishing it would take extensions from that search).
     """
 
-    def __init__(self, share: float, floor: float = 0.0, adaptive: bool = True, window: int = 4):
+    def __init__(self, share: float, floor: float = 0.0, adaptive: bool = True, window: int = 4, wait: float = 0.0):
         self.share = share
         self.floor = floor
         self.adaptive = adaptive
+        self.wait = wait
+        self._first: int | None = None  # the search's extensions at its first path
         self._rounds: deque[tuple[float, int]] = deque(maxlen=window)  # (cost gain, extensions) per recent round
         self._search: deque[tuple[float, int]] = deque(maxlen=window)  # (cost gain, extensions since the one before)
         self._mark: int | None = None  # the search's extensions at its last improvement
@@ -116,6 +120,8 @@ class RefineBudget:
     def search_improved(self, gain: float, search_ext: int) -> None:
         """The search found a better path (``gain`` below the one before; inf: the first) after
         ``search_ext`` extensions of its own in all."""
+        if self._first is None:
+            self._first = search_ext
         if self._mark is not None and gain < math.inf:
             self._search.append((gain, search_ext - self._mark))
         self._mark = search_ext
@@ -145,6 +151,8 @@ class RefineBudget:
         the search spent ``search_ext``."""
         total = search_ext + refine_ext
         if refine_ext > self.share * total:
+            return False
+        if self.wait > 0 and (self._first is None or search_ext < self.wait * self._first):
             return False
         if not self.adaptive or self._fresh or refine_ext <= self.floor * total:
             return True
