@@ -89,6 +89,30 @@ class BudgetSpy:
         monkeypatch.setattr(ao.MetaPlanner, "setup", keep)
 
 
+def test_a_wait_holds_every_round_until_the_search_spent_that_multiple_of_its_first_path():
+    b = RefineBudget(share=0.5, floor=0.5, wait=8.0)
+    assert not b.allows(100, 0)  # no path yet
+    b.search_improved(math.inf, 500)  # the first path after 500 of the search's extensions
+    assert not b.allows(500, 0) and not b.allows(3999, 0)  # a new path, but the wait holds it
+    assert b.allows(4000, 0)
+    assert RefineBudget(share=0.5, floor=0.5).allows(0, 0)  # without a wait: the first round at once
+
+
+def test_under_the_planner_a_wait_leaves_the_tree_unrefined_until_it_ends(monkeypatch):
+    """kink's file waits 8x its first path's extensions: no round runs before that."""
+    seen: list[tuple[int, int]] = []
+    real = ao.MetaPlanner._refine
+
+    def spy(self):
+        seen.append((self._search_extensions(), self.refine_budget._first))
+        return real(self)
+
+    monkeypatch.setattr(ao.MetaPlanner, "_refine", spy)
+    r = aomj.plan("kink", "ao-rrt", iterations=1500, seed=2, nthread=1)
+    assert r.settings["refine_wait"] == 8 and r.solved and seen
+    assert all(ext >= 8 * first for ext, first in seen)
+
+
 def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed_keeps_its_tree(monkeypatch):
     p = aomj.load_problem("pendulum")
     spy = BudgetSpy(monkeypatch)
@@ -110,11 +134,12 @@ def test_under_the_planner_rounds_past_the_floor_have_the_better_rate_and_a_seed
 
 
 def test_the_adaptive_budget_runs_fewer_rounds_than_the_share_where_they_do_not_pay(monkeypatch):
-    """On kink most rounds past the first find nothing: the adaptive budget stops them at the
-    floor, where the fixed share runs them up to it."""
+    """On kink most rounds of local changes past the first find nothing: the adaptive budget
+    stops them at the floor, where the fixed share runs them up to it (the budget's own floor,
+    no taut rounds: kink's file raises the one and turns on the other)."""
     p = aomj.load_problem("kink")
     spy = BudgetSpy(monkeypatch)
-    settings = {"refine": True, "refine_patience": 50, "refine_share": 0.5}
+    settings = {"refine": True, "refine_patience": 50, "refine_share": 0.5, "refine_floor": 0.05, "refine_taut": 0.0}
     aomj.plan(p, "ao-rrt", iterations=1500, seed=0, nthread=1, settings=settings)
     adaptive = len(spy.rounds)
     aomj.plan(p, "ao-rrt", iterations=1500, seed=0, nthread=1, settings=dict(settings, refine_budget="share"))
@@ -131,13 +156,17 @@ def test_a_bad_budget_is_one_clear_error_naming_the_choices():
 
 def test_the_problem_files_turn_refinement_on_where_it_pays():
     """The pendulum's, the double integrator's and dubins' files for AO-RRT, the pendulum's and
-    the double integrator's for AO-EST too; elsewhere off."""
+    the double integrator's for AO-EST too, kink's and box's for both (with taut rounds);
+    elsewhere off."""
     on = {(n, pl): aomj.plan(n, pl, iterations=1, seed=0, nthread=1).settings["refine"]
-          for n in ("pendulum", "double_integrator", "dubins", "kink") for pl in ("ao-rrt", "ao-est")}
+          for n in ("pendulum", "double_integrator", "dubins", "kink", "box", "bugtrap")
+          for pl in ("ao-rrt", "ao-est")}
     assert on == {("pendulum", "ao-rrt"): True, ("pendulum", "ao-est"): True,
                   ("double_integrator", "ao-rrt"): True, ("double_integrator", "ao-est"): True,
                   ("dubins", "ao-rrt"): True, ("dubins", "ao-est"): False,
-                  ("kink", "ao-rrt"): False, ("kink", "ao-est"): False}
+                  ("kink", "ao-rrt"): True, ("kink", "ao-est"): True,
+                  ("box", "ao-rrt"): True, ("box", "ao-est"): True,
+                  ("bugtrap", "ao-rrt"): False, ("bugtrap", "ao-est"): False}
 
 
 def test_refine_pairs_gives_both_runs_the_same_charged_extensions():

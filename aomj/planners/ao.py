@@ -63,6 +63,8 @@ class MetaSettings:
         "help": "refinement rolls out at most this share of the run's extensions (counted, so a seed keeps its tree)"})
     refine_floor: float = field(default=0.05, metadata={
         "help": "with refine_budget 'adaptive', the share of the extensions refinement may use whatever its rate"})
+    refine_wait: float = field(default=0.0, metadata={
+        "help": "no refinement round until the search has spent this many times the extensions of its first path"})
     refine_variants: int = field(default=32, metadata={"help": "changes of the best path rolled out per refinement round"})
     refine_patience: int = field(default=4, metadata={
         "help": "refinement rounds without a cheaper path before waiting for the next new best"})
@@ -72,14 +74,17 @@ class MetaSettings:
     refine_drop: float = field(default=0.0, metadata={
         "help": "share of refinement rounds that drop a phase of the path and repair the miss by its "
                 "switching times (only where no actuator is continuous)"})
+    refine_taut: float = field(default=0.0, metadata={
+        "help": "share of refinement rounds that pull a stretch of the path taut by steered straight legs "
+                "(problems with a steering function)"})
     refine_noise: float = field(default=0.1, metadata={
         "help": "largest perturbation of a continuous control, as a share of each actuator's range"})
 
     def validate(self) -> None:
         from aomj.errors import SettingsError
 
-        nonnegative(self, "epsilon", "refine_noise")
-        in_unit(self, "refine_share", "refine_floor", "refine_repair", "refine_drop")
+        nonnegative(self, "epsilon", "refine_noise", "refine_wait")
+        in_unit(self, "refine_share", "refine_floor", "refine_repair", "refine_drop", "refine_taut")
         one_of(self, "refine_budget", ("adaptive", "share"))
         positive(self, "refine_variants", "refine_patience")
         if self.max_nodes is not None and self.max_nodes < 16:
@@ -109,8 +114,10 @@ class MetaPlanner(AnytimeSearch):
         self.bound = np.inf
         self.h_root = float(p.cost.h(p.start_x[None], p.start_sites()[None])[0])
         self.step_below = bound_step(s.epsilon, p.cost_quantum if s.quantum else None)
-        self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise, s.refine_repair, s.refine_drop) if s.refine and not s.restart else None
-        self.refine_budget = RefineBudget(s.refine_share, s.refine_floor, s.refine_budget == "adaptive")
+        self.refiner = Refiner(self.ctx, s.refine_variants, s.refine_noise, s.refine_repair, s.refine_drop,
+                               s.refine_taut) if s.refine and not s.restart else None
+        self.refine_budget = RefineBudget(s.refine_share, s.refine_floor, s.refine_budget == "adaptive",
+                                          wait=s.refine_wait)
         self.refine_due = 0  # refinement rounds left for the current best path
         self.refined = False  # the rows the last step returned are a refinement round's
         self.previous_best = np.inf

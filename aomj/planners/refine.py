@@ -32,7 +32,8 @@ A share ``repair`` of the rounds instead shortens on purpose and repairs the mis
 path's suffix, then damped Gauss-Newton steps on its controls aim its end back into the goal;
 :meth:`Refiner.retime_round` otherwise: a linear program on the suffix's phase lengths lowers
 the linearized cost with the end kept in the goal), both by :mod:`aomj.shooting`'s batched
-finite differences.
+finite differences. Where the problem has a steering function, a share ``taut`` of the other
+rounds rebuilds a long stretch of the path by string pulling (:mod:`aomj.planners.taut`).
 
 Every segment a variant changes keeps its step count inside the problem's duration range. A
 variant rolls out from the path state before its first changed segment (that state is a tree
@@ -58,6 +59,7 @@ from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
 from aomj.planners.rephase import DROP, drop_round
+from aomj.planners.taut import TAUT, taut_round
 from aomj.propagate import Extensions
 from aomj.shooting import damped_step, forward_differences, linearize, shoot
 
@@ -99,13 +101,17 @@ class RefineBudget:
     round runs on each path the search found (its first round: refinement's rate is measured
     on every new path), then while refinement's rate is at least the search's, or while
     refinement has used at most ``floor`` of the extensions; never past ``share`` of them. Without, a round runs while
-    refinement has used at most ``share`` of them.
+    refinement has used at most ``share`` of them. With ``wait`` > 0 no round runs until the search
+    has spent ``wait`` times the extensions its first path took (a first path is often of a class
+    a better one replaces soon, and polishing it would take extensions from that search).
     """
 
-    def __init__(self, share: float, floor: float = 0.0, adaptive: bool = True, window: int = 4):
+    def __init__(self, share: float, floor: float = 0.0, adaptive: bool = True, window: int = 4, wait: float = 0.0):
         self.share = share
         self.floor = floor
         self.adaptive = adaptive
+        self.wait = wait
+        self._first: int | None = None  # the search's extensions at its first path
         self._rounds: deque[tuple[float, int]] = deque(maxlen=window)  # (cost gain, extensions) per recent round
         self._search: deque[tuple[float, int]] = deque(maxlen=window)  # (cost gain, extensions since the one before)
         self._mark: int | None = None  # the search's extensions at its last improvement
@@ -114,6 +120,8 @@ class RefineBudget:
     def search_improved(self, gain: float, search_ext: int) -> None:
         """The search found a better path (``gain`` below the one before; inf: the first) after
         ``search_ext`` extensions of its own in all."""
+        if self._first is None:
+            self._first = search_ext
         if self._mark is not None and gain < math.inf:
             self._search.append((gain, search_ext - self._mark))
         self._mark = search_ext
@@ -143,6 +151,8 @@ class RefineBudget:
         the search spent ``search_ext``."""
         total = search_ext + refine_ext
         if refine_ext > self.share * total:
+            return False
+        if self.wait > 0 and (self._first is None or search_ext < self.wait * self._first):
             return False
         if not self.adaptive or self._fresh or refine_ext <= self.floor * total:
             return True
@@ -195,9 +205,13 @@ class Refiner:
         drop: where no actuator is continuous, the share of rounds that drop a phase of the
             path and repair the miss (:func:`aomj.planners.rephase.drop_round`), drawn before
             ``repair``.
+        taut: the share of the other rounds that pull a long stretch of the path taut by
+            steered straight legs (:mod:`aomj.planners.taut`; only where the problem has a
+            steering function, else 0).
     """
 
-    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, drop: float = 0.0):
+    def __init__(self, ctx: SearchContext, variants: int, noise: float, repair: float = 0.0, drop: float = 0.0,
+                 taut: float = 0.0):
         self.ctx = ctx
         self.variants = variants
         self.noise = noise
@@ -207,6 +221,8 @@ class Refiner:
         self.repair_controls = cs.values is None and any(d is None for d in cs.discrete)
         self.drop = 0.0 if self.repair_controls else drop
         self.kinds = KINDS + ((SHORTCUT,) if ctx.problem.steering is not None else ())
+        #: the share of rounds that pull the path taut (:mod:`aomj.planners.taut`; steering only)
+        self.taut = taut if ctx.problem.steering is not None else 0.0
         #: the rounds' rollouts as charged against their budget: each level a full batch of
         #: ``variants``, however few are still alive (a batch's Python costs about the same),
         #: and the MuJoCo steps they simulated
@@ -217,7 +233,8 @@ class Refiner:
         self.rounds = 0
         self.improvements = 0
         #: per kind of change: the variants drawn (that applied) and the rounds each won
-        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((DROP,) if self.drop > 0 else ())
+        counted = self.kinds + ((REPAIR,) if self.repair > 0 else ()) + ((DROP,) if self.drop > 0 else ()) \
+            + ((TAUT,) if self.taut > 0 else ())
         self.drawn: dict[str, int] = dict.fromkeys(counted, 0)
         self.won: dict[str, int] = dict.fromkeys(counted, 0)
         self._kind = ""
@@ -470,6 +487,8 @@ class Refiner:
             return drop_round(self, path, bound)
         if self.repair > 0 and ctx.rng.uniform() < self.repair:
             return self.repair_round(path, bound) if self.repair_controls else self.retime_round(path, bound)
+        if self.taut > 0 and ctx.rng.uniform() < self.taut:
+            return taut_round(self, path, bound)
         u, k = t.control[seg], t.steps[seg]
         starts: list[int] = []
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
