@@ -79,7 +79,7 @@ def arm(tmp_path: Path, elbow_vel: str = "-30.0, 30.0", obstacles: str = "", goa
 
 
 def test_a_tight_bound_is_named_with_its_field(tmp_path):
-    r = probe.check(arm(tmp_path, elbow_vel="-0.3, 0.3"), samples=200)
+    r = probe.check(arm(tmp_path, elbow_vel="-0.3, 0.3"), samples=200, draws=0)
     s = r.start
     assert s.share(s.out_of_bounds) > 0.3
     assert max(s.coordinates, key=lambda k: s.coordinates[k]) == "elbow.vel"
@@ -93,14 +93,14 @@ def test_a_tight_bound_is_named_with_its_field(tmp_path):
 
 
 def test_a_loose_bound_is_not_named(tmp_path):
-    r = probe.check(arm(tmp_path), samples=200)
+    r = probe.check(arm(tmp_path), samples=200, draws=0)
     assert r.start.out_of_bounds == 0 and r.start.coordinates == {}
     assert not any("leaves its bound" in a for a in r.advice)
 
 
 def test_the_pair_that_collides_is_named(tmp_path):
     p = arm(tmp_path, obstacles='[obstacles]\nnames = ["wall", "far_wall"]')
-    r = probe.check(p, samples=200)
+    r = probe.check(p, samples=200, draws=0)
     s = r.start
     assert s.share(s.collided) > 0.05
     # only the second link reaches the wall; nothing reaches the far wall
@@ -114,7 +114,7 @@ def test_the_pair_that_collides_is_named(tmp_path):
 def test_a_goal_thinner_than_one_timestep_is_named(tmp_path, half, named):
     goal = (f'[goal]\ntype = "box"\nlower = {{ shoulder = 2.0, "shoulder.vel" = {-half} }}\n'
             f'upper = {{ shoulder = 2.5, "shoulder.vel" = {half} }}')
-    r = probe.check(arm(tmp_path, goal=goal), samples=100)
+    r = probe.check(arm(tmp_path, goal=goal), samples=100, draws=0)
     tips = [a for a in r.advice if a.startswith("one timestep moves")]
     if named:
         assert len(tips) == 1 and tips[0].startswith("one timestep moves shoulder.vel"), r.advice
@@ -129,7 +129,7 @@ def test_an_any_goal_is_measured_by_its_smallest_part(tmp_path):
            'upper = {{ shoulder = 2.5, "shoulder.vel" = {hi} }}')
     goal = ('[goal]\ntype = "any"\n[[goal.of]]\n' + box.format(lo=-10.0, hi=10.0)
             + '\n[[goal.of]]\n' + box.format(lo=-0.01, hi=0.01))
-    r = probe.check(arm(tmp_path, goal=goal), samples=100)
+    r = probe.check(arm(tmp_path, goal=goal), samples=100, draws=0)
     assert r.goal_size == pytest.approx(0.01 * float(np.sqrt(r_weights(tmp_path, goal)[2])))
     assert "part any[1]" in r.goal_size_what
     tips = [a for a in r.advice if a.startswith("one timestep moves")]
@@ -143,7 +143,7 @@ def r_weights(tmp_path: Path, goal: str) -> np.ndarray:
 def test_divergence_share(tmp_path, capfd):
     (tmp_path / "blowup.xml").write_text(BLOWUP_XML)
     (tmp_path / "blowup.toml").write_text(BLOWUP_TOML)
-    r = probe.check(aomj.load_problem(tmp_path / "blowup.toml"), samples=200)
+    r = probe.check(aomj.load_problem(tmp_path / "blowup.toml"), samples=200, draws=0)
     # MuJoCo's instability warnings are the diverged share, not lines on stderr
     assert "unstable" not in capfd.readouterr().err
     # half the control set pushes along y with gear 1e30: every such extension diverges
@@ -247,12 +247,12 @@ def test_a_stated_speed_bound_that_ends_extensions_is_named_as_a_feasibility_bou
     """A velocity bound the spec states is a feasibility bound: where random extensions leave it,
     the advice says so and how to make it a sampling box only; a guessed one is not named."""
     p = arm(tmp_path, elbow_vel="-1.0, 1.0")
-    rep = probe.check(p, samples=64)
+    rep = probe.check(p, samples=64, draws=0)
     line = [a for a in rep.advice if a.startswith("speed bounds stated")]
     assert len(line) == 1 and "elbow.vel" in line[0] and "feasibility bound" in line[0], rep.advice
     spec = tmp_path / "twolink.toml"
     spec.write_text("\n".join(line for line in spec.read_text().splitlines() if ".vel\" = [" not in line))
-    guessed = probe.check(aomj.load_problem(spec), samples=64)
+    guessed = probe.check(aomj.load_problem(spec), samples=64, draws=0)
     assert not [a for a in guessed.advice if a.startswith("speed bounds stated")], guessed.advice
 
 
@@ -306,7 +306,7 @@ def test_a_start_that_is_not_at_rest_is_named_with_where_it_rests(tmp_path):
     """The box falls from qpos0 (z 0.3 -> resting on the floor at z -0.25, its slide's offset);
     the swinging arm is actuated and so not named; the advice's [start] table, written into the
     spec, gives a start that no longer drifts."""
-    r = probe.check(drop(tmp_path), samples=16)
+    r = probe.check(drop(tmp_path), samples=16, draws=0)
     assert r.drift is not None and set(r.drift.moved) == {"box_z"} and r.drift.settled
     a, b = r.drift.moved["box_z"]
     assert a == 0.0 and b == pytest.approx(-0.25, abs=0.01)
@@ -315,7 +315,7 @@ def test_a_start_that_is_not_at_rest_is_named_with_where_it_rests(tmp_path):
     assert r.to_json()["start_drift"]["box_z"][1] == pytest.approx(-0.25, abs=0.01)
     table = tip[0].split("set [start] qpos = ")[1].split(" (")[0]
     (tmp_path / "rested").mkdir()
-    rested = probe.check(drop(tmp_path / "rested", start=f"[start]\nqpos = {table}"), samples=16)
+    rested = probe.check(drop(tmp_path / "rested", start=f"[start]\nqpos = {table}"), samples=16, draws=0)
     assert rested.drift is not None and rested.drift.moved == {}
     assert not any(t.startswith("the start is not at rest") for t in rested.advice)
 
@@ -323,6 +323,6 @@ def test_a_start_that_is_not_at_rest_is_named_with_where_it_rests(tmp_path):
 def test_a_start_that_is_already_moving_is_not_named(tmp_path):
     """The same box thrown upward ([start] qvel): its motion is one the start means, so it is
     not reported as drifting."""
-    r = probe.check(drop(tmp_path, start="[start]\nqvel = { box_z = 1.0 }"), samples=16)
+    r = probe.check(drop(tmp_path, start="[start]\nqvel = { box_z = 1.0 }"), samples=16, draws=0)
     assert r.drift is not None and r.drift.moved == {}
     assert not any(t.startswith("the start is not at rest") for t in r.advice)
