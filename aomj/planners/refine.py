@@ -58,7 +58,7 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
-from aomj.planners.rephase import DROP, drop_round
+from aomj.planners.rephase import DROP, drop_round, phase_segments
 from aomj.planners.taut import TAUT, taut_round
 from aomj.propagate import Extensions
 from aomj.shooting import damped_step, forward_differences, linearize, shoot
@@ -758,19 +758,10 @@ class Refiner:
         miss = np.linalg.norm(np.maximum(np.abs(r0[None] + moved @ jac.T) - 0.9, 0.0), axis=1)
         order = np.lexsort((miss, moved @ dc))[: self.variants]
         suffixes: list[tuple[np.ndarray, np.ndarray]] = []
-        for c in order:
-            lengths = pn + cands[c]
-            cu: list[np.ndarray] = []
-            ck: list[int] = []
-            for uj, nj in zip(pu, lengths):
-                pieces = max(1, -(-int(nj) // cs.max_steps))
-                for r in range(pieces):
-                    cu.append(uj)
-                    ck.append(int(nj) // pieces + (1 if r < int(nj) % pieces else 0))
-            if any(c_ < lo_s for c_ in ck[:-1]):
-                continue
-            ck[-1] = cs.max_steps
-            suffixes.append((np.array(cu), np.array(ck, dtype=np.int64)))
+        for c in order:  # every phase keeps at least a step (the trust regions stop at pn - 1)
+            segments = phase_segments(pu, pn + cands[c], lo_s, cs.max_steps)
+            if segments is not None:
+                suffixes.append(segments)
         if not suffixes:
             return none
         rolls = self._roll(path, np.full(len(suffixes), a), suffixes, bound)

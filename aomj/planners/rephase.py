@@ -30,7 +30,7 @@ from aomj.shooting import forward_differences
 if TYPE_CHECKING:
     from aomj.planners.refine import Refiner
 
-__all__ = ["DROP", "drop_round", "phases"]
+__all__ = ["DROP", "drop_round", "phase_segments", "phases"]
 
 #: the kind of round that drops a phase and repairs the miss
 DROP = "drop"
@@ -51,6 +51,27 @@ DROP_RADII = (4, 16, 64)
 DROP_DEPTH = 0.6
 #: a unit of the end's distance past that depth costs as much as this many timesteps
 DROP_PENALTY = 200.0
+
+
+def phase_segments(pu: np.ndarray, lengths: np.ndarray, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Phases (their controls ``pu`` (P, nu), steps ``lengths`` (P,)) as segments within the
+    duration range [lo, hi]: each phase cut into as few even pieces as fit under ``hi`` (a phase
+    of 0 steps left out), the last segment given ``hi`` steps (the rollout runs on to the goal).
+    None where a segment before the last would be shorter than ``lo``."""
+    cu: list[np.ndarray] = []
+    ck: list[int] = []
+    for uj, nj in zip(pu, lengths):
+        nj = int(nj)
+        if nj == 0:
+            continue
+        pieces = max(1, -(-nj // hi))
+        for piece in range(pieces):
+            cu.append(uj)
+            ck.append(nj // pieces + (1 if piece < nj % pieces else 0))
+    if not ck or any(c < lo for c in ck[:-1]):
+        return None
+    ck[-1] = hi
+    return np.array(cu), np.array(ck, dtype=np.int64)
 
 
 def phases(u: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -242,19 +263,9 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     for n, total in ordered:
         if total >= limit - 0.5 or len(suffixes) >= refiner.variants:
             break
-        cu: list[np.ndarray] = []
-        ck: list[int] = []
-        for uj, nj in zip(pu, n):
-            if nj == 0:
-                continue
-            pieces = max(1, -(-int(nj) // cs.max_steps))
-            for piece in range(pieces):
-                cu.append(uj)
-                ck.append(int(nj) // pieces + (1 if piece < int(nj) % pieces else 0))
-        if any(c_ < lo_s for c_ in ck[:-1]):
-            continue
-        ck[-1] = cs.max_steps
-        suffixes.append((np.array(cu), np.array(ck, dtype=np.int64)))
+        segments = phase_segments(pu, n, lo_s, cs.max_steps)
+        if segments is not None:
+            suffixes.append(segments)
     if not suffixes:
         return none
     rolls = refiner._roll(path, np.full(len(suffixes), a), suffixes, bound)
