@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -831,16 +832,26 @@ class Refiner:
 
     def _adopt(self, rolls: "_Rolls", w: int) -> np.ndarray:
         """Variant ``w``'s new nodes, level by level below its start row, added to the tree."""
+
+        def nodes() -> Iterator[tuple[np.ndarray, ...]]:
+            for live, controls, st, x, c, sites, steps in rolls.levels:
+                pos = int(np.searchsorted(live, w))
+                if pos >= len(live) or live[pos] != w:
+                    return
+                q = slice(pos, pos + 1)
+                yield st[q], x[q], c[q], controls[q], steps[q], sites[q]
+
+        return self.add_chain(int(rolls.start_rows[w]), nodes())
+
+    def add_chain(self, parent: int, nodes: Iterable[tuple[np.ndarray, ...]]) -> np.ndarray:
+        """A round's winning path added to the tree below row ``parent``, node by node, each
+        (state, x, cost, control, steps, sites) with a leading axis of one and each the parent
+        of the next, announced as the planners' nodes are; their rows. Counts an improvement."""
         ctx = self.ctx
         t = ctx.tree
-        parent = int(rolls.start_rows[w])
         rows: list[int] = []
-        for live, controls, st, x, c, sites, steps in rolls.levels:
-            pos = int(np.searchsorted(live, w))
-            if pos >= len(live) or live[pos] != w:
-                break
-            r = t.add(np.array([parent]), st[pos: pos + 1], x[pos: pos + 1], c[pos: pos + 1],
-                      controls[pos: pos + 1], steps[pos: pos + 1], sites[pos: pos + 1])
+        for st, x, c, u, steps, sites in nodes:
+            r = t.add(np.array([parent]), st, x, c, u, steps, sites)
             if ctx.emit is not None:
                 ctx.announce(r, np.array([parent]))
             parent = int(r[0])

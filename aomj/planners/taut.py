@@ -340,16 +340,5 @@ def _keep(grown: list[_Member], beam: int, step: float) -> list[_Member]:
 
 def _adopt(refiner: "Refiner", start: int, chain: list[_Piece]) -> np.ndarray:
     """A rebuilt path's legs added to the tree below row ``start``; their rows."""
-    ctx = refiner.ctx
-    t = ctx.tree
-    parent = start
-    rows: list[int] = []
-    for c in chain:
-        r = t.add(np.array([parent]), c.state[None], c.x[None], np.array([c.cost]), c.u[None],
-                  np.array([c.steps], dtype=np.int64), c.sites[None])
-        if ctx.emit is not None:
-            ctx.announce(r, np.array([parent]))
-        parent = int(r[0])
-        rows.append(parent)
-    refiner.improvements += 1
-    return np.array(rows, dtype=np.int64)
+    return refiner.add_chain(start, ((c.state[None], c.x[None], np.array([c.cost]), c.u[None],
+                                      np.array([c.steps], dtype=np.int64), c.sites[None]) for c in chain))
