@@ -156,6 +156,16 @@ def length_groups(need: np.ndarray, max_calls: int = 16, call_cost: float = 8.0,
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 
 
+def all_finite(a: np.ndarray, axis: int | tuple[int, ...]) -> np.ndarray:
+    """``np.isfinite(a).all(axis=axis)``, checked over the whole array first: rollouts are
+    finite but after a divergence, and a reduction over a short axis (a state's few columns)
+    costs many times the whole-array one."""
+    if np.isfinite(a).all():
+        axes = (axis,) if isinstance(axis, int) else axis
+        return np.ones([n for i, n in enumerate(a.shape) if i not in axes], dtype=bool)
+    return np.isfinite(a).all(axis=axis)
+
+
 @dataclass
 class _Rolled:
     """Raw rollout output of a batch: states and sensors (B, T, ...) padded by repeating a
@@ -318,10 +328,12 @@ class Propagator:
                 sens[done, t + L :] = sens[done, t + L - 1 : t + L]
             if k == nchunks or not go.any():
                 break
-            oc = o[go]
-            dead = ~np.isfinite(oc).all(axis=(1, 2)) | ~p.space.in_bounds(oc).all(axis=1)
+            # members whose states so far are bad, told on the whole chunk and then taken for
+            # those that go on (cheaper than copying out their rows first)
+            bad = ~all_finite(o, (1, 2)) | ~p.space.in_bounds(o).all(axis=1)
             if len(p.contact_sensors):
-                dead |= (se[go][:, :, p.contact_sensors] > 0).any(axis=(1, 2))
+                bad |= (se[:, :, p.contact_sensors] > 0).any(axis=(1, 2))
+            dead = bad[go]
             cont = live[go]
             if f_bound is not None and k == 1 and not dead.all():
                 # c + h(x) at state stop - 1, the last one whose sensors (sites) are known.
@@ -488,7 +500,7 @@ class Propagator:
         # planning states, site features and accumulated costs, index s = 0 (start) .. kmax
         X, S, cum = self._trace(states, costs, controls, out, sens, kmax)
         # infeasibility per state index s = 1..kmax
-        finite = np.isfinite(out[:, :kmax]).all(axis=2)
+        finite = all_finite(out[:, :kmax], 2)
         expected_t = states[:, :1] + p.dt * np.arange(1, kmax + 1)[None, :]
         # On a warning (bad qpos/qvel/qacc) MuJoCo resets the data to qpos0 at time 0 and goes on
         # with that step; the rollout then stops and repeats the reset state. So the time jumps
