@@ -116,40 +116,57 @@ def length_groups(need: np.ndarray, max_calls: int = 16, call_cost: float = 8.0,
                   member_cost: float = 2.0) -> list[np.ndarray]:
     """Members (indices into ``need``) grouped for separate rollout calls, each group rolled to
     its own longest ``need``: the batch, sorted by need, is split in two where that saves more
-    steps than an extra call costs (``call_cost + member_cost * U`` steps for a group of U),
-    the part whose split saves most first, into at most ``max_calls`` groups. A rollout does
-    not depend on the rest of its call, so any grouping gives the same numbers; only the steps
-    simulated past a member's need change."""
+    steps than an extra call costs (``call_cost + member_cost * U`` steps for a group of U; both
+    nonnegative), the part whose split saves most first, into at most ``max_calls`` groups. A
+    rollout does not depend on the rest of its call, so any grouping gives the same numbers;
+    only the steps simulated past a member's need change."""
     order = np.argsort(need, kind="stable")
     if max_calls <= 1 or len(need) < 2:
         return [order]
-    srt = need[order].astype(np.float64)
-    count = np.arange(1.0, len(need))
+    srt = need[order]
+    if srt[0] == srt[-1]:  # one length: a split saves nothing
+        return [order]
+    # A part splits after j of its U members at the least j * (need_j - its top need) (the
+    # steps rolled less, which falls along a run of equal needs), so only at the end of a run,
+    # and never within its top run: the search runs over the runs, a few in plain floats, many
+    # as arrays (the same products either way).
+    cut = np.flatnonzero(srt[1:] != srt[:-1]) + 1
+    ends_a = np.append(cut, len(need))
+    vals_a = srt[ends_a - 1].astype(np.float64)
+    begin = [0, *cut.tolist()]  # member index where each run begins
+    ends, vals = ends_a.tolist(), vals_a.tolist()
 
-    def best_split(lo: int, hi: int) -> tuple[float, int]:
-        """The steps a split of sorted range [lo, hi) saves net of its call, and where."""
-        U = hi - lo
+    def best_split(r0: int, r1: int) -> tuple[float, int]:
+        """The steps a split of runs [r0, r1) saves net of its call, and where (a member index)."""
+        lo, U = begin[r0], ends[r1 - 1] - begin[r0]
         if U < 2:
             return 0.0, lo
-        top = srt[hi - 1]
-        j = count[: U - 1]
-        # rolled steps after splitting after the j-th member, less the whole part's U * top
-        c = j * (srt[lo: hi - 1] - top)
-        b = int(np.argmin(c))
-        return float(-c[b] - call_cost - member_cost * U), lo + b + 1
+        top, best, at = vals[r1 - 1], 0.0, lo + 1
+        if r1 - r0 > 32:
+            c = (ends_a[r0: r1 - 1] - lo) * (vals_a[r0: r1 - 1] - top)
+            b = int(np.argmin(c))
+            best, at = float(c[b]), ends[r0 + b]
+        else:
+            for r in range(r0, r1 - 1):
+                c_r = float(ends[r] - lo) * (vals[r] - top)
+                if c_r < best:
+                    best, at = c_r, ends[r]
+        return -best - call_cost - member_cost * U, at
 
-    # a heap of (-saving, lo, hi, mid) over the parts: ties split the earlier part first
-    save, mid = best_split(0, len(need))
-    heap = [(-save, 0, len(need), mid)]
+    # a heap of (-saving, lo, hi, mid, first run, end run) over the parts: ties split the
+    # earlier part first
+    save, mid = best_split(0, len(vals))
+    heap = [(-save, 0, len(need), mid, 0, len(vals))]
     out: list[tuple[int, int]] = []
     while heap:
-        neg, lo, hi, mid = heapq.heappop(heap)
+        neg, lo, hi, mid, r0, r1 = heapq.heappop(heap)
         if -neg <= 0 or len(heap) + len(out) + 2 > max_calls:
             out.append((lo, hi))
             continue
-        for a, b in ((lo, mid), (mid, hi)):
+        rm = ends.index(mid, r0) + 1  # the first run after the split
+        for a, b in ((r0, rm), (rm, r1)):
             save, m = best_split(a, b)
-            heapq.heappush(heap, (-save, a, b, m))
+            heapq.heappush(heap, (-save, begin[a], ends[b - 1], m, a, b))
     return [order[lo:hi] for lo, hi in sorted(out)]
 
 

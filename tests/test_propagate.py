@@ -625,6 +625,53 @@ def test_length_groups_split_the_most_wasteful_part_first():
     np.testing.assert_array_equal(np.sort(np.concatenate(cheap)), np.arange(64))
 
 
+def _length_groups_by_members(need, max_calls, call_cost, member_cost):
+    """length_groups' greedy split searched member by member, every split point tried: the
+    reference its search over runs of equal needs must agree with."""
+    import heapq
+
+    order = np.argsort(need, kind="stable")
+    if max_calls <= 1 or len(need) < 2:
+        return [order]
+    srt = need[order].astype(np.float64)
+
+    def best_split(lo, hi):
+        U = hi - lo
+        if U < 2:
+            return 0.0, lo
+        c = np.arange(1.0, U) * (srt[lo: hi - 1] - srt[hi - 1])
+        b = int(np.argmin(c))
+        return float(-c[b] - call_cost - member_cost * U), lo + b + 1
+
+    save, mid = best_split(0, len(need))
+    heap, out = [(-save, 0, len(need), mid)], []
+    while heap:
+        neg, lo, hi, mid = heapq.heappop(heap)
+        if -neg <= 0 or len(heap) + len(out) + 2 > max_calls:
+            out.append((lo, hi))
+            continue
+        for a, b in ((lo, mid), (mid, hi)):
+            heapq.heappush(heap, (-best_split(a, b)[0], a, b, best_split(a, b)[1]))
+    return [order[lo:hi] for lo, hi in sorted(out)]
+
+
+def test_length_groups_split_where_a_search_of_every_member_would():
+    """Searching split points only at the ends of runs of equal needs (a few in plain floats,
+    many as arrays) gives exactly the groups of trying every member, ties included."""
+    from aomj.propagate import length_groups
+
+    rng = np.random.default_rng(5)
+    split = 0
+    for _ in range(600):
+        n, top = int(rng.integers(1, 200)), int(rng.choice([2, 3, 8, 40, 400]))
+        need = rng.integers(1, top + 1, n)
+        args = int(rng.choice([1, 2, 5, 16])), float(rng.choice([0.0, 2.0, 8.0])), float(rng.choice([0.0, 0.5, 2.0]))
+        got, want = length_groups(need, *args), _length_groups_by_members(need, *args)
+        assert [g.tolist() for g in got] == [g.tolist() for g in want], (need.tolist(), args)
+        split += len(got) > 1
+    assert split > 300
+
+
 def test_an_rk4_model_counts_a_rollout_call_as_fewer_of_its_steps():
     euler, rk4 = aomj.load_problem("pendulum"), aomj.load_problem("double_integrator")
     assert euler.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
