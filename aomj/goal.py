@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aomj.errors import ProblemError
-from aomj.space import uniform, wrap_angle
+from aomj.space import all_last, uniform, wrap_angle
 
 _NONE = np.zeros(0, dtype=np.int64)
 
@@ -88,7 +88,7 @@ class BoxGoal(Goal):
         return self.columns
 
     def contains(self, x: np.ndarray, sites: np.ndarray | None = None) -> np.ndarray:
-        return np.all(np.abs(_delta(x, self.columns, self.center, self.wrap)) <= self.half, axis=-1)
+        return all_last(np.abs(_delta(x, self.columns, self.center, self.wrap)) <= self.half)
 
     def distance(self, v: np.ndarray, sub: np.ndarray) -> np.ndarray:
         d = _delta(v, self.columns, self.center, self.wrap)[..., sub]

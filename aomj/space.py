@@ -55,6 +55,17 @@ def uniform(rng: np.random.Generator, low: np.ndarray, high: np.ndarray, size: t
     return low + (high - low) * rng.random(size)
 
 
+def all_last(a: np.ndarray) -> np.ndarray:
+    """``np.all(a, axis=-1)`` for a boolean array, column by column while there are few: numpy's
+    reduction over a short last axis (a state's few coordinates) costs several times the ands."""
+    if a.shape[-1] > 8:
+        return np.all(a, axis=-1)
+    out = np.ones(a.shape[:-1], dtype=bool)
+    for j in range(a.shape[-1]):
+        out &= a[..., j]
+    return out
+
+
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap angles to [-pi, pi)."""
     return (a + np.pi) % TWO_PI - np.pi
@@ -114,7 +125,7 @@ class StateSpace:
     def in_bounds(self, physics_state: np.ndarray) -> np.ndarray:
         """Whether physics states ``(..., nstate)`` satisfy the feasibility bounds."""
         v = physics_state[..., self.check_columns]
-        return np.all((v >= self.check_lower) & (v <= self.check_upper), axis=-1)
+        return all_last((v >= self.check_lower) & (v <= self.check_upper))
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` planning states uniform in the sampling box."""

@@ -175,3 +175,14 @@ def test_rollouts_grouped_by_length_grow_the_same_tree(name, planner, monkeypatc
     assert dg.added > 0 and dg.hexdigest() == dw.hexdigest()
     assert grouped.cost == whole.cost or (np.isinf(grouped.cost) and np.isinf(whole.cost))
     assert grouped.rollout_steps < whole.rollout_steps
+
+
+@pytest.mark.parametrize("shape", [(64, 51, 2), (7, 1), (5, 0), (0, 3), (4, 5, 8), (6, 9)])
+def test_all_last_is_numpys_all_over_the_last_axis(shape):
+    """aomj.space.all_last replaces np.all(axis=-1) in the bounds and box-goal checks of every
+    rollout, so it must give numpy's answer for every shape (an empty axis: all True)."""
+    from aomj.space import all_last
+
+    a = np.random.default_rng(1).random(shape) < 0.8
+    assert all_last(a).dtype == bool and np.array_equal(all_last(a), np.all(a, axis=-1))
+    assert all_last(a).shape == np.all(a, axis=-1).shape
