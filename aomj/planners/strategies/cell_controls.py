@@ -58,7 +58,9 @@ class CellControls(ControlProposal):
         keys = self._cells(t.x[t.parent[rows]])
         order = np.argsort(keys, kind="stable")
         cells, starts = np.unique(keys[order], return_index=True)
-        self._pools = {k: array("q", m.tobytes()) for k, m in zip(cells.tolist(), np.split(rows[order], starts[1:]))}
+        # each cell's rows, sliced from the sorted rows' bytes (np.split makes a view a cell)
+        raw, at = rows[order].astype(np.int64).tobytes(), (np.append(starts, len(order)) * 8).tolist()
+        self._pools = {k: array("q", raw[a:b]) for k, a, b in zip(cells.tolist(), at[:-1], at[1:])}
         return self._pools
 
     def nodes_added(self, rows: np.ndarray) -> None:
