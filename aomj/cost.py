@@ -65,6 +65,11 @@ class StepCost:
         ``cumulative(steps)[:, k - 1]``. Planner and replay both accumulate through this."""
         return np.cumsum(self(steps), axis=1)
 
+    def after(self, n: int, dt: float) -> float | None:
+        """``cumulative(steps)[:, n - 1]`` where it is the same for every extension and needs no
+        states (time: n * dt), else None."""
+        return None
+
 
 class TimeCost(StepCost):
     """Execution time: dt per step."""
@@ -78,6 +83,9 @@ class TimeCost(StepCost):
         # k * dt exactly, not k rounded additions of dt
         B, T = steps.x0.shape[:2]
         return np.broadcast_to(steps.dt * np.arange(1, T + 1, dtype=float), (B, T)).copy()
+
+    def after(self, n: int, dt: float) -> float | None:
+        return dt * n
 
 
 @dataclass

@@ -358,9 +358,9 @@ class Propagator:
                 # box: 75-95 % of the steps a check after every chunk saves) for a third of the work
                 keep = np.flatnonzero(~dead)
                 mem = cont[keep]
-                xs, ss, cs = self._trace(states[mem], f_bound[0][mem], controls[mem], out[mem, : stop - 1],
-                                         sens[mem, :stop], stop - 1)
-                over = cs[:, -1] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
+                xs, ss, cs = self._last(states[mem], f_bound[0][mem], controls[mem], out[mem, : stop - 1],
+                                        sens[mem, :stop], stop - 1)
+                over = cs + p.cost.h(xs, ss) > margin
                 if over.any():
                     over_at = np.zeros(B, dtype=np.int64)
                     over_at[mem[over]] = stop - 1
@@ -394,6 +394,19 @@ class Propagator:
             S = np.zeros((len(states), n + 1, 0))
         run = p.cost.step.cumulative(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
         return X, S, np.concatenate([costs[:, None], costs[:, None] + run], axis=1)
+
+    def _last(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, out: np.ndarray,
+              sens: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_trace`'s planning state, features and accumulated cost of state ``n`` >= 1
+        alone, the same numbers, computed without the states before it where the step cost
+        needs none (:meth:`aomj.cost.StepCost.after`)."""
+        p = self.problem
+        run = p.cost.step.after(n, p.dt)
+        if run is None:
+            X, S, cum = self._trace(states, costs, controls, out, sens, n)
+            return X[:, -1], S[:, -1], cum[:, -1]
+        S = sens[:, n][..., p.site_sensors] if len(p.site_sensors) else np.zeros((len(states), 0))
+        return p.space.project(out[:, n - 1]), S, costs + run
 
     def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
                        need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

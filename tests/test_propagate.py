@@ -499,6 +499,24 @@ class _Starts:
         self.costs = np.concatenate([self.costs, ext.cost[keep]])
 
 
+@pytest.mark.parametrize("name", ["pendulum", "acrobot", "kink", "arm"])
+def test_the_last_state_alone_is_the_traces_last_column(name):
+    """The bound check after a first chunk reads state n's planning state, features and cost
+    alone (Propagator._last: for a time cost without the states before it), bit for bit what
+    the whole trace (Propagator._trace) gives there, for every n."""
+    p = aomj.load_problem(name)
+    rng = np.random.default_rng(6)
+    with Propagator(p, nthread=1) as prop:
+        s0, c0, u, k = _Starts(p).batch(rng, 24)
+        c0 = c0 + rng.uniform(0.0, 3.0, len(c0))
+        out, sens, _ = prop._rollout_split(s0, u, k + 1)
+        for n in range(1, int(k.max()) + 1):
+            X, S, cum = prop._trace(s0, c0, u, out[:, :n], sens[:, : n + 1], n)
+            x, s, c = prop._last(s0, c0, u, out[:, :n], sens[:, : n + 1], n)
+            for a, b in ((X[:, -1], x), (S[:, -1], s), (cum[:, -1], c)):
+                assert a.shape == b.shape and a.tobytes() == b.tobytes(), n
+
+
 @pytest.mark.parametrize("name", ["kink", "flappy", "quadrotor", "pendulum"])
 def test_chunked_rollouts_equal_one_rollout(name):
     """Rollouts cut into chunks, with members that hit an obstacle or leave the bounds
