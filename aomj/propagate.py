@@ -116,44 +116,71 @@ def length_groups(need: np.ndarray, max_calls: int = 16, call_cost: float = 8.0,
                   member_cost: float = 2.0) -> list[np.ndarray]:
     """Members (indices into ``need``) grouped for separate rollout calls, each group rolled to
     its own longest ``need``: the batch, sorted by need, is split in two where that saves more
-    steps than an extra call costs (``call_cost + member_cost * U`` steps for a group of U),
-    the part whose split saves most first, into at most ``max_calls`` groups. A rollout does
-    not depend on the rest of its call, so any grouping gives the same numbers; only the steps
-    simulated past a member's need change."""
+    steps than an extra call costs (``call_cost + member_cost * U`` steps for a group of U; both
+    nonnegative), the part whose split saves most first, into at most ``max_calls`` groups. A
+    rollout does not depend on the rest of its call, so any grouping gives the same numbers;
+    only the steps simulated past a member's need change."""
     order = np.argsort(need, kind="stable")
     if max_calls <= 1 or len(need) < 2:
         return [order]
-    srt = need[order].astype(np.float64)
-    count = np.arange(1.0, len(need))
+    srt = need[order]
+    if srt[0] == srt[-1]:  # one length: a split saves nothing
+        return [order]
+    # A part splits after j of its U members at the least j * (need_j - its top need) (the
+    # steps rolled less, which falls along a run of equal needs), so only at the end of a run,
+    # and never within its top run: the search runs over the runs, a few in plain floats, many
+    # as arrays (the same products either way).
+    cut = np.flatnonzero(srt[1:] != srt[:-1]) + 1
+    ends_a = np.append(cut, len(need))
+    vals_a = srt[ends_a - 1].astype(np.float64)
+    begin = [0, *cut.tolist()]  # member index where each run begins
+    ends, vals = ends_a.tolist(), vals_a.tolist()
 
-    def best_split(lo: int, hi: int) -> tuple[float, int]:
-        """The steps a split of sorted range [lo, hi) saves net of its call, and where."""
-        U = hi - lo
+    def best_split(r0: int, r1: int) -> tuple[float, int]:
+        """The steps a split of runs [r0, r1) saves net of its call, and where (a member index)."""
+        lo, U = begin[r0], ends[r1 - 1] - begin[r0]
         if U < 2:
             return 0.0, lo
-        top = srt[hi - 1]
-        j = count[: U - 1]
-        # rolled steps after splitting after the j-th member, less the whole part's U * top
-        c = j * (srt[lo: hi - 1] - top)
-        b = int(np.argmin(c))
-        return float(-c[b] - call_cost - member_cost * U), lo + b + 1
+        top, best, at = vals[r1 - 1], 0.0, lo + 1
+        if r1 - r0 > 32:
+            c = (ends_a[r0: r1 - 1] - lo) * (vals_a[r0: r1 - 1] - top)
+            b = int(np.argmin(c))
+            best, at = float(c[b]), ends[r0 + b]
+        else:
+            for r in range(r0, r1 - 1):
+                c_r = float(ends[r] - lo) * (vals[r] - top)
+                if c_r < best:
+                    best, at = c_r, ends[r]
+        return -best - call_cost - member_cost * U, at
 
-    # a heap of (-saving, lo, hi, mid) over the parts: ties split the earlier part first
-    save, mid = best_split(0, len(need))
-    heap = [(-save, 0, len(need), mid)]
+    # a heap of (-saving, lo, hi, mid, first run, end run) over the parts: ties split the
+    # earlier part first
+    save, mid = best_split(0, len(vals))
+    heap = [(-save, 0, len(need), mid, 0, len(vals))]
     out: list[tuple[int, int]] = []
     while heap:
-        neg, lo, hi, mid = heapq.heappop(heap)
+        neg, lo, hi, mid, r0, r1 = heapq.heappop(heap)
         if -neg <= 0 or len(heap) + len(out) + 2 > max_calls:
             out.append((lo, hi))
             continue
-        for a, b in ((lo, mid), (mid, hi)):
+        rm = ends.index(mid, r0) + 1  # the first run after the split
+        for a, b in ((r0, rm), (rm, r1)):
             save, m = best_split(a, b)
-            heapq.heappush(heap, (-save, a, b, m))
+            heapq.heappush(heap, (-save, begin[a], ends[b - 1], m, a, b))
     return [order[lo:hi] for lo, hi in sorted(out)]
 
 
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
+
+
+def all_finite(a: np.ndarray, axis: int | tuple[int, ...]) -> np.ndarray:
+    """``np.isfinite(a).all(axis=axis)``, checked over the whole array first: rollouts are
+    finite but after a divergence, and a reduction over a short axis (a state's few columns)
+    costs many times the whole-array one."""
+    if np.isfinite(a).all():
+        axes = (axis,) if isinstance(axis, int) else axis
+        return np.ones([n for i, n in enumerate(a.shape) if i not in axes], dtype=bool)
+    return np.isfinite(a).all(axis=axis)
 
 
 @dataclass
@@ -318,10 +345,12 @@ class Propagator:
                 sens[done, t + L :] = sens[done, t + L - 1 : t + L]
             if k == nchunks or not go.any():
                 break
-            oc = o[go]
-            dead = ~np.isfinite(oc).all(axis=(1, 2)) | ~p.space.in_bounds(oc).all(axis=1)
+            # members whose states so far are bad, told on the whole chunk and then taken for
+            # those that go on (cheaper than copying out their rows first)
+            bad = ~all_finite(o, (1, 2)) | ~p.space.in_bounds(o).all(axis=1)
             if len(p.contact_sensors):
-                dead |= (se[go][:, :, p.contact_sensors] > 0).any(axis=(1, 2))
+                bad |= (se[:, :, p.contact_sensors] > 0).any(axis=(1, 2))
+            dead = bad[go]
             cont = live[go]
             if f_bound is not None and k == 1 and not dead.all():
                 # c + h(x) at state stop - 1, the last one whose sensors (sites) are known.
@@ -329,9 +358,9 @@ class Propagator:
                 # box: 75-95 % of the steps a check after every chunk saves) for a third of the work
                 keep = np.flatnonzero(~dead)
                 mem = cont[keep]
-                xs, ss, cs = self._trace(states[mem], f_bound[0][mem], controls[mem], out[mem, : stop - 1],
-                                         sens[mem, :stop], stop - 1)
-                over = cs[:, -1] + p.cost.h(xs[:, -1], ss[:, -1]) > margin
+                xs, ss, cs = self._last(states[mem], f_bound[0][mem], controls[mem], out[mem, : stop - 1],
+                                        sens[mem, :stop], stop - 1)
+                over = cs + p.cost.h(xs, ss) > margin
                 if over.any():
                     over_at = np.zeros(B, dtype=np.int64)
                     over_at[mem[over]] = stop - 1
@@ -365,6 +394,19 @@ class Propagator:
             S = np.zeros((len(states), n + 1, 0))
         run = p.cost.step.cumulative(Steps(X[:, :-1], X[:, 1:], S[:, :-1], S[:, 1:], controls, p.dt))
         return X, S, np.concatenate([costs[:, None], costs[:, None] + run], axis=1)
+
+    def _last(self, states: np.ndarray, costs: np.ndarray, controls: np.ndarray, out: np.ndarray,
+              sens: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_trace`'s planning state, features and accumulated cost of state ``n`` >= 1
+        alone, the same numbers, computed without the states before it where the step cost
+        needs none (:meth:`aomj.cost.StepCost.after`)."""
+        p = self.problem
+        run = p.cost.step.after(n, p.dt)
+        if run is None:
+            X, S, cum = self._trace(states, costs, controls, out, sens, n)
+            return X[:, -1], S[:, -1], cum[:, -1]
+        S = sens[:, n][..., p.site_sensors] if len(p.site_sensors) else np.zeros((len(states), 0))
+        return p.space.project(out[:, n - 1]), S, costs + run
 
     def _rollout_split(self, states: np.ndarray, controls: np.ndarray,
                        need: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -488,7 +530,7 @@ class Propagator:
         # planning states, site features and accumulated costs, index s = 0 (start) .. kmax
         X, S, cum = self._trace(states, costs, controls, out, sens, kmax)
         # infeasibility per state index s = 1..kmax
-        finite = np.isfinite(out[:, :kmax]).all(axis=2)
+        finite = all_finite(out[:, :kmax], 2)
         expected_t = states[:, :1] + p.dt * np.arange(1, kmax + 1)[None, :]
         # On a warning (bad qpos/qvel/qacc) MuJoCo resets the data to qpos0 at time 0 and goes on
         # with that step; the rollout then stops and repeats the reset state. So the time jumps
