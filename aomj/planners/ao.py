@@ -106,6 +106,10 @@ class MetaPlanner(AnytimeSearch):
                  rng: np.random.Generator, nthread: int | None = None):
         super().__init__(problem, name, settings, rng, nthread)
         self.feasible_cls = feasible
+        if settings.refine and not settings.restart and (settings.refine_repair > 0 or settings.refine_drop > 0):
+            # repair, retime and drop rounds solve with scipy.optimize: import it now, before the
+            # plan's clock starts, not inside the first such round
+            import scipy.optimize  # noqa: F401
 
     def setup(self) -> None:
         p = self.problem
