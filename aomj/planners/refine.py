@@ -59,7 +59,7 @@ import numpy as np
 from aomj.controls import ControlSpace
 from aomj.goal import BallGoal, BoxGoal
 from aomj.planners.base import SearchContext
-from aomj.planners.rephase import DROP, drop_round, phase_segments
+from aomj.planners.rephase import DROP, drop_round, phase_segments, phase_starts
 from aomj.planners.taut import TAUT, taut_round
 from aomj.propagate import Extensions
 from aomj.shooting import damped_step, forward_differences, linearize, shoot
@@ -711,7 +711,7 @@ class Refiner:
         none = np.empty(0, dtype=np.int64)
         seg = path[1:]
         u, k = t.control[seg], t.steps[seg]
-        first = np.flatnonzero(np.concatenate([[True], (u[1:] != u[:-1]).any(axis=1)]))
+        first = phase_starts(u)
         q = int(rng.integers(len(first)))
         a = int(first[q])
         bounds_at = list(first[q:]) + [len(k)]

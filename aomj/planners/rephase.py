@@ -30,7 +30,7 @@ from aomj.shooting import forward_differences
 if TYPE_CHECKING:
     from aomj.planners.refine import Refiner
 
-__all__ = ["DROP", "drop_round", "phase_segments", "phases"]
+__all__ = ["DROP", "drop_round", "phase_segments", "phase_starts", "phases"]
 
 #: the kind of round that drops a phase and repairs the miss
 DROP = "drop"
@@ -74,9 +74,15 @@ def phase_segments(pu: np.ndarray, lengths: np.ndarray, lo: int, hi: int) -> tup
     return np.array(cu), np.array(ck, dtype=np.int64)
 
 
+def phase_starts(u: np.ndarray) -> np.ndarray:
+    """The segments (controls ``u`` (m, nu)) where a phase begins: the first and each whose
+    control differs from the one before."""
+    return np.flatnonzero(np.concatenate([[True], (u[1:] != u[:-1]).any(axis=1)]))
+
+
 def phases(u: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The phases of segments (u (m, nu), k (m,)): each run's control (P, nu) and total steps (P,)."""
-    start = np.flatnonzero(np.concatenate([[True], (u[1:] != u[:-1]).any(axis=1)]))
+    start = phase_starts(u)
     return u[start].copy(), np.add.reduceat(np.asarray(k, dtype=np.int64), start)
 
 
@@ -169,7 +175,7 @@ def drop_round(refiner: "Refiner", path: np.ndarray, bound: float) -> np.ndarray
     none = np.empty(0, dtype=np.int64)
     seg = path[1:]
     u, k = t.control[seg], t.steps[seg]
-    first = np.flatnonzero(np.concatenate([[True], (u[1:] != u[:-1]).any(axis=1)]))
+    first = phase_starts(u)
     # the free phases: the last DROP_PHASES of the path, from the node where the first begins
     q = max(0, len(first) - DROP_PHASES)
     a = int(first[q])
