@@ -66,6 +66,7 @@ def test_path_excess_never_falls_and_ends_at_the_planners_cost(kink):
 
 @pytest.mark.parametrize("script, args", [
     ("first_solution.py", ["--problems", "nosuch", "--seeds", "1", "--time", "1"]),
+    ("refine_checkpoints.py", ["nosuch", "ao-rrt", "1", "100", "file:"]),
     ("bench_ao.py", ["--problems", "kink", "--planners", "ao-rrt", "--seeds", "1", "--time", "0.1",
                      "--workers", "1", "--set", "ao-rrt:refine=maybe"]),
 ])
