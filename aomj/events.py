@@ -6,6 +6,7 @@ Node identities in events are the tree's stable uids, not array rows.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -92,6 +93,28 @@ class Dispatch:
                 fn(ev)
             except Exception as e:
                 raise _failed(fn, e, f"on {type(ev).__name__} at {ev.time:.2f} s") from e
+
+
+class TreeDigest:
+    """A listener that hashes every change of the tree, in order and bit for bit: each added
+    node's uid, parent uid, planning state and cost, each pruning's uids, each new best's uids
+    and cost. Two runs with equal :meth:`hexdigest` grew the same tree (what "same seed, same
+    tree" means)."""
+
+    def __init__(self) -> None:
+        self.h = hashlib.sha256()
+
+    def __call__(self, ev: Event) -> None:
+        if isinstance(ev, ExtensionsAdded):
+            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
+                self.h.update(np.ascontiguousarray(a).tobytes())
+        elif isinstance(ev, NodesPruned):
+            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
+        elif isinstance(ev, NewBest):
+            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes() + np.float64(ev.cost).tobytes())
+
+    def hexdigest(self) -> str:
+        return self.h.hexdigest()
 
 
 def notify_improve(fn: Callable[[float, int, float], None], t: float, it: int, cost: float) -> None:

@@ -13,14 +13,13 @@ to grow the same trees as before it.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 
 import numpy as np
 
 import aomj
-from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+from aomj.events import TreeDigest
 
 PROBLEMS = ("kink", "box", "dubins", "double_integrator", "pendulum", "flappy")
 # (planner, iterations): AO-EST's iterations are one extension, AO-RRT's one target
@@ -28,25 +27,9 @@ PLANNERS = (("ao-rrt", 8000), ("ao-est", 800))
 SEEDS = (0, 1)
 
 
-class Digest:
-    """Hashes every tree change, in order."""
-
-    def __init__(self) -> None:
-        self.h = hashlib.sha256()
-
-    def __call__(self, ev: object) -> None:
-        if isinstance(ev, ExtensionsAdded):
-            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
-                self.h.update(np.ascontiguousarray(a).tobytes())
-        elif isinstance(ev, NodesPruned):
-            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
-        elif isinstance(ev, NewBest):
-            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes() + np.float64(ev.cost).tobytes())
-
-
 def digest(problem: aomj.Problem, planner: str, iterations: int, seed: int) -> dict[str, object]:
     """One run's digest and the numbers a reader can compare at a glance."""
-    d = Digest()
+    d = TreeDigest()
     r = aomj.plan(problem, planner, iterations=iterations, seed=seed, nthread=1, listeners=[d])
     counters = {k: getattr(r, k) for k in ("iterations", "nodes", "pruned", "rollout_steps", "extensions",
                                            "feasible", "collided", "out_of_bounds", "diverged")}

@@ -10,13 +10,12 @@ state and cost, in order.
 
 from __future__ import annotations
 
-import hashlib
 
 import numpy as np
 import pytest
 
 import aomj
-from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+from aomj.events import ExtensionsAdded, NewBest, NodesPruned, TreeDigest
 from aomj.space import uniform
 
 # (problem, planner, iteration budget, seed): seeds that find a first solution early
@@ -37,38 +36,33 @@ def problem(name: str) -> aomj.Problem:
     return _PROBLEMS[name]
 
 
-class TreeDigest:
-    """Hashes every tree change, in order, bit for bit."""
+class CountingDigest(TreeDigest):
+    """The tree's digest, its counts, and its new bests; with ``stop_after_first``, a Ctrl-C
+    that many iterations after the first path."""
 
     def __init__(self, stop_after_first: int | None = None):
+        super().__init__()
         self.stop_after_first = stop_after_first
-        self.h = hashlib.sha256()
         self.added = 0
         self.pruned = 0
         self.bests: list[tuple[int, float]] = []
 
     def __call__(self, ev) -> None:
+        super().__call__(ev)
         if isinstance(ev, ExtensionsAdded):
             self.added += len(ev.uids)
-            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
-                self.h.update(np.ascontiguousarray(a).tobytes())
             if self.stop_after_first is not None and self.bests \
                     and ev.iteration >= self.bests[0][0] + self.stop_after_first:
                 raise KeyboardInterrupt
         elif isinstance(ev, NodesPruned):
             self.pruned += len(ev.uids)
-            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
         elif isinstance(ev, NewBest):
             self.bests.append((ev.iteration, ev.cost))
-            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes())
-
-    def hexdigest(self) -> str:
-        return self.h.hexdigest()
 
 
 def run(name: str, planner: str, iterations: int, seed: int, nthread: int = 2,
         stop_after_first: int | None = None):
-    d = TreeDigest(stop_after_first)
+    d = CountingDigest(stop_after_first)
     res = aomj.plan(problem(name), planner, iterations=iterations, seed=seed, nthread=nthread, listeners=[d])
     return res, d
 
@@ -143,7 +137,7 @@ def test_a_time_budget_rolls_out_in_chunks_and_grows_the_same_tree(name, planner
     batches, calls[0] = calls[0], 0
     monkeypatch.setattr(base, "CHUNK_SECONDS", 1e-5)
     monkeypatch.setattr(base, "FIRST_CHUNK_STEPS", 64)
-    d = TreeDigest()
+    d = CountingDigest()
     b = aomj.plan(problem(name), planner, iterations=iterations, time_limit=1000.0, seed=seed, nthread=1,
                   listeners=[d])
     assert b.stop_reason == "iterations" and calls[0] > 2 * batches  # chunked: more calls than batches

@@ -5,14 +5,13 @@ returns a costlier path; changed segments keep to the duration range and a finit
 
 from __future__ import annotations
 
-import hashlib
 
 import numpy as np
 import pytest
 
 import aomj
 from aomj.errors import SettingsError
-from aomj.events import ExtensionsAdded, NewBest, NodesPruned
+from aomj.events import TreeDigest
 from aomj.planners import ao
 from aomj.planners.anytime import trajectory_from_rows
 from aomj.planners.base import SearchContext
@@ -118,22 +117,6 @@ def test_every_drawn_change_keeps_to_the_duration_range_and_the_control_set(name
                 if cs.min_norm is not None:
                     assert n >= cs.min_norm - 1e-9
     assert drawn > 100
-
-
-class TreeDigest:
-    """Every tree change, in order, bit for bit (as tests/test_determinism.py)."""
-
-    def __init__(self) -> None:
-        self.h = hashlib.sha256()
-
-    def __call__(self, ev) -> None:
-        if isinstance(ev, ExtensionsAdded):
-            for a in (ev.uids, ev.parent_uids, ev.x, ev.costs):
-                self.h.update(np.ascontiguousarray(a).tobytes())
-        elif isinstance(ev, NodesPruned):
-            self.h.update(b"prune" + np.ascontiguousarray(ev.uids).tobytes())
-        elif isinstance(ev, NewBest):
-            self.h.update(b"best" + np.ascontiguousarray(ev.uids).tobytes())
 
 
 def digest(name: str, planner: str, iterations: int, seed: int, **settings) -> tuple[aomj.PlanResult, str]:
